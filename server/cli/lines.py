@@ -1,0 +1,60 @@
+"""``liveline lines``: list the built-in line catalog, check a line-type JSON file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from sim.catalog import builtin_lines
+from sim.line_type import LineType
+
+_COLUMNS = (
+    ("name", "name", "{}"),
+    ("outer_diameter_mm", "OD mm", "{:.1f}"),
+    ("bending_stiffness_Nm2", "EI N·m²", "{:.3g}"),
+    ("linear_density_kg_m", "kg/m", "{:.3f}"),
+    ("friction", "μ", "{:.2f}"),
+    ("clearance_mm", "clear. mm", "{:.1f}"),
+    ("sleeve_length_mm", "sleeve mm", "{:.0f}"),
+)
+
+
+def format_table(lines: list[LineType]) -> str:
+    rows = [[fmt.format(getattr(line, key)) for key, _, fmt in _COLUMNS] for line in lines]
+    headers = [title for _, title, _ in _COLUMNS]
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+    out = ["  ".join(h.ljust(w) for h, w in zip(headers, widths))]
+    out += ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
+    return "\n".join(out)
+
+
+def _list(args: argparse.Namespace) -> int:
+    lines = list(builtin_lines().values())
+    if args.json:
+        print(json.dumps([line.to_dict() for line in lines], indent=2))
+    else:
+        print(format_table(lines))
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    line = LineType.from_file(args.file)
+    print(f"ok: {args.file} is a valid line type")
+    print(format_table([line]))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("lines", help="list built-in line types, check a line-type JSON file",
+                            description="Line types: the electric line and its sleeve.")
+    lines_sub = parser.add_subparsers(dest="lines_command", metavar="ACTION")
+    lines_sub.required = True
+    p_list = lines_sub.add_parser("list", help="list the built-in catalog (A, B and 16 conductor kinds)",
+                                  description="List the built-in line catalog.")
+    p_list.add_argument("--json", action="store_true", help="print JSON (exactly the LineType keys)")
+    p_list.set_defaults(func=_list)
+    p_check = lines_sub.add_parser("check", help="validate a line-type JSON file",
+                                   description="Validate a line-type JSON file; non-zero exit with the "
+                                   "offending field on error.")
+    p_check.add_argument("file", help="path to a JSON object with exactly the LineType keys")
+    p_check.set_defaults(func=_check)
