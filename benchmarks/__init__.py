@@ -1,0 +1,1 @@
+"""Performance benchmarks: scripts with JSON output, medians over repeats, baselines measured in the same run."""

@@ -1,0 +1,274 @@
+"""The immutable labelled feature dataset and its ``.npz`` + JSON manifest file.
+
+One row is one feature sample (paper Section 3.3): the 15 Hz window mean of (Fx, Fy, Fz [N], Mx, Mz [N·m])
+with its class 1..18 and where it came from (line type, probe case, recording, time in the recording,
+measured or fuzzy-generated, label-audit flag).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from learning import safe_npz
+from learning.classes import CLASSES, N_CLASSES, validate_labels
+from learning.errors import InvalidInputError
+from learning.features import FEATURE_NAMES, N_FEATURES
+
+FORMAT = "liveline-dataset"
+FORMAT_VERSION = 1
+SOURCES: tuple[str, ...] = ("measured", "virtual")
+#: Column name -> required on-disk dtype.
+_COLUMNS: dict[str, np.dtype] = {
+    "X": np.dtype(np.float64),
+    "y": np.dtype(np.int64),
+    "line": np.dtype("U"),
+    "case": np.dtype(np.int64),
+    "recording": np.dtype("U"),
+    "time_s": np.dtype(np.float64),
+    "source": np.dtype("U"),
+    "flagged": np.dtype(np.bool_),
+}
+
+
+def _json_copy(meta: object) -> dict:
+    if not isinstance(meta, dict):
+        raise InvalidInputError("meta", f"must be a dict, got {type(meta).__name__}")
+    try:
+        return json.loads(json.dumps(meta, allow_nan=False))
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            "meta",
+            f"is not JSON-serialisable ({exc})",
+            allowed="str/number/bool/None/list/dict",
+        ) from None
+
+
+def _strings(name: str, value: object, n: int) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype.kind == "O" and all(isinstance(v, str) for v in arr.ravel()):
+        arr = arr.astype(str)
+    if arr.dtype.kind != "U":
+        raise InvalidInputError(name, f"must hold strings, got dtype {arr.dtype}", allowed="str array")
+    if arr.shape != (n,):
+        raise InvalidInputError(name, f"must have shape ({n},), got {arr.shape}")
+    return arr
+
+
+def _numbers(name: str, value: object, n: int, dtype: np.dtype) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.shape != (n,):
+        raise InvalidInputError(name, f"must have shape ({n},), got {arr.shape}")
+    if arr.dtype.kind not in "biuf":
+        raise InvalidInputError(name, f"must be numeric, got dtype {arr.dtype}")
+    if dtype.kind == "i":
+        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
+            raise InvalidInputError(name, "must hold whole numbers", allowed="integers")
+    elif not np.all(np.isfinite(arr)):
+        raise InvalidInputError(name, "must be finite")
+    return arr.astype(dtype)
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Dataset:
+    """Labelled feature samples; every array is read-only and ``meta`` is a private JSON copy.
+
+    ``X`` (n, 5) float64 in :data:`learning.features.FEATURE_NAMES` order (N, N·m); ``y`` (n,) int64 classes
+    1..18; ``line`` (n,) str line-type name; ``case`` (n,) int64 probe case 1..18 (0 for virtual samples);
+    ``recording`` (n,) str recording id; ``time_s`` (n,) float64 sample time within its recording, s;
+    ``source`` (n,) str ``"measured"`` | ``"virtual"``; ``flagged`` (n,) bool label-audit flag;
+    ``meta`` JSON-able provenance (name, seed, line parameters, code version, ...).
+    """
+
+    X: np.ndarray
+    y: np.ndarray
+    line: np.ndarray
+    case: np.ndarray
+    recording: np.ndarray
+    time_s: np.ndarray
+    source: np.ndarray
+    flagged: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        X = np.asarray(self.X)
+        if X.ndim != 2 or X.shape[1] != N_FEATURES:
+            raise InvalidInputError(
+                "X",
+                f"must have shape (n, {N_FEATURES}), got {X.shape}",
+                allowed=", ".join(FEATURE_NAMES),
+            )
+        if X.dtype.kind not in "biuf":
+            raise InvalidInputError("X", f"must be numeric, got dtype {X.dtype}")
+        X = X.astype(np.float64)
+        if not np.all(np.isfinite(X)):
+            row = int(np.argwhere(~np.isfinite(X))[0, 0])
+            raise InvalidInputError("X", f"row {row} is not finite", allowed="finite N and N·m values")
+        n = X.shape[0]
+        if np.asarray(self.y).dtype.kind not in "biuf":
+            raise InvalidInputError(
+                "y",
+                f"must be numeric, got dtype {np.asarray(self.y).dtype}",
+                allowed="integers 1..18",
+            )
+        y = validate_labels(self.y, field="y")
+        if y.shape != (n,):
+            raise InvalidInputError("y", f"must have shape ({n},), got {y.shape}")
+        case = _numbers("case", self.case, n, np.dtype(np.int64))
+        if case.size and (case.min() < 0 or case.max() > N_CLASSES):
+            raise InvalidInputError(
+                "case",
+                f"value {case[(case < 0) | (case > N_CLASSES)][0]} is out of range",
+                allowed="0..18",
+            )
+        source = _strings("source", self.source, n)
+        bad = ~np.isin(source, SOURCES)
+        if bad.any():
+            raise InvalidInputError("source", f"{source[bad][0]!r} is not a source", allowed=", ".join(SOURCES))
+        flagged = np.asarray(self.flagged)
+        if flagged.dtype != np.bool_ or flagged.shape != (n,):
+            raise InvalidInputError("flagged", f"must be a ({n},) bool array, got {flagged.dtype} {flagged.shape}")
+        columns = {
+            "X": X,
+            "y": y,
+            "line": _strings("line", self.line, n),
+            "case": case,
+            "recording": _strings("recording", self.recording, n),
+            "time_s": _numbers("time_s", self.time_s, n, np.dtype(np.float64)),
+            "source": source,
+            "flagged": flagged,
+        }
+        for name, arr in columns.items():
+            arr = np.array(arr, copy=True)  # never share memory with the caller's arrays
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "meta", _json_copy(self.meta))
+
+    @classmethod
+    def from_arrays(
+        cls,
+        X: np.ndarray,
+        y: np.ndarray,
+        *,
+        line: str | Sequence[str],
+        recording: str | Sequence[str],
+        case: int | Sequence[int] = 0,
+        time_s: float | Sequence[float] | None = None,
+        source: str | Sequence[str] = "measured",
+        flagged: bool | Sequence[bool] = False,
+        meta: dict | None = None,
+    ) -> Dataset:
+        """Build a dataset, broadcasting scalar provenance to every row; ``time_s`` defaults to 0."""
+        X = np.asarray(X)
+        n = X.shape[0] if X.ndim >= 1 else 0
+
+        def column(value, dtype):
+            arr = np.asarray(value, dtype=dtype)
+            return np.broadcast_to(arr, (n,)).copy() if arr.ndim == 0 else arr
+
+        return cls(
+            X=X,
+            y=y,
+            line=column(line, str),
+            case=column(case, None),
+            recording=column(recording, str),
+            time_s=column(0.0 if time_s is None else time_s, None),
+            source=column(source, str),
+            flagged=column(flagged, None),
+            meta={} if meta is None else meta,
+        )
+
+    def __repr__(self) -> str:
+        lines = sorted(set(self.line.tolist()))
+        return f"Dataset(n={len(self)}, lines={lines}, name={self.meta.get('name')!r})"
+
+    def __len__(self) -> int:
+        return int(self.X.shape[0])
+
+    def class_counts(self) -> dict[int, int]:
+        """Samples per class 1..18 (zeros included)."""
+        counts = np.bincount(self.y, minlength=N_CLASSES + 1)[1:]
+        return {k: int(c) for k, c in zip(CLASSES, counts)}
+
+    def subset(self, mask: np.ndarray, *, meta: dict | None = None) -> Dataset:
+        """Rows selected by a boolean mask or an index array, same ``meta`` unless given."""
+        index = np.asarray(mask)
+        return Dataset(
+            **{name: getattr(self, name)[index] for name in _COLUMNS},
+            meta=self.meta if meta is None else meta,
+        )
+
+    def manifest(self) -> dict:
+        """The JSON manifest written next to the npz (without the checksum fields)."""
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "n_samples": len(self),
+            "feature_names": list(FEATURE_NAMES),
+            "counts_per_class": {str(k): c for k, c in self.class_counts().items()},
+            "counts_per_source": {s: int(np.sum(self.source == s)) for s in SOURCES},
+            "lines": sorted(set(self.line.tolist())),
+            "n_recordings": len(set(self.recording.tolist())),
+            "n_flagged": int(self.flagged.sum()),
+            "meta": self.meta,
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write ``path.npz`` + ``path.json`` (each to a temp name, then ``os.replace``); returns the npz path."""
+        arrays = {name: getattr(self, name) for name in _COLUMNS}
+        npz_path, _ = safe_npz.write_pair(path, arrays, self.manifest())
+        return npz_path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Dataset:
+        """Read a pair written by :meth:`save`, checking checksum, entries, shapes, dtypes, labels, finiteness."""
+        data, text = safe_npz.read_pair(path)
+        return cls.from_bytes(data, text)
+
+    @classmethod
+    def from_bytes(cls, npz_data: bytes, manifest_json: str | bytes) -> Dataset:
+        """Validate and build a dataset from uploaded npz bytes and manifest text (no filesystem access)."""
+        manifest = safe_npz.parse_manifest(manifest_json, kind=FORMAT, versions=(FORMAT_VERSION,))
+        safe_npz.check_checksum(npz_data, manifest)
+        arrays = safe_npz.read_npz(npz_data, required=set(_COLUMNS))
+        for name, dtype in _COLUMNS.items():
+            arr = arrays[name]
+            ok = arr.dtype.kind == "U" if dtype.kind == "U" else arr.dtype == dtype
+            if not ok:
+                raise InvalidInputError(f"npz[{name}]", f"has dtype {arr.dtype}", allowed=str(dtype))
+        n = arrays["X"].shape[0] if arrays["X"].ndim == 2 else -1
+        for name, arr in arrays.items():
+            expected = (n, N_FEATURES) if name == "X" else (n,)
+            if arr.shape != expected:
+                raise InvalidInputError(f"npz[{name}]", f"has shape {arr.shape}", allowed=f"{expected} with n = len(X)")
+        meta = manifest.get("meta", {})
+        try:
+            dataset = cls(**arrays, meta=meta)
+        except InvalidInputError as exc:
+            where = "manifest.meta" if exc.field == "meta" else f"npz[{exc.field}]"
+            raise InvalidInputError(where, str(exc), allowed=exc.allowed) from None
+        if manifest.get("n_samples") != len(dataset):
+            raise InvalidInputError(
+                "manifest.n_samples", f"{manifest.get('n_samples')!r} disagrees with the npz", allowed=str(len(dataset))
+            )
+        return dataset
+
+    @classmethod
+    def concat(cls, datasets: Iterable[Dataset], *, meta: dict | None = None) -> Dataset:
+        """Rows of all ``datasets`` in order; ``meta`` defaults to ``{"concat_of": [each meta]}``."""
+        parts = list(datasets)
+        if not parts:
+            raise InvalidInputError("datasets", "is empty", allowed="at least one Dataset")
+        for i, d in enumerate(parts):
+            if not isinstance(d, Dataset):
+                raise InvalidInputError(f"datasets[{i}]", f"is a {type(d).__name__}", allowed="Dataset")
+        merged = {name: np.concatenate([getattr(d, name) for d in parts]) for name in _COLUMNS}
+        if meta is None:
+            meta = {"concat_of": [copy.deepcopy(d.meta) for d in parts]}
+        return cls(**merged, meta=meta)

@@ -1,0 +1,297 @@
+"""Kohonen LVQ network of the paper (Section 3.2), as MATLAB ``newlvq`` / ``learnlv1`` / ``trainr`` build it.
+
+A competitive layer ``W1`` (S1 prototypes × d features) and a fixed linear layer ``W2`` (S2 classes × S1,
+one 1 per column): the output is the class of the nearest prototype. Neurons are given to classes as
+``newlvq`` does, ``indices = [0, floor(cumsum(PC) · S1)]`` (class i owns neurons indices[i]..indices[i+1]−1),
+with PC the class shares of the targets unless given; for S1 = 30 and 18 equal shares, 6 classes get one
+neuron and 12 get two. Training is LVQ1 (eq. 1) for ``max_epochs`` epochs, each over a fresh random order
+of the samples (``trainr``), optionally followed by ``lvq2_epochs`` of textbook LVQ2.1.
+
+Units: the features are whatever ``X`` holds (here N and N·m, :data:`learning.features.FEATURE_NAMES`).
+With ``standardize=True`` the model works in the standardized space z = (x − mean_) / scale_, and
+``prototypes_`` are stored in that space.
+"""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from learning import lvq_kernels
+from learning.errors import InvalidInputError
+
+INITS: tuple[str, ...] = ("class_samples", "midpoint")
+#: ``class_samples`` init: a neuron starts at its class mean moved this fraction of the way toward one
+#: random sample of the class, so neurons sharing a class start apart but inside the class.
+INIT_SAMPLE_FRACTION = 0.5
+# Orders for this many samples × epochs are drawn at once, which bounds memory on big datasets.
+_ORDER_CHUNK = 2_000_000
+# Rows per block of batch recall (block × S1 × d temporaries).
+_PREDICT_CHUNK = 8192
+# Exact shares like k/18 make floor(cumsum · S1) land a hair below an integer without this tolerance.
+_SHARE_EPS = 1e-9
+
+
+def allocate_neurons(shares: np.ndarray, n_prototypes: int) -> np.ndarray:
+    """Neurons per class from class shares PC, as ``newlvq``: ``diff([0, floor(cumsum(PC) · S1)])``.
+
+    When a class's share is too small to reach one neuron, it takes one from the class holding the most
+    neurons above its exact share PC·S1 (lowest index on ties), repeated until every class has one; this
+    leaves the MATLAB layout untouched whenever it already gives each class a neuron.
+    Raises :class:`InvalidInputError` when ``n_prototypes`` is smaller than the number of classes.
+    """
+    pc = np.asarray(shares, dtype=np.float64)
+    n_classes = pc.size
+    if n_prototypes < n_classes:
+        raise InvalidInputError(
+            "n_prototypes", f"{n_prototypes} neurons cannot cover {n_classes} classes", allowed=f">= {n_classes}"
+        )
+    pc = pc / pc.sum()
+    cum = np.cumsum(pc)
+    cum[-1] = 1.0
+    indices = np.concatenate([[0], np.floor(cum * n_prototypes + _SHARE_EPS).astype(np.int64)])
+    counts = np.diff(indices)
+    exact = pc * n_prototypes
+    while np.any(counts == 0):
+        empty = np.flatnonzero(counts == 0)
+        taker = int(empty[np.argmax(pc[empty])])
+        surplus = np.where(counts >= 2, counts - exact, -np.inf)
+        donor = int(np.argmax(surplus))
+        counts[donor] -= 1
+        counts[taker] += 1
+    return counts
+
+
+class LVQClassifier(ClassifierMixin, BaseEstimator):
+    """LVQ1 network (paper eq. 1) with optional LVQ2.1 fine-tuning and feature standardization.
+
+    Parameters
+    ----------
+    n_prototypes : S1, competitive neurons (paper: 30).
+    learning_rate : λ of eq. (1), in (0, 1] (paper: 0.01).
+    max_epochs : LVQ1 epochs, each a fresh random order of all samples (MATLAB ``trainr`` default 100).
+    init : ``"class_samples"`` (default) starts each neuron at its class mean moved half-way toward a random
+        sample of that class; ``"midpoint"`` (MATLAB) starts all neurons at the centre of the input ranges.
+        Midpoint neurons are identical, so the first one wins every tie and the others start dead; it cost
+        ~10 accuracy points in the LVQ note's test and ~30 on the synthetic data of ``tests/learning``,
+        hence the class-sample default.
+    lvq2_epochs : textbook LVQ2.1 epochs run after LVQ1 (0 = none). Kohonen's rule, not MATLAB ``learnlv2``,
+        which also updates same-class pairs and degrades with epochs. Keep it short: on the benchmark's
+        stretched data 10 epochs gain ~1 point over LVQ1 alone, 30 epochs lose ~13.
+    lvq2_window : relative window w of LVQ2.1; a pair is updated when d1/d2 > (1 − w)/(1 + w).
+    standardize : fit per-feature mean_/scale_ on the training data and work on (x − mean_)/scale_.
+    class_shares : PC, one positive share per class in ``classes_`` order (normalised to sum 1); default the
+        class frequencies of ``y``.
+    random_state : None, int seed or ``numpy.random.Generator`` for the init and the epoch orders.
+
+    Attributes
+    ----------
+    classes_ (S2,), prototypes_ (S1, d) W1, prototype_classes_ (S1,) class of each neuron, W2_ (S2, S1) 0/1,
+    n_features_in_, n_iter_ (epochs run), mean_ / scale_ (d,) only when ``standardize``.
+    """
+
+    def __init__(
+        self,
+        n_prototypes=30,
+        learning_rate=0.01,
+        max_epochs=100,
+        init="class_samples",
+        lvq2_epochs=0,
+        lvq2_window=0.25,
+        standardize=False,
+        class_shares=None,
+        random_state=None,
+    ):
+        self.n_prototypes = n_prototypes
+        self.learning_rate = learning_rate
+        self.max_epochs = max_epochs
+        self.init = init
+        self.lvq2_epochs = lvq2_epochs
+        self.lvq2_window = lvq2_window
+        self.standardize = standardize
+        self.class_shares = class_shares
+        self.random_state = random_state
+
+    # -- parameters ---------------------------------------------------------------------------------
+    def _check_params(self) -> None:
+        def integer(name, low):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, Integral) or value < low:
+                raise InvalidInputError(name, f"{value!r} is invalid", allowed=f"integer >= {low}")
+
+        integer("n_prototypes", 1)
+        integer("max_epochs", 0)
+        integer("lvq2_epochs", 0)
+        lr = self.learning_rate
+        if isinstance(lr, bool) or not isinstance(lr, Real) or not 0.0 < lr <= 1.0:
+            raise InvalidInputError("learning_rate", f"{lr!r} is invalid", allowed="0 < learning_rate <= 1")
+        w = self.lvq2_window
+        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 < w < 1.0:
+            raise InvalidInputError("lvq2_window", f"{w!r} is invalid", allowed="0 < lvq2_window < 1")
+        if self.init not in INITS:
+            raise InvalidInputError("init", f"{self.init!r} is not an init", allowed=", ".join(INITS))
+        if not isinstance(self.standardize, (bool, np.bool_)):
+            raise InvalidInputError("standardize", f"{self.standardize!r} is not a bool", allowed="True, False")
+        rs = self.random_state
+        seed_ok = isinstance(rs, Integral) and not isinstance(rs, bool) and rs >= 0
+        if not (rs is None or isinstance(rs, np.random.Generator) or seed_ok):
+            raise InvalidInputError(
+                "random_state",
+                f"{rs!r} is invalid",
+                allowed="None, int >= 0 or numpy.random.Generator",
+            )
+
+    def _shares(self, counts: np.ndarray) -> np.ndarray:
+        if self.class_shares is None:
+            return counts / counts.sum()
+        try:
+            pc = np.asarray(self.class_shares, dtype=np.float64)
+        except (TypeError, ValueError):
+            pc = np.full(0, np.nan)
+        if pc.shape != counts.shape or not np.all(np.isfinite(pc)) or np.any(pc <= 0):
+            raise InvalidInputError(
+                "class_shares",
+                f"must be {counts.size} positive finite shares, got {self.class_shares!r}",
+                allowed="one share > 0 per class in classes_ order",
+            )
+        return pc / pc.sum()
+
+    # -- training -------------------------------------------------------------------------------------
+    def _initial_prototypes(self, Z, y_idx, proto_idx, rng) -> np.ndarray:
+        if self.init == "midpoint":
+            centre = 0.5 * (Z.min(axis=0) + Z.max(axis=0))
+            return np.tile(centre, (proto_idx.size, 1))
+        W = np.empty((proto_idx.size, Z.shape[1]), dtype=np.float64)
+        for c in np.unique(proto_idx):
+            members = Z[y_idx == c]
+            rows = np.flatnonzero(proto_idx == c)
+            picks = members[rng.integers(0, members.shape[0], size=rows.size)]
+            mean = members.mean(axis=0)
+            W[rows] = mean + INIT_SAMPLE_FRACTION * (picks - mean)
+        return W
+
+    @staticmethod
+    def _epoch_orders(rng, n_samples: int, n_epochs: int):
+        """Yield (e, n) blocks of per-epoch permutations of range(n_samples), ``n_epochs`` rows in all."""
+        per_block = max(1, _ORDER_CHUNK // max(n_samples, 1))
+        base = np.arange(n_samples, dtype=np.int64)
+        done = 0
+        while done < n_epochs:
+            rows = min(per_block, n_epochs - done)
+            yield rng.permuted(np.tile(base, (rows, 1)), axis=1)
+            done += rows
+
+    def fit(self, X, y):
+        """Fit W1 on (n, d) ``X`` and class labels ``y``; returns ``self``."""
+        self._check_params()
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
+        self.classes_, y_idx = np.unique(y, return_inverse=True)
+        y_idx = y_idx.astype(np.int64)
+        shares = self._shares(np.bincount(y_idx, minlength=self.classes_.size).astype(np.float64))
+        per_class = allocate_neurons(shares, self.n_prototypes)
+        proto_idx = np.repeat(np.arange(self.classes_.size, dtype=np.int64), per_class)
+        rng = np.random.default_rng(self.random_state)
+
+        if self.standardize:
+            self.mean_ = X.mean(axis=0)
+            scale = X.std(axis=0)
+            self.scale_ = np.where(scale > np.finfo(np.float64).tiny, scale, 1.0)
+            Z = (X - self.mean_) / self.scale_
+        else:
+            for name in ("mean_", "scale_"):
+                self.__dict__.pop(name, None)
+            Z = np.ascontiguousarray(X)
+
+        W = self._initial_prototypes(Z, y_idx, proto_idx, rng)
+        for orders in self._epoch_orders(rng, Z.shape[0], self.max_epochs):
+            lvq_kernels.lvq1_train(W, proto_idx, Z, y_idx, orders, float(self.learning_rate))
+        threshold = (1.0 - self.lvq2_window) / (1.0 + self.lvq2_window)
+        for orders in self._epoch_orders(rng, Z.shape[0], self.lvq2_epochs):
+            lvq_kernels.lvq21_train(W, proto_idx, Z, y_idx, orders, float(self.learning_rate), threshold)
+
+        self.prototypes_ = W
+        self.prototype_classes_ = self.classes_[proto_idx]
+        self.W2_ = one_hot_layer(proto_idx, self.classes_.size)
+        self.n_iter_ = int(self.max_epochs + self.lvq2_epochs)
+        return self
+
+    # -- recall ----------------------------------------------------------------------------------------
+    def _transform(self, X) -> np.ndarray:
+        if getattr(self, "mean_", None) is not None:
+            return (X - self.mean_) / self.scale_
+        return X
+
+    def _class_distances(self, X) -> np.ndarray:
+        """(n, S2) Euclidean distance from each sample to the nearest prototype of each class."""
+        check_is_fitted(self, ("prototypes_", "W2_"))
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        Z = self._transform(X)
+        W = self.prototypes_
+        owner = self.W2_.astype(bool)
+        out = np.empty((Z.shape[0], owner.shape[0]), dtype=np.float64)
+        # Differences, not the |x|² − 2x·w + |w|² expansion, which cancels badly for large forces and would
+        # then disagree with predict_one on near ties.
+        for start in range(0, Z.shape[0], _PREDICT_CHUNK):
+            block = Z[start : start + _PREDICT_CHUNK, None, :] - W[None, :, :]
+            sq = np.einsum("nsd,nsd->ns", block, block)
+            for c in range(owner.shape[0]):
+                out[start : start + _PREDICT_CHUNK, c] = sq[:, owner[c]].min(axis=1)
+        return np.sqrt(out)
+
+    def decision_function(self, X) -> np.ndarray:
+        """Distance scores: (n, S2) ``−d_class`` for S2 > 2; for two classes (n,) ``d_0 − d_1``, > 0 → classes_[1].
+
+        ``d_class`` is the Euclidean distance to the class's nearest prototype, so argmax agrees with predict.
+        """
+        d = self._class_distances(X)
+        if d.shape[1] == 2:
+            return d[:, 0] - d[:, 1]
+        return -d
+
+    def predict(self, X) -> np.ndarray:
+        """Class of the nearest prototype for each row of (n, d) ``X`` (ties to the lower class)."""
+        d = self._class_distances(X)
+        return self.classes_[np.argmin(d, axis=1)]
+
+    def predict_one(self, x):
+        """Class of one (d,) feature vector, for the control loop: no scikit-learn validation (< 10 µs).
+
+        Accepts a float64 (d,) array fast, anything array-like more slowly. Raises
+        :class:`InvalidInputError` on a wrong shape or a non-finite value.
+        """
+        recall = self.__dict__.get("_recall")
+        if recall is None or recall[0] is not self.__dict__.get("prototypes_"):
+            recall = self._build_recall()
+        W, mean, scale, labels = recall
+        if type(x) is not np.ndarray or x.dtype != np.float64:
+            x = np.asarray(x, dtype=np.float64)
+        if x.shape != (W.shape[1],):
+            raise InvalidInputError("x", f"must have shape ({W.shape[1]},), got {x.shape}")
+        i = lvq_kernels.nearest_one(W, x, mean, scale)
+        if i < 0:
+            raise InvalidInputError("x", "is not finite", allowed="finite feature values")
+        return labels[i]
+
+    def _build_recall(self):
+        check_is_fitted(self, ("prototypes_", "prototype_classes_"))
+        W = self.prototypes_
+        d = W.shape[1]
+        mean = getattr(self, "mean_", None)
+        scale = getattr(self, "scale_", None)
+        mean = np.zeros(d) if mean is None else np.ascontiguousarray(mean, dtype=np.float64)
+        scale = np.ones(d) if scale is None else np.ascontiguousarray(scale, dtype=np.float64)
+        recall = (W, mean, scale, self.prototype_classes_.tolist())
+        self.__dict__["_recall"] = recall
+        return recall
+
+
+def one_hot_layer(proto_idx: np.ndarray, n_classes: int) -> np.ndarray:
+    """W2 (S2, S1): ``W2[c, i] = 1`` when neuron i belongs to class index c."""
+    W2 = np.zeros((n_classes, proto_idx.size), dtype=np.float64)
+    W2[proto_idx, np.arange(proto_idx.size)] = 1.0
+    return W2

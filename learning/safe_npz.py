@@ -1,0 +1,169 @@
+"""Safe ``.npz`` + JSON manifest files: atomic writes and no-pickle, size-checked reads.
+
+Shared by :mod:`learning.dataset` and :mod:`learning.model_file`. Reading never unpickles: each member's
+``.npy`` header is parsed first and object dtypes, oversized shapes and unknown members are refused
+before any data is read, so an upload cannot execute code or allocate without bound.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from learning.errors import InvalidInputError
+
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def file_pair(path: str | os.PathLike) -> tuple[Path, Path]:
+    """``(base.npz, base.json)`` for ``base``, ``base.npz`` or ``base.json``."""
+    p = Path(path)
+    if p.suffix in (".npz", ".json"):
+        p = p.with_suffix("")
+    return p.with_name(p.name + ".npz"), p.with_name(p.name + ".json")
+
+
+def sha256_hex(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temp file in ``path``'s directory, fsync it, then ``os.replace`` it onto ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """Uncompressed ``.npz`` bytes of ``arrays`` (refuses object arrays, which would need pickle)."""
+    for name, arr in arrays.items():
+        if np.asarray(arr).dtype.hasobject:
+            raise InvalidInputError(
+                name,
+                "object arrays cannot be stored without pickle",
+                allowed="numeric, bool or str arrays",
+            )
+    buf = io.BytesIO()
+    np.savez(buf, allow_pickle=False, **arrays)
+    return buf.getvalue()
+
+
+def write_pair(path: str | os.PathLike, arrays: dict[str, np.ndarray], manifest: dict) -> tuple[Path, Path]:
+    """Write ``base.npz`` then ``base.json`` atomically; the manifest gains ``npz_file`` and ``npz_sha256``.
+
+    The npz goes first so a reader that finds a manifest always finds the data it describes; a crash
+    between the two leaves the old manifest, whose checksum then refuses the new npz.
+    """
+    npz_path, json_path = file_pair(path)
+    data = npz_bytes(arrays)
+    manifest = dict(manifest, npz_file=npz_path.name, npz_sha256=sha256_hex(data))
+    text = json.dumps(manifest, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    atomic_write_bytes(npz_path, data)
+    atomic_write_bytes(json_path, text.encode("utf-8"))
+    return npz_path, json_path
+
+
+def read_pair(path: str | os.PathLike) -> tuple[bytes, str]:
+    """Raw ``(npz bytes, manifest text)`` of the pair at ``path``; missing files raise :class:`InvalidInputError`."""
+    npz_path, json_path = file_pair(path)
+    for field, p in (("manifest", json_path), ("npz", npz_path)):
+        if not p.is_file():
+            raise InvalidInputError(field, f"file {p} does not exist", allowed="an existing .npz + .json pair")
+    return npz_path.read_bytes(), json_path.read_text(encoding="utf-8")
+
+
+def parse_manifest(text: str | bytes, *, kind: str, versions: tuple[int, ...]) -> dict:
+    """Parse a manifest and check its ``format`` and ``format_version``."""
+    try:
+        manifest = json.loads(text)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InvalidInputError("manifest", f"is not valid JSON ({exc})") from None
+    if not isinstance(manifest, dict):
+        raise InvalidInputError("manifest", "must be a JSON object")
+    if manifest.get("format") != kind:
+        raise InvalidInputError("manifest.format", f"{manifest.get('format')!r} is not {kind!r}", allowed=kind)
+    version = manifest.get("format_version")
+    if isinstance(version, bool) or version not in versions:
+        raise InvalidInputError(
+            "manifest.format_version", f"{version!r} is not supported", allowed=", ".join(map(str, versions))
+        )
+    return manifest
+
+
+def check_checksum(data: bytes, manifest: dict) -> None:
+    """Refuse ``data`` unless its sha256 equals the manifest's ``npz_sha256``."""
+    expected = manifest.get("npz_sha256")
+    if not isinstance(expected, str):
+        raise InvalidInputError("manifest.npz_sha256", "is missing", allowed="64 hex digits")
+    actual = sha256_hex(data)
+    if actual != expected.lower():
+        raise InvalidInputError("npz", f"sha256 {actual} does not match the manifest's {expected}")
+
+
+def read_npz(
+    data: bytes, *, required: set[str], optional: set[str] = frozenset(), max_elements: int = 50_000_000
+) -> dict[str, np.ndarray]:
+    """Arrays of an uncompressed or deflated ``.npz`` without pickle, checking members before reading.
+
+    Raises :class:`InvalidInputError` naming the entry for a bad archive, an unknown, missing, object
+    or oversized member, or a truncated array.
+    """
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+        names = archive.namelist()
+    except (zipfile.BadZipFile, ValueError, OSError) as exc:
+        raise InvalidInputError("npz", f"is not a zip archive ({exc})") from None
+    entries: dict[str, str] = {}
+    for member in names:
+        entry = member[:-4] if member.endswith(".npy") else member
+        if entry not in required and entry not in optional:
+            raise InvalidInputError(
+                f"npz[{entry}]",
+                "is not an expected entry",
+                allowed=", ".join(sorted(required | optional)),
+            )
+        if entry in entries:
+            raise InvalidInputError(f"npz[{entry}]", "appears twice")
+        entries[entry] = member
+    missing = sorted(required - entries.keys())
+    if missing:
+        raise InvalidInputError(f"npz[{missing[0]}]", "is missing")
+    arrays: dict[str, np.ndarray] = {}
+    for entry, member in entries.items():
+        field = f"npz[{entry}]"
+        try:
+            with archive.open(member) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version not in _HEADER_READERS:
+                    raise InvalidInputError(field, f".npy format {version} is not supported", allowed="1.0, 2.0")
+                shape, _fortran, dtype = _HEADER_READERS[version](fh)
+                if dtype.hasobject:
+                    raise InvalidInputError(
+                        field,
+                        "holds Python objects (would need pickle)",
+                        allowed="numeric, bool or str",
+                    )
+                if int(np.prod(shape, dtype=np.int64)) > max_elements:
+                    raise InvalidInputError(field, f"shape {shape} is too large", allowed=f"<= {max_elements} elements")
+            with archive.open(member) as fh:
+                arrays[entry] = np.lib.format.read_array(fh, allow_pickle=False)
+        except InvalidInputError:
+            raise
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError, TypeError, RuntimeError) as exc:
+            raise InvalidInputError(field, f"cannot be read ({exc})") from None
+    return arrays

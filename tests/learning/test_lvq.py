@@ -1,0 +1,279 @@
+"""LVQClassifier: scikit-learn conformance, newlvq neuron allocation, LVQ1/LVQ2.1 rules, compiled vs numpy."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from learning import LVQClassifier, lvq_kernels
+from learning.classes import MOTIONS
+from learning.errors import InvalidInputError
+from learning.lvq import allocate_neurons
+
+
+@parametrize_with_checks([LVQClassifier()])
+def test_sklearn_conventions(estimator, check):
+    check(estimator)
+
+
+def paper_like(n_per_class=60, seed=0, noise=0.7):
+    """Small synthetic 18-class set with class-dependent wrench directions (N, N·m)."""
+    rng = np.random.default_rng(seed)
+    m = MOTIONS.astype(float)
+    dx, dz, dphi = m[:, 0], m[:, 1], m[:, 2]
+    centres = np.stack([4 * dx, -8 - 1.5 * abs(dx) - 1.5 * abs(dz), 4 * dz, 2 * dz + 2.5 * dphi, 2 * dx - 1.5 * dphi], 1)
+    y = np.repeat(np.arange(1, 19), n_per_class)
+    X = centres[y - 1] * rng.lognormal(0, 0.2, (y.size, 1)) + rng.normal(0, noise, (y.size, 5))
+    return X, y
+
+
+# -- neuron allocation (newlvq) -------------------------------------------------------------------------
+def test_thirty_neurons_over_18_equal_classes_follow_newlvq():
+    counts = allocate_neurons(np.full(18, 1 / 18), 30)
+    indices = np.array([k * 30 // 18 for k in range(19)])  # exact floor(cumsum(PC)·S1)
+    assert counts.tolist() == np.diff(indices).tolist()
+    assert (counts == 1).sum() == 6 and (counts == 2).sum() == 12
+
+
+@given(st.lists(st.integers(1, 50), min_size=1, max_size=18), st.integers(1, 60))
+def test_allocation_is_newlvq_whenever_that_gives_every_class_a_neuron(weights, extra):
+    w = np.array(weights)
+    s1 = len(weights) + extra
+    counts = allocate_neurons(w / w.sum(), s1)
+    assert counts.sum() == s1 and counts.min() >= 1
+    exact = np.diff(np.concatenate([[0], np.cumsum(w) * s1 // w.sum()]))
+    if exact.min() >= 1:
+        assert counts.tolist() == exact.tolist()
+
+
+def test_allocation_repairs_a_class_that_rounds_to_zero():
+    # newlvq gives [0, 3]; the starved class takes one neuron from the richest class.
+    assert allocate_neurons(np.array([0.01, 0.99]), 3).tolist() == [1, 2]
+    assert allocate_neurons(np.array([0.02, 0.02, 0.96]), 4).tolist() == [1, 1, 2]
+
+
+def test_fewer_neurons_than_classes_is_refused():
+    with pytest.raises(InvalidInputError) as info:
+        allocate_neurons(np.full(18, 1 / 18), 12)
+    assert info.value.field == "n_prototypes"
+
+
+def test_fitted_layers_match_the_allocation():
+    X, y = paper_like(20)
+    model = LVQClassifier(random_state=0, max_epochs=2).fit(X, y)
+    assert model.prototypes_.shape == (30, 5) and model.W2_.shape == (18, 30)
+    assert np.all(model.W2_.sum(axis=0) == 1) and set(np.unique(model.W2_)) == {0.0, 1.0}
+    assert model.prototype_classes_.tolist() == np.repeat(np.arange(1, 19), allocate_neurons(np.full(18, 1 / 18), 30)).tolist()
+    assert np.array_equal(model.classes_[np.argmax(model.W2_, axis=0)], model.prototype_classes_)
+
+
+def test_class_shares_override_the_target_frequencies():
+    X, y = paper_like(10)
+    shares = np.ones(18)
+    shares[0] = 13.0  # class 1 gets 13/30 of the neurons
+    model = LVQClassifier(class_shares=shares, max_epochs=0, random_state=0).fit(X, y)
+    assert (model.prototype_classes_ == 1).sum() == 13
+    with pytest.raises(InvalidInputError) as info:
+        LVQClassifier(class_shares=np.ones(3)).fit(X, y)
+    assert info.value.field == "class_shares"
+
+
+# -- the learning rules ----------------------------------------------------------------------------------
+finite = st.floats(-10, 10, allow_nan=False)
+RULES = [("compiled", lvq_kernels.lvq1_train), ("reference", lvq_kernels.lvq1_reference)]
+
+
+@pytest.mark.parametrize("name, rule", RULES)
+@settings(max_examples=60, deadline=None)
+@given(
+    W=arrays(np.float64, (4, 3), elements=finite),
+    p=arrays(np.float64, (3,), elements=finite),
+    label=st.integers(0, 1),
+    lr=st.floats(0.001, 0.5),
+)
+def test_lvq1_moves_only_the_winner_by_lr_times_p_minus_w(name, rule, W, p, label, lr):
+    proto_label = np.array([0, 0, 1, 1])
+    d = ((W - p) ** 2).sum(axis=1)
+    assume(np.sum(d == d.min()) == 1)
+    winner = int(np.argmin(d))
+    before = W.copy()
+    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr)
+    sign = 1.0 if proto_label[winner] == label else -1.0
+    expected = before.copy()
+    expected[winner] = before[winner] + (sign * lr) * (p - before[winner])
+    assert np.array_equal(W, expected)
+    # Toward the sample by a factor (1 − lr) when right, away by (1 + lr) when wrong.
+    np.testing.assert_allclose(
+        np.linalg.norm(p - W[winner]), (1 - sign * lr) * np.linalg.norm(p - before[winner]), rtol=1e-9, atol=1e-9
+    )
+
+
+@pytest.mark.parametrize("rule", [lvq_kernels.lvq21_train, lvq_kernels.lvq21_reference])
+def test_lvq21_updates_only_mixed_pairs_inside_the_window(rule):
+    lr, threshold = 0.1, (1 - 0.25) / (1 + 0.25)
+    W0 = np.array([[0.0, 0.0], [1.0, 0.0], [10.0, 10.0]])
+    p = np.array([[0.45, 0.0]])  # d1/d2 = 0.45/0.55 > 0.6: inside the window
+    W = W0.copy()
+    rule(W, np.array([0, 1, 2]), p, np.array([0]), np.zeros((1, 1), np.int64), lr, threshold)
+    assert np.array_equal(W[0], W0[0] + lr * (p[0] - W0[0]))  # right class: toward
+    assert np.array_equal(W[1], W0[1] - lr * (p[0] - W0[1]))  # wrong class: away
+    assert np.array_equal(W[2], W0[2])
+    for proto_label, y, sample in (
+        ([0, 0, 2], [0], p),  # same class pair: textbook LVQ2.1 leaves it (MATLAB's learnlv2 would not)
+        ([0, 1, 2], [2], p),  # neither of the two is right
+        ([0, 1, 2], [0], np.array([[0.1, 0.0]])),  # d1/d2 = 0.11 outside the window
+    ):
+        W = W0.copy()
+        rule(W, np.array(proto_label), sample, np.array(y), np.zeros((1, 1), np.int64), lr, threshold)
+        assert np.array_equal(W, W0)
+
+
+@pytest.mark.parametrize("lvq2", [False, True])
+def test_compiled_kernels_agree_with_the_numpy_reference(lvq2):
+    X, y = paper_like(15, seed=3)
+    y_idx = y - 1
+    rng = np.random.default_rng(1)
+    proto_label = np.repeat(np.arange(18), allocate_neurons(np.full(18, 1 / 18), 30))
+    W0 = X[rng.integers(0, len(X), 30)].copy()
+    orders = rng.permuted(np.tile(np.arange(len(X)), (3, 1)), axis=1)
+    Wc, Wr = W0.copy(), W0.copy()
+    if lvq2:
+        lvq_kernels.lvq21_train(Wc, proto_label, X, y_idx, orders, 0.01, 0.6)
+        lvq_kernels.lvq21_reference(Wr, proto_label, X, y_idx, orders, 0.01, 0.6)
+    else:
+        lvq_kernels.lvq1_train(Wc, proto_label, X, y_idx, orders, 0.01)
+        lvq_kernels.lvq1_reference(Wr, proto_label, X, y_idx, orders, 0.01)
+    assert not np.array_equal(Wc, W0)
+    np.testing.assert_allclose(Wc, Wr, rtol=0, atol=1e-12)
+
+
+def test_nearest_one_kernel_matches_argmin_and_flags_non_finite():
+    rng = np.random.default_rng(0)
+    W = rng.normal(size=(30, 5))
+    mean, scale = rng.normal(size=5), rng.uniform(0.5, 2, 5)
+    for x in rng.normal(size=(50, 5)):
+        assert lvq_kernels.nearest_one(W, x, mean, scale) == np.argmin((((x - mean) / scale - W) ** 2).sum(1))
+    assert lvq_kernels.nearest_one(W, np.full(5, np.nan), mean, scale) == -1
+
+
+# -- the estimator -----------------------------------------------------------------------------------------
+def test_learns_paper_like_data_and_class_samples_beats_midpoint():
+    X, y = paper_like(60, seed=0)
+    Xt, yt = paper_like(60, seed=1)
+    ours = LVQClassifier(random_state=0).fit(X, y).score(Xt, yt)
+    midpoint = LVQClassifier(init="midpoint", random_state=0).fit(X, y).score(Xt, yt)
+    assert ours >= 0.88
+    assert ours > midpoint + 0.05
+
+
+def test_inits_before_training():
+    X, y = paper_like(20)
+    mid = LVQClassifier(init="midpoint", max_epochs=0).fit(X, y).prototypes_
+    assert np.allclose(mid, 0.5 * (X.min(0) + X.max(0)))
+    model = LVQClassifier(max_epochs=0, random_state=0).fit(X, y)
+    for w, c in zip(model.prototypes_, model.prototype_classes_):
+        members = X[y == c]
+        assert np.all(w >= members.min(0)) and np.all(w <= members.max(0))  # inside its class's box
+
+
+def test_same_seed_same_model_and_generator_accepted():
+    X, y = paper_like(10)
+    a = LVQClassifier(random_state=5, max_epochs=5).fit(X, y).prototypes_
+    b = LVQClassifier(random_state=5, max_epochs=5).fit(X, y).prototypes_
+    c = LVQClassifier(random_state=6, max_epochs=5).fit(X, y).prototypes_
+    g = LVQClassifier(random_state=np.random.default_rng(5), max_epochs=5).fit(X, y).prototypes_
+    assert np.array_equal(a, b) and not np.array_equal(a, c) and np.array_equal(a, g)
+
+
+@settings(max_examples=15, deadline=None)
+@given(shift=arrays(np.float64, (5,), elements=st.floats(-50, 50)), k=st.floats(0.1, 10))
+def test_training_commutes_with_translation_and_scaling(shift, k):
+    X, y = paper_like(8)
+    base = LVQClassifier(random_state=0, max_epochs=3).fit(X, y)
+    moved = LVQClassifier(random_state=0, max_epochs=3).fit(k * X + shift, y)
+    np.testing.assert_allclose(moved.prototypes_, k * base.prototypes_ + shift, rtol=1e-7, atol=1e-6 * (1 + k))
+
+
+def test_feature_order_does_not_matter():
+    X, y = paper_like(8)
+    perm = np.array([3, 0, 4, 1, 2])
+    base = LVQClassifier(random_state=0, max_epochs=3).fit(X, y)
+    permuted = LVQClassifier(random_state=0, max_epochs=3).fit(X[:, perm], y)
+    np.testing.assert_allclose(permuted.prototypes_, base.prototypes_[:, perm], atol=1e-10)
+
+
+def test_standardize_stores_the_training_statistics_and_removes_units():
+    X, y = paper_like(20)
+    model = LVQClassifier(standardize=True, random_state=0, max_epochs=5).fit(X, y)
+    np.testing.assert_allclose(model.mean_, X.mean(0))
+    np.testing.assert_allclose(model.scale_, X.std(0))
+    units = np.array([1.0, 1.0, 1.0, 1000.0, 1000.0])  # N·m -> N·mm changes nothing after standardizing
+    other = LVQClassifier(standardize=True, random_state=0, max_epochs=5).fit(X * units, y)
+    np.testing.assert_allclose(other.prototypes_, model.prototypes_, atol=1e-9)
+    assert np.array_equal(other.predict(X * units), model.predict(X))
+    assert not hasattr(LVQClassifier(max_epochs=1).fit(X, y), "mean_")
+
+
+def test_lvq21_fine_tuning_changes_the_prototypes():
+    X, y = paper_like(20)
+    a = LVQClassifier(random_state=0, max_epochs=10).fit(X, y)
+    b = LVQClassifier(random_state=0, max_epochs=10, lvq2_epochs=2).fit(X, y)
+    assert not np.allclose(a.prototypes_, b.prototypes_)
+    assert b.n_iter_ == 12
+
+
+@pytest.mark.parametrize("standardize", [False, True])
+def test_predict_one_agrees_with_predict_and_decision_function(standardize):
+    X, y = paper_like(20)
+    model = LVQClassifier(random_state=0, standardize=standardize, max_epochs=10).fit(X, y)
+    batch = model.predict(X)
+    assert [model.predict_one(x) for x in X] == batch.tolist()
+    assert isinstance(model.predict_one(X[0]), int)
+    assert model.predict_one(X[0].tolist()) == batch[0]
+    assert np.array_equal(model.classes_[np.argmax(model.decision_function(X), axis=1)], batch)
+
+
+def test_predict_one_errors():
+    X, y = paper_like(5)
+    with pytest.raises(NotFittedError):
+        LVQClassifier().predict_one(X[0])
+    model = LVQClassifier(max_epochs=1).fit(X, y)
+    with pytest.raises(InvalidInputError, match="shape"):
+        model.predict_one(np.zeros(4))
+    with pytest.raises(InvalidInputError, match="finite"):
+        model.predict_one(np.array([np.nan, 0, 0, 0, 0]))
+    refit = model.fit(X[::-1], y[::-1])  # a refit must not keep the old prototypes for predict_one
+    assert [refit.predict_one(x) for x in X] == refit.predict(X).tolist()
+
+
+def test_binary_decision_function_sign():
+    X = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0]])
+    model = LVQClassifier(n_prototypes=2, max_epochs=5, random_state=0).fit(X, [3, 3, 8, 8])
+    score = model.decision_function(X)
+    assert score.shape == (4,) and np.all((score > 0) == (model.predict(X) == 8))
+
+
+@pytest.mark.parametrize(
+    "params, field",
+    [
+        ({"n_prototypes": 0}, "n_prototypes"),
+        ({"learning_rate": 0.0}, "learning_rate"),
+        ({"learning_rate": 1.5}, "learning_rate"),
+        ({"max_epochs": -1}, "max_epochs"),
+        ({"max_epochs": 2.5}, "max_epochs"),
+        ({"init": "random"}, "init"),
+        ({"lvq2_epochs": -2}, "lvq2_epochs"),
+        ({"lvq2_window": 1.0}, "lvq2_window"),
+        ({"standardize": "yes"}, "standardize"),
+        ({"random_state": -3}, "random_state"),
+        ({"n_prototypes": 10}, "n_prototypes"),
+    ],
+)
+def test_bad_parameters_name_the_field(params, field):
+    X, y = paper_like(3)
+    with pytest.raises(InvalidInputError) as info:
+        LVQClassifier(**params).fit(X, y)
+    assert info.value.field == field
