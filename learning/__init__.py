@@ -1,4 +1,4 @@
-"""Contact-state learning for the live-line cell: class codec, feature windows, datasets, LVQ, metrics.
+"""Contact-state learning for the live-line cell: class codec, feature windows, datasets, LVQ, fuzzy virtual data, metrics.
 
 Pure core (numpy, scikit-learn base classes, numba); never imports ``sim``, ``server`` or ``web``.
 """
@@ -6,6 +6,15 @@ Pure core (numpy, scikit-learn base classes, numba); never imports ``sim``, ``se
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, Motion, class_of, motion_of, validate_labels
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError, LearningError
+from learning.fuzzy import (
+    RATIO_NAMES,
+    FuzzyRuleBase,
+    calibrate_scale,
+    force_scale,
+    generate_virtual,
+    plot_membership_functions,
+    wrench_ratios,
+)
 from learning.features import FEATURE_NAMES, StreamingWindow, select_features, window_bounds, window_features
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, confusion_matrix, per_class_recall, plot_confusion
@@ -17,22 +26,29 @@ __all__ = [
     "MOTIONS",
     "N_CLASSES",
     "Dataset",
+    "FuzzyRuleBase",
+    "RATIO_NAMES",
     "InvalidInputError",
     "LVQClassifier",
     "LearningError",
     "Motion",
     "StreamingWindow",
     "accuracy",
+    "calibrate_scale",
     "class_of",
     "confusion_matrix",
+    "force_scale",
+    "generate_virtual",
     "load_model",
     "load_model_bytes",
     "motion_of",
     "per_class_recall",
     "plot_confusion",
+    "plot_membership_functions",
     "save_model",
     "select_features",
     "validate_labels",
     "window_bounds",
     "window_features",
+    "wrench_ratios",
 ]
