@@ -69,9 +69,9 @@ class InitialCondition:
 
 #: The paper's three initial conditions (Fig. 9), as reproduced in this cell.
 PAPER_CONDITIONS: dict[int, InitialCondition] = {
-    1: InitialCondition(x_offset_mm=3.0, z_offset_mm=0.0, sleeve_roll_deg=0.0),
-    2: InitialCondition(x_offset_mm=0.0, z_offset_mm=0.0, sleeve_roll_deg=4.0),
-    3: InitialCondition(x_offset_mm=-2.5, z_offset_mm=1.5, sleeve_roll_deg=-3.0),
+    1: InitialCondition(x_offset_mm=4.0, z_offset_mm=0.0, sleeve_roll_deg=0.0),
+    2: InitialCondition(x_offset_mm=0.0, z_offset_mm=0.0, sleeve_roll_deg=5.0),
+    3: InitialCondition(x_offset_mm=-3.0, z_offset_mm=2.0, sleeve_roll_deg=-3.0),
 }
 
 

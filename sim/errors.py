@@ -26,6 +26,3 @@ class InvalidParameterError(SimError, ValueError):
             text += f" (allowed: {allowed})"
         super().__init__(text)
 
-
-class SimulationDivergedError(SimError, RuntimeError):
-    """The physics produced NaN/Inf or an instability warning; the episode cannot continue."""

@@ -1,0 +1,159 @@
+"""Wrist force/torque sensor of the line arm (paper: Nitta USF-4520A-150 read by a 12-bit A/D board).
+
+Signal chain per 1 ms sample, all in the sensor frame, which is the paper frame at the nominal pose
+(y = insertion axis, x lateral, z up; origin at the line clamp):
+
+1. true wrench (:func:`clamp_wrench`): what the line transmits to the gripper through the clamp, i.e.
+   the constraint forces of the two clamp equalities, with the moment about the clamp point, rotated into
+   the sensor frame. (MuJoCo's ``force``/``torque`` sensors are built from ``cfrc_ext``, which in MuJoCo
+   4.0.1 does not include flex contacts or flex equalities, so the sensor reads the constraint solution
+   directly.) After taring away the line's weight this is the wrench the sleeve exerts on the line
+   (plus the line's small inertial and changing-support terms, as on the real sensor). The tip lies at
+   r = (0, −L, 0) from the clamp, so a wall pushing the tip towards −x gives Fx < 0 and
+   Mz = (r × F)_z = L·Fx < 0; pushing it down gives Fz < 0 and Mx = −L·Fz > 0;
+2. additive Gaussian noise (strain-gauge amplifier noise), σ per channel;
+3. first-order low-pass (anti-alias filter) at ``cutoff_hz``;
+4. 12-bit A/D over ±``force_range_N`` / ±``moment_range_Nm`` (values beyond the range clip);
+5. tare: the mean reading over the end of the settling period is subtracted (removes the weight of the
+   gripper and the line, as zeroing a real sensor does).
+
+Noise is drawn from a :class:`numpy.random.Generator` in blocks so the per-step cost stays small.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+#: Samples of noise drawn at a time.
+_NOISE_BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class FTSensorConfig:
+    """Parameters of the wrist F/T sensor.
+
+    Attributes:
+        force_range_N: full scale of each force channel, ±N.
+        moment_range_Nm: full scale of each moment channel, ±N·m.
+        adc_bits: A/D resolution, bits (paper: 12).
+        force_noise_N: noise standard deviation of each force channel, N.
+        moment_noise_Nm: noise standard deviation of each moment channel, N·m.
+        cutoff_hz: low-pass cutoff, Hz.
+    """
+
+    force_range_N: float = 150.0
+    moment_range_Nm: float = 15.0
+    adc_bits: int = 12
+    force_noise_N: float = 0.05
+    moment_noise_Nm: float = 0.004
+    cutoff_hz: float = 30.0
+
+    def lsb(self) -> np.ndarray:
+        """Quantisation step of each channel (Fx, Fy, Fz [N], Mx, My, Mz [N·m]), shape (6,)."""
+        levels = 2**self.adc_bits
+        f, m = 2 * self.force_range_N / levels, 2 * self.moment_range_Nm / levels
+        return np.array([f, f, f, m, m, m])
+
+    def full_scale(self) -> np.ndarray:
+        return np.array([self.force_range_N] * 3 + [self.moment_range_Nm] * 3)
+
+
+def clamp_constraint_rows(model: mujoco.MjModel, data: mujoco.MjData, names: tuple[str, str]) -> np.ndarray:
+    """``efc`` rows (2, 3) of the two clamp ``connect`` equalities, after a forward pass on ``data``.
+
+    Equality rows come first in MuJoCo's constraint list and are always active, so they do not move.
+    """
+    rows = []
+    for name in names:
+        eq = model.equality(name).id
+        hit = np.flatnonzero((data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+                             & (data.efc_id[:data.nefc] == eq))
+        rows.append(hit[:3])
+    return np.array(rows)
+
+
+def clamp_wrench(data: mujoco.MjData, rows: np.ndarray, point0: np.ndarray, point1: np.ndarray,
+                 frame: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """Wrench (6,) the line exerts on the gripper at the clamp, about clamp point 0, in ``frame``.
+
+    ``rows`` (2, 3) are the efc rows of the two clamp connects (world-frame forces on the line vertex),
+    ``point0``/``point1`` (3,) the world positions of the two clamped vertices, ``frame`` the sensor's
+    3x3 world-from-sensor rotation (rows as in ``site_xmat``); ``scratch`` is a (6,) work buffer.
+    """
+    # Constraint forces act on the line vertices; the line pushes the gripper with the opposite.
+    f0x, f0y, f0z, f1x, f1y, f1z = (-data.efc_force[rows]).ravel().tolist()
+    x0, y0, z0 = point0.tolist()
+    x1, y1, z1 = point1.tolist()
+    rx, ry, rz = x1 - x0, y1 - y0, z1 - z0
+    world = scratch  # world-frame force and moment, rotated into the sensor frame below
+    world[:] = (f0x + f1x, f0y + f1y, f0z + f1z, ry * f1z - rz * f1y, rz * f1x - rx * f1z, rx * f1y - ry * f1x)
+    np.dot(world[:3], frame, out=out[:3])
+    np.dot(world[3:], frame, out=out[3:])
+    return out
+
+
+class FTSensor:
+    """Stateful sensor model: feed the true wrench every step, read the processed wrench.
+
+    ``timestep_s`` is the sample period, s; ``rng`` supplies the noise.
+    """
+
+    def __init__(self, config: FTSensorConfig, timestep_s: float, rng: np.random.Generator) -> None:
+        self.config = config
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * timestep_s)
+        self._lsb = config.lsb()
+        self._top = config.full_scale()
+        self._bottom = -self._top
+        self._sigma = np.array([config.force_noise_N] * 3 + [config.moment_noise_Nm] * 3)
+        self._rng = rng
+        self._noise = np.zeros((_NOISE_BLOCK, 6))
+        self._next = _NOISE_BLOCK
+        self._filtered = np.zeros(6)
+        self._reading = np.zeros(6)
+        self._tare = np.zeros(6)
+        self._tare_sum = np.zeros(6)
+        self._tare_count = 0
+        self.output = np.zeros(6)
+
+    def reset(self, rng: np.random.Generator, true_wrench: np.ndarray) -> None:
+        """Start from the filter at rest on ``true_wrench`` (6,) with no tare."""
+        self._rng = rng
+        self._next = _NOISE_BLOCK
+        self._filtered[:] = true_wrench
+        self._tare[:] = 0.0
+        self._tare_sum[:] = 0.0
+        self._tare_count = 0
+        self.output[:] = 0.0
+
+    def update(self, true_wrench: np.ndarray) -> np.ndarray:
+        """Process one sample of the true wrench (6,); returns the tared reading (a view, do not keep)."""
+        if self._next == _NOISE_BLOCK:
+            self._rng.standard_normal(out=self._noise)
+            self._noise *= self._sigma
+            self._next = 0
+        noisy = self._reading
+        np.add(true_wrench, self._noise[self._next], out=noisy)
+        self._next += 1
+        self._filtered += self._alpha * (noisy - self._filtered)
+        np.divide(self._filtered, self._lsb, out=noisy)
+        np.rint(noisy, out=noisy)
+        noisy *= self._lsb
+        np.minimum(noisy, self._top, out=noisy)
+        np.maximum(noisy, self._bottom, out=noisy)
+        np.subtract(noisy, self._tare, out=self.output)
+        return self.output
+
+    def accumulate_tare(self) -> None:
+        """Add the current raw reading to the tare average (call during settling)."""
+        self._tare_sum += self._reading
+        self._tare_count += 1
+
+    def apply_tare(self) -> None:
+        """Zero the sensor on the accumulated average; later readings are relative to it."""
+        if self._tare_count:
+            self._tare[:] = self._tare_sum / self._tare_count
+        self.output[:] = self._reading - self._tare

@@ -1,0 +1,65 @@
+"""Wrist F/T sensor model: tare, noise, 12-bit A/D over the stated range, low-pass, determinism."""
+
+import math
+
+import numpy as np
+
+from sim.ft_sensor import FTSensor, FTSensorConfig
+
+
+def _run(config, wrench, steps, seed=0, tare_steps=200):
+    sensor = FTSensor(config, 0.001, np.random.default_rng(seed))
+    sensor.reset(np.random.default_rng(seed), wrench)
+    for _ in range(tare_steps):
+        sensor.update(wrench)
+        sensor.accumulate_tare()
+    sensor.apply_tare()
+    return sensor, np.array([sensor.update(wrench).copy() for _ in range(steps)])
+
+
+def test_tare_removes_a_constant_load():
+    load = np.array([3.0, -14.7, 2.0, 0.5, -0.2, 1.0])
+    _, out = _run(FTSensorConfig(), load, 500)
+    assert np.all(np.abs(out.mean(axis=0)) < [0.02, 0.02, 0.02, 0.002, 0.002, 0.002])
+
+
+def test_step_after_tare_is_seen_with_its_sign_and_size():
+    config = FTSensorConfig()
+    sensor, _ = _run(config, np.zeros(6), 10)
+    step = np.array([-5.0, 1.0, 2.0, 0.3, 0.0, -0.9])
+    readings = np.array([sensor.update(step).copy() for _ in range(300)])
+    assert np.allclose(readings[-100:].mean(axis=0), step, atol=0.03)
+
+
+def test_low_pass_time_constant():
+    config = FTSensorConfig(force_noise_N=0.0, moment_noise_Nm=0.0, cutoff_hz=30.0)
+    sensor, _ = _run(config, np.zeros(6), 1)
+    step = np.array([100.0, 0, 0, 0, 0, 0])
+    readings = np.array([sensor.update(step)[0] for _ in range(60)])
+    tau_steps = 1000.0 / (2 * math.pi * 30.0)  # ~5.3 ms at 1 kHz
+    k = int(np.searchsorted(readings, 100.0 * (1 - math.exp(-1))))
+    assert abs(k + 1 - tau_steps) <= 1.0
+
+
+def test_readings_are_12_bit_codes_and_clip_at_full_scale():
+    config = FTSensorConfig(force_noise_N=0.0, moment_noise_Nm=0.0)
+    lsb = config.lsb()
+    assert math.isclose(lsb[0], 300.0 / 4096) and math.isclose(lsb[3], 30.0 / 4096)
+    sensor, _ = _run(config, np.zeros(6), 1, tare_steps=0)
+    big = np.array([400.0, -400.0, 1.234, 40.0, -40.0, 0.0123])
+    for _ in range(400):
+        out = sensor.update(big)
+    assert np.allclose(out[[0, 1, 3, 4]], [150.0, -150.0, 15.0, -15.0], atol=lsb[0])
+    codes = out / lsb
+    assert np.allclose(codes, np.rint(codes))
+
+
+def test_noise_level_and_seed_determinism():
+    config = FTSensorConfig(force_noise_N=0.5, moment_noise_Nm=0.05, cutoff_hz=400.0)
+    _, a = _run(config, np.zeros(6), 3000, seed=7)
+    _, b = _run(config, np.zeros(6), 3000, seed=7)
+    _, c = _run(config, np.zeros(6), 3000, seed=8)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+    sd = a.std(axis=0)
+    assert 0.2 < sd[0] < 0.5 and 0.02 < sd[3] < 0.05  # the low-pass removes part of the white noise
