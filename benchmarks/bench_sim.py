@@ -11,9 +11,11 @@ for Type A 79 mm at 0.01 m/s, about 8 200 control steps of 1 ms, headless (no pa
 * ``bare``: the same number of ``mj_step`` calls on the same model from the same initial state, replaying
   the valve commands recorded from the episode (so the physics does exactly the same work).
 
-The two are interleaved so that machine load affects both alike. Reported: medians over the repeats,
-steps/s, real-time factor (simulated s per wall s) and the overhead of the episode over bare stepping;
-on a shared machine also the best repeat (``best_*``; the overhead from the best interleaved pair).
+The two are interleaved in slices of ``SLICE_STEPS`` steps within every repeat so that machine load affects
+both alike. Reported: medians over the repeats, steps/s, real-time factor (simulated s per wall s) and the
+overhead of the episode over bare stepping; on a shared machine also the median and best of the per-repeat
+ratios (``paired_overhead_median``, ``best_*``) and the same figures from this thread's CPU time (``cpu_*``),
+which leave out the time other processes held the core.
 Targets (one core): real-time factor >= 5, overhead <= 25 %. Output is one JSON document on stdout.
 """
 
@@ -49,27 +51,54 @@ def _record(ep: Episode) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     return state, np.array(ctrls), len(ctrls), ep.data.qpos.copy()
 
 
-def _time_episode(ep: Episode) -> tuple[float, int, str | None]:
+#: Steps per slice: the episode and the bare replay alternate slice by slice within each repeat, so that a
+#: change in machine load (other processes) hits both alike instead of one whole run.
+SLICE_STEPS = 250
+
+
+def _time_interleaved(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray,
+                      ctrls: np.ndarray) -> tuple[dict[str, float], int, str | None]:
+    """One repeat: the episode and the bare replay, alternating every ``SLICE_STEPS`` steps.
+
+    Returns wall-clock and CPU (thread) seconds of each side, the episode's step count and final event.
+    """
     ep.reset()
-    command = Command()
+    model = ep.model
+    mujoco.mj_setState(model, bare_data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    mujoco.mj_forward(model, bare_data)
+    command, ctrl, step = Command(), bare_data.ctrl, mujoco.mj_step
+    wall, cpu = time.perf_counter, time.thread_time
+    times = dict.fromkeys(("episode_wall", "episode_cpu", "bare_wall", "bare_cpu"), 0.0)
     steps = 0
-    start = time.perf_counter()
-    while not ep.done:
+    for k, start_row in enumerate(range(0, len(ctrls), SLICE_STEPS)):
+        rows = ctrls[start_row:start_row + SLICE_STEPS]
+        # Alternate which side goes first so neither always runs with the other's data in the cache.
+        for side in (("episode", "bare") if k % 2 == 0 else ("bare", "episode")):
+            w0, c0 = wall(), cpu()
+            if side == "episode":
+                for _ in range(len(rows)):
+                    if ep.done:
+                        break
+                    ep.step(command)
+                    steps += 1
+            else:
+                for row in rows:
+                    ctrl[:] = row
+                    step(model, bare_data)
+            times[f"{side}_wall"] += wall() - w0
+            times[f"{side}_cpu"] += cpu() - c0
+    while not ep.done:  # only if the replay were shorter than the episode (it is not: same commands)
         ep.step(command)
         steps += 1
-    return time.perf_counter() - start, steps, ep.last_event
+    return times, steps, ep.last_event
 
 
-def _time_bare(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray) -> float:
+def _replay(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray) -> None:
     mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
     mujoco.mj_forward(model, data)
-    ctrl = data.ctrl
-    step = mujoco.mj_step
-    start = time.perf_counter()
     for row in ctrls:
-        ctrl[:] = row
-        step(model, data)
-    return time.perf_counter() - start
+        data.ctrl[:] = row
+        mujoco.mj_step(model, data)
 
 
 def run(repeats: int = 5, line_name: str = "A") -> dict:
@@ -80,24 +109,29 @@ def run(repeats: int = 5, line_name: str = "A") -> dict:
     build_s = time.perf_counter() - t0
     state, ctrls, n_steps, final_qpos = _record(ep)
     bare_data = mujoco.MjData(ep.model)
-    _time_bare(ep.model, bare_data, state, ctrls)
+    _replay(ep.model, bare_data, state, ctrls)
     replay_error_m = float(np.abs(bare_data.qpos - final_qpos).max())
-    episode_s, bare_s, resets_s, events = [], [], [], []
+    runs, resets_s, events = [], [], []
     for _ in range(repeats):
         r0 = time.perf_counter()
         ep.reset()
         resets_s.append(time.perf_counter() - r0)
-        wall, steps, event = _time_episode(ep)
-        episode_s.append(wall)
+        times, steps, event = _time_interleaved(ep, bare_data, state, ctrls)
+        runs.append(times)
         events.append(event)
-        bare_s.append(_time_bare(ep.model, bare_data, state, ctrls))
+    episode_s = [r["episode_wall"] for r in runs]
+    bare_s = [r["bare_wall"] for r in runs]
+    episode_cpu = [r["episode_cpu"] for r in runs]
+    bare_cpu = [r["bare_cpu"] for r in runs]
     sim_time_s = n_steps * ep.timestep_s
     ep_med, bare_med = statistics.median(episode_s), statistics.median(bare_s)
+    ep_cpu_med, bare_cpu_med = statistics.median(episode_cpu), statistics.median(bare_cpu)
     result = {
         "benchmark": "sim.episode",
         "line": line.name,
         "condition": InitialCondition().to_dict(),
         "repeats": repeats,
+        "slice_steps": SLICE_STEPS,
         "n_steps": n_steps,
         "sim_time_s": round(sim_time_s, 3),
         "events": events,
@@ -113,8 +147,14 @@ def run(repeats: int = 5, line_name: str = "A") -> dict:
         "bare_real_time_factor": round(sim_time_s / bare_med, 2),
         "overhead": round(ep_med / bare_med - 1.0, 4),
         "python_us_per_step": round((ep_med - bare_med) / n_steps * 1e6, 2),
+        "paired_overhead_median": round(statistics.median(e / b for e, b in zip(episode_s, bare_s)) - 1.0, 4),
         "best_real_time_factor": round(sim_time_s / min(episode_s), 2),
         "best_overhead": round(min(e / b for e, b in zip(episode_s, bare_s)) - 1.0, 4),
+        # CPU time of this thread: what the work costs without the time other processes held the core.
+        "cpu_real_time_factor": round(sim_time_s / ep_cpu_med, 2),
+        "cpu_bare_real_time_factor": round(sim_time_s / bare_cpu_med, 2),
+        "cpu_overhead": round(ep_cpu_med / bare_cpu_med - 1.0, 4),
+        "cpu_python_us_per_step": round((ep_cpu_med - bare_cpu_med) / n_steps * 1e6, 2),
         "replay_max_qpos_error": replay_error_m,
         "episode_s_all": [round(v, 4) for v in episode_s],
         "bare_s_all": [round(v, 4) for v in bare_s],

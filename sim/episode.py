@@ -109,6 +109,18 @@ class Observation:
     event: str | None = None
 
 
+def _new_observation(**fields) -> Observation:
+    """An :class:`Observation` from all its fields, without the generated ``__init__``.
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``, which costs as much as
+    the observation's maths at 1 kHz; the instance made here is the same (Observation has no
+    ``__post_init__``, so nothing is skipped).
+    """
+    obs = object.__new__(Observation)
+    obs.__dict__.update(fields)
+    return obs
+
+
 @dataclass
 class _Settled:
     """An episode's state at the end of settling, so that resets need not settle again."""
@@ -163,20 +175,22 @@ class Episode:
         self._clamp0 = d.xpos[cell.model.body(f"line_{n - 1}").id]
         self._clamp1 = d.xpos[cell.model.body(f"line_{n - 2}").id]
         self._sensor_frame = d.site_xmat[cell.left_site].reshape(3, 3)
-        self._v_tip = d.flexvert_xpos[cell.vert_adr]
-        self._v_next = d.flexvert_xpos[cell.vert_adr + 1]
+        # Tip vertex and its neighbour as one flat (6,) view: one ``tolist`` reads both.
+        self._tip_pair = d.flexvert_xpos.reshape(-1)[3 * cell.vert_adr:3 * cell.vert_adr + 6]
         self._sleeve_pos = d.site_xpos[cell.right_site]
         self._sleeve_mat = d.site_xmat[cell.right_site]
-        self._sleeve_frame = self._sleeve_mat.reshape(3, 3)
+        self._line_target = self.controller.target_pos[0]
+        self._qpos, self._qacc = d.qpos, d.qacc
+        self._line_speed = d.qvel[self._line_dofs]
+        self._ones_nv = np.ones(cell.model.nv)
+        self._ones_nq = np.ones(cell.model.nq)
+        self._speed_sq_limit = 0.99 * cfg.diverge_speed_m_s**2
         self._mouth_radius = self._line.sleeve_inner_radius_m + CHAMFER_RADIAL_M
         # Inside the bore the end-cap centre is off-axis by at most half the clearance (+ contact penetration).
         self._bore_radial_limit = self._line.sleeve_inner_radius_m - self._line.radius_m + BORE_SLACK_M
         self._true = np.zeros(6)
         self._wrench_world = np.zeros(6)
-        self._tip = np.zeros(3)
-        self._rel = np.zeros(3)
-        self._tip_local = np.zeros(3)
-        self._cap_local = np.zeros(3)
+        self._cap_radial = 0.0
         self._instability_baseline = 0
         self._settled: _Settled | None = None
 
@@ -202,7 +216,11 @@ class Episode:
         mujoco.mj_resetData(m, d)
         d.qpos[:] = cell.qpos_init
         mujoco.mj_forward(m, d)
-        self._clamp_rows = clamp_constraint_rows(m, d, ("line_clamp0", "line_clamp1"))
+        rows = clamp_constraint_rows(m, d, ("line_clamp0", "line_clamp1"))
+        first = int(rows[0, 0])
+        # Consecutive rows (as MuJoCo lays them out) are read as a slice, cheaper than fancy indexing.
+        consecutive = np.array_equal(rows.ravel(), np.arange(first, first + 6))
+        self._clamp_rows = slice(first, first + 6) if consecutive else rows
         self._roll0 = math.radians(self._condition.sleeve_roll_deg)
         self._reference.reset(cell.left_target_pos, self._roll0)
         ctl = self.controller
@@ -210,6 +228,7 @@ class Episode:
         ctl.target_quat[0] = (1.0, 0.0, 0.0, 0.0)
         ctl.target_pos[1] = 0.0
         ctl.target_quat[1] = cell.right_target_quat
+        self._roll_half = math.nan  # the sleeve's target quaternion was just replaced: recompute it next step
         ctl.feedforward[:6] = self._payload_wrench()
         ctl.reset(d)
         self._sensor.reset(np.random.default_rng(self._seed), self._read_true_wrench())
@@ -289,25 +308,29 @@ class Episode:
                             self._wrench_world)
 
     def _advance_physics(self, command: Command) -> None:
-        m, d, ref = self.model, self.data, self._reference
+        m, d, ref, ctl = self.model, self.data, self._reference, self.controller
         time_before = d.time
         ref.step(command.line_offset_m, command.sleeve_roll_rad, command.advance)
-        ctl = self.controller
-        ctl.target_pos[0] = ref.position
+        self._line_target[:] = ref.position
         half = 0.5 * ref.roll_rad
-        ctl.target_quat[1, 0] = math.cos(half)
-        ctl.target_quat[1, 1] = math.sin(half)
+        if half != self._roll_half:  # the roll reference only moves while it slews
+            self._roll_half = half
+            ctl.target_quat[1, 0] = math.cos(half)
+            ctl.target_quat[1, 1] = math.sin(half)
         ctl.step(d)
         try:
             mujoco.mj_step(m, d)
         except mujoco.FatalError:
             self._finish("diverged")
             return
-        self._sensor.update(self._read_true_wrench())
+        self._sensor.update(clamp_wrench(d, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame,
+                                         self._true, self._wrench_world))
         self._time += self.timestep_s
         self._steps += 1
-        # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero.
-        if d.time <= time_before or not math.isfinite(d.qacc.sum()) or not math.isfinite(d.qpos.sum()):
+        # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero. A dot
+        # product with ones is finite exactly when the sum is (NaN/Inf propagate) and is cheaper than sum().
+        if (d.time <= time_before or not math.isfinite(self._qacc.dot(self._ones_nv))
+                or not math.isfinite(self._qpos.dot(self._ones_nq))):
             self._finish("diverged")
         elif self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline:
             self._finish("diverged")
@@ -333,50 +356,54 @@ class Episode:
         return obs
 
     # ------------------------------------------------------------------ observation and events
-    def _tip_in_sleeve(self) -> np.ndarray:
-        """Physical line end in the sleeve-entrance frame, m (3,); updates internal buffers."""
-        tip_vertex, rel, frame, entrance = self._v_tip, self._rel, self._sleeve_frame, self._sleeve_pos
-        np.subtract(tip_vertex, self._v_next, out=rel)
-        rel *= self._line.radius_m / max(math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2), 1e-12)
-        np.add(tip_vertex, rel, out=self._tip)
-        np.subtract(self._tip, entrance, out=rel)
-        np.dot(rel, frame, out=self._tip_local)
-        # Centre of the end cap (the tip vertex): inside the bore it is within half the clearance of the axis.
-        np.subtract(tip_vertex, entrance, out=rel)
-        np.dot(rel, frame, out=self._cap_local)
-        return self._tip_local
+    def _tip_in_sleeve(self) -> tuple[float, float, float]:
+        """Physical line end in the sleeve-entrance frame, m; also sets ``_cap_radial`` and ``_roll``.
 
-    def _sleeve_roll(self) -> float:
-        mat = self._sleeve_mat
+        Plain floats: these 3-vectors cost less in Python than through a dozen small numpy calls.
+        """
+        tx, ty, tz, nx, ny, nz = self._tip_pair.tolist()
+        ex, ey, ez = self._sleeve_pos.tolist()
+        f00, f01, f02, f10, f11, f12, f20, f21, f22 = self._sleeve_mat.tolist()
         # Roll about x: angle of the sleeve's y axis (column 1) in the y-z plane.
-        return math.atan2(mat[7], mat[4])
+        self._roll = math.atan2(f21, f11)
+        rx, ry, rz = tx - nx, ty - ny, tz - nz
+        scale = self._line.radius_m / max(math.sqrt(rx * rx + ry * ry + rz * rz), 1e-12)
+        # The physical end lies one radius beyond the tip vertex along the last edge.
+        px, py, pz = tx + rx * scale - ex, ty + ry * scale - ey, tz + rz * scale - ez
+        # Centre of the end cap (the tip vertex): inside the bore it is within half the clearance of the axis.
+        cx, cy, cz = tx - ex, ty - ey, tz - ez
+        self._cap_radial = math.hypot(cx * f00 + cy * f10 + cz * f20, cx * f02 + cy * f12 + cz * f22)
+        return (px * f00 + py * f10 + pz * f20, px * f01 + py * f11 + pz * f21, px * f02 + py * f12 + pz * f22)
 
     def _observe(self) -> Observation:
-        cfg, d = self.config, self.data
         tip = self._tip_in_sleeve()
-        depth = -float(tip[1])
-        contact = d.ncon > 0
+        depth = -tip[1]
+        contact = self.data.ncon > 0
         wrench = self._sensor.output
         event = self.last_event
         if event is None:
             event = self._check_events(tip, depth, contact, wrench)
             if event is not None:
                 self._finish(event)
-        return Observation(time_s=self._time, wrench=wrench.copy(), tip_pos_m=tip.copy(),
-                           insertion_depth_m=depth, sleeve_length_m=self._line.sleeve_length_m,
-                           sleeve_roll_rad=self._sleeve_roll(), line_offset_m=self._reference.offset.copy(),
-                           in_contact=contact, event=event)
+        return _new_observation(time_s=self._time, wrench=wrench.copy(), tip_pos_m=np.array(tip),
+                                insertion_depth_m=depth, sleeve_length_m=self._line.sleeve_length_m,
+                                sleeve_roll_rad=self._roll, line_offset_m=self._reference.offset.copy(),
+                                in_contact=contact, event=event)
 
-    def _check_events(self, tip: np.ndarray, depth: float, contact: bool, wrench: np.ndarray) -> str | None:
+    def _check_events(self, tip: tuple[float, float, float], depth: float, contact: bool,
+                      wrench: np.ndarray) -> str | None:
         cfg = self.config
-        radial = math.hypot(float(tip[0]), float(tip[2]))
-        in_bore = math.hypot(float(self._cap_local[0]), float(self._cap_local[2])) < self._bore_radial_limit
+        in_bore = self._cap_radial < self._bore_radial_limit
         if depth >= self._line.sleeve_length_m - cfg.insert_tolerance_m and in_bore:
             return "inserted"
-        speed = self.data.qvel[self._line_dofs]
-        if max(float(speed.max()), -float(speed.min())) > cfg.diverge_speed_m_s:
-            return "diverged"
-        magnitude = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+        # The sum of squares bounds every vertex speed: only when it comes near the limit (or is NaN) is
+        # the exact per-component test needed.
+        speed = self._line_speed
+        if not speed.dot(speed) < self._speed_sq_limit:
+            if max(float(speed.max()), -float(speed.min())) > cfg.diverge_speed_m_s:
+                return "diverged"
+        fx, fy, fz = wrench[:3].tolist()
+        magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)
         self._force_avg += self._force_alpha * (magnitude - self._force_avg)
         if self._force_avg > cfg.force_limit_N:
             return "jammed"
@@ -386,7 +413,7 @@ class Episode:
         elif self._push_clock - self._stall_clock > cfg.stall_time_s:
             return "jammed"
         if depth < 0.0:
-            if radial > self._mouth_radius + cfg.escape_margin_m or depth < -cfg.escape_margin_m:
+            if math.hypot(tip[0], tip[2]) > self._mouth_radius + cfg.escape_margin_m or depth < -cfg.escape_margin_m:
                 return "escaped"
         elif depth > CHAMFER_DEPTH_M + self._line.radius_m and not in_bore:
             return "escaped"  # past the mouth but not in the bore: the line slid along the outside

@@ -80,19 +80,21 @@ def clamp_wrench(data: mujoco.MjData, rows: np.ndarray, point0: np.ndarray, poin
                  frame: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
     """Wrench (6,) the line exerts on the gripper at the clamp, about clamp point 0, in ``frame``.
 
-    ``rows`` (2, 3) are the efc rows of the two clamp connects (world-frame forces on the line vertex),
+    ``rows`` (2, 3) are the efc rows of the two clamp connects (world-frame forces on the line vertex), or
+    the equivalent slice when they are consecutive,
     ``point0``/``point1`` (3,) the world positions of the two clamped vertices, ``frame`` the sensor's
     3x3 world-from-sensor rotation (rows as in ``site_xmat``); ``scratch`` is a (6,) work buffer.
     """
-    # Constraint forces act on the line vertices; the line pushes the gripper with the opposite.
-    f0x, f0y, f0z, f1x, f1y, f1z = (-data.efc_force[rows]).ravel().tolist()
+    # Constraint forces act on the line vertices; the line pushes the gripper with the opposite. Plain
+    # floats for the 6-vector maths, one matrix product for the rotation: tiny numpy calls cost more.
+    f0x, f0y, f0z, f1x, f1y, f1z = data.efc_force[rows].ravel().tolist()
     x0, y0, z0 = point0.tolist()
     x1, y1, z1 = point1.tolist()
     rx, ry, rz = x1 - x0, y1 - y0, z1 - z0
     world = scratch  # world-frame force and moment, rotated into the sensor frame below
-    world[:] = (f0x + f1x, f0y + f1y, f0z + f1z, ry * f1z - rz * f1y, rz * f1x - rx * f1z, rx * f1y - ry * f1x)
-    np.dot(world[:3], frame, out=out[:3])
-    np.dot(world[3:], frame, out=out[3:])
+    world[:] = (-(f0x + f1x), -(f0y + f1y), -(f0z + f1z),
+                -(ry * f1z - rz * f1y), -(rz * f1x - rx * f1z), -(rx * f1y - ry * f1x))
+    world.reshape(2, 3).dot(frame, out.reshape(2, 3))
     return out
 
 
@@ -105,6 +107,8 @@ class FTSensor:
     def __init__(self, config: FTSensorConfig, timestep_s: float, rng: np.random.Generator) -> None:
         self.config = config
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * timestep_s)
+        self._alpha_arr = np.full(6, self._alpha)
+        self._change = np.zeros(6)
         self._lsb = config.lsb()
         self._top = config.full_scale()
         self._bottom = -self._top
@@ -135,16 +139,20 @@ class FTSensor:
             self._rng.standard_normal(out=self._noise)
             self._noise *= self._sigma
             self._next = 0
-        noisy = self._reading
-        np.add(true_wrench, self._noise[self._next], out=noisy)
+        # Positional ``out`` and array constants throughout: numpy's keyword and scalar handling costs as
+        # much as these 6-element operations.
+        noisy, filtered, change = self._reading, self._filtered, self._change
+        np.add(true_wrench, self._noise[self._next], noisy)
         self._next += 1
-        self._filtered += self._alpha * (noisy - self._filtered)
-        np.divide(self._filtered, self._lsb, out=noisy)
-        np.rint(noisy, out=noisy)
-        noisy *= self._lsb
+        np.subtract(noisy, filtered, change)
+        np.multiply(change, self._alpha_arr, change)
+        np.add(filtered, change, filtered)
+        np.divide(filtered, self._lsb, noisy)
+        np.rint(noisy, noisy)
+        np.multiply(noisy, self._lsb, noisy)
         np.minimum(noisy, self._top, out=noisy)
         np.maximum(noisy, self._bottom, out=noisy)
-        np.subtract(noisy, self._tare, out=self.output)
+        np.subtract(noisy, self._tare, self.output)
         return self.output
 
     def accumulate_tare(self) -> None:

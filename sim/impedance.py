@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from sim.errors import SimError
-from sim.hydraulics import quantize_command
+from sim.hydraulics import DA_BITS
 
 
 @dataclass(frozen=True)
@@ -98,24 +98,47 @@ class ImpedanceController:
         self._inv_dt = 1.0 / dt
         self.apparent_mass = np.ones(n)
         self.damping = np.zeros(n)
+        # Per-axis constants as arrays: an array operand is cheaper for numpy than a Python scalar.
+        self._resolution = np.full(n, encoder_resolution_rad)
+        self._alpha_inv_dt = self._alpha * self._inv_dt
+        self._one_minus_alpha = 1.0 - self._alpha
+        # F = K e − K J (q̂ − q) − D J q̇ + F_ff: both J products come from one matrix product (``_jac_terms``,
+        # columns J (q̂ − q) and J q̇), weighted by the columns [−K, −D] of ``_jac_weights``.
+        self._jac_terms = np.zeros((n, 2))
+        self._jac_weights = np.zeros((n, 2))
+        # Right-hand sides of J, one column each: q̂ − q and the velocity estimate q̇ (kept here between steps).
+        self._stack = np.zeros((n, 2))
         self.feedforward = np.zeros(n)
         self.target_pos = np.zeros((len(arms), 3))
         self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(arms), 1))
-        self.q_meas = np.zeros(n)
-        self._q_prev = np.zeros(n)
+        self.q_meas = np.zeros(n)      # last encoder reading; the next step differentiates against it
+        self._q_new = np.zeros(n)
         self._dq = np.zeros(n)
-        self._qdot = np.zeros(n)
+        self._qdot = self._stack[:, 1]
+        # mj_jacSite writes (3, nv) blocks: rows 0-2 translation and 3-5 rotation of each arm's site.
+        self._site_jac = np.zeros((len(arms), 6, model.nv))
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self._bound: mujoco.MjData | None = None
         self._jac = np.zeros((n, n))
         self._err = np.zeros(n)
+        self._delta = self._stack[:, 0]
+        self._term_delta, self._term_vel = self._jac_terms[:, 0], self._jac_terms[:, 1]
         self._rot = np.zeros(3)
         self._quat = np.zeros(4)
-        self._vel = np.zeros(n)
         self._wrench = np.zeros(n)
         self._tau = np.zeros(n)
-        self._u = np.zeros(n)
+        # The D/A (:func:`sim.hydraulics.quantize_command`) folded into the torque scaling: the code is
+        # rint(clip(τ / τ_max, −1, 1) · h + h) with h = (2**bits − 1) / 2, computed as
+        # rint(clip(τ · (h / τ_max) + h, 0, 2 h)); the valve command is then code / h − 1.
+        half = (2.0**DA_BITS - 1.0) / 2.0
+        self._code_scale = self._inv_limit * half
+        self._code_offset = np.full(n, half)
+        self._code_top = np.full(n, 2.0 * half)
+        self._code_zero = np.zeros(n)
+        self._code_step = np.full(n, 1.0 / half)
+        self._code_one = np.ones(n)
+        self._code = np.zeros(n)
 
     def reset(self, data: mujoco.MjData) -> None:
         """Set D from each arm's apparent mass at ``data`` and restart the velocity estimate.
@@ -133,11 +156,13 @@ class ImpedanceController:
             self.apparent_mass[6 * k:6 * k + 6] = 1.0 / np.diag(lam_inv)
         ratio = np.concatenate([np.full(6, g.damping_ratio) for g in self.gains])
         self.damping[:] = 2.0 * ratio * np.sqrt(self.stiffness * self.apparent_mass)
+        # K and D enter the step through these weights (see ``_jac_terms``).
+        self._jac_weights[:, 0] = -self.stiffness
+        self._jac_weights[:, 1] = -self.damping
         quantize_angles(data.qpos[self._q], self.resolution, self.q_meas)
-        self._q_prev[:] = self.q_meas
         self._qdot[:] = 0.0
 
-    _STATE = ("apparent_mass", "damping", "feedforward", "target_pos", "target_quat", "q_meas", "_q_prev", "_qdot")
+    _STATE = ("apparent_mass", "damping", "_jac_weights", "feedforward", "target_pos", "target_quat", "q_meas", "_qdot")
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of everything :meth:`step` reads between calls (targets, estimates, gains in use)."""
@@ -156,45 +181,59 @@ class ImpedanceController:
         self._per_arm = []
         for k, arm in enumerate(self.arms):
             r = 6 * k
-            self._per_arm.append((arm.site, data.site_xpos[arm.site], data.site_xmat[arm.site],
+            site_jac = self._site_jac[k]
+            # A site aligned with its body has the body's orientation quaternion, which MuJoCo already
+            # computed; otherwise it is recovered from the site's rotation matrix every step.
+            aligned = bool(np.all(self.model.site_quat[arm.site] == (1.0, 0.0, 0.0, 0.0)))
+            body_quat = data.xquat[self.model.site_bodyid[arm.site]] if aligned else None
+            self._per_arm.append((arm.site, data.site_xpos[arm.site], data.site_xmat[arm.site], body_quat,
                                   data.site_xmat[arm.site].reshape(3, 3), self.target_pos[k], self.target_quat[k],
-                                  self._jac[r:r + 3, r:r + 6], self._jac[r + 3:r + 6, r:r + 6],
-                                  self._jacp[:, self._dofs[k]], self._jacr[:, self._dofs[k]],
-                                  self._err[r:r + 3], self._err[r + 3:r + 6]))
+                                  site_jac[:3], site_jac[3:], self._jac[r:r + 6, r:r + 6],
+                                  site_jac[:, self._dofs[k]], self._err[r:r + 3], self._err[r + 3:r + 6]))
 
     def step(self, data: mujoco.MjData) -> None:
         """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
+        # Positional ``out`` and ``ndarray.dot``: numpy's keyword parsing costs as much as these tiny operations.
         if data is not self._bound:
             self._bind(data)
-        q_true = self._qpos_view
-        q_meas = quantize_angles(q_true, self.resolution, self.q_meas)
-        # Encoder velocity: finite difference of the counts, low-passed.
-        dq = self._dq
-        np.subtract(q_meas, self._q_prev, out=dq)
-        dq *= self._inv_dt
-        dq -= self._qdot
-        dq *= self._alpha
-        self._qdot += dq
-        self._q_prev[:] = q_meas
-        model, jacp, jacr, quat, rot = self.model, self._jacp, self._jacr, self._quat, self._rot
-        for site, xpos, xmat, frame, target_pos, target_quat, jp, jr, jp_src, jr_src, e_pos, e_rot in self._per_arm:
-            mujoco.mj_jacSite(model, data, jacp, jacr, site)
-            jp[...] = jp_src
-            jr[...] = jr_src
-            np.subtract(target_pos, xpos, out=e_pos)
-            mujoco.mju_mat2Quat(quat, xmat)
-            mujoco.mju_subQuat(rot, target_quat, quat)
-            np.dot(frame, rot, out=e_rot)
-        jac, err = self._jac, self._err
+        q_true, q_prev, q_meas, dq, qdot = self._qpos_view, self.q_meas, self._q_new, self._dq, self._qdot
+        np.divide(q_true, self._resolution, q_meas)
+        np.rint(q_meas, q_meas)
+        np.multiply(q_meas, self._resolution, q_meas)
+        # Encoder velocity: finite difference of the counts through a first-order low-pass,
+        # q̇ ← (1 − α) q̇ + (α / dt) Δq̂.
+        np.subtract(q_meas, q_prev, dq)
+        np.multiply(dq, self._alpha_inv_dt, dq)
+        np.multiply(qdot, self._one_minus_alpha, qdot)
+        np.add(qdot, dq, qdot)
+        # The reading becomes the previous one by swapping buffers rather than copying.
+        self.q_meas, self._q_new = q_meas, q_prev
+        model, quat, rot = self.model, self._quat, self._rot
+        for (site, xpos, xmat, body_quat, frame, target_pos, target_quat, jp, jr, jac_block, jac_src, e_pos,
+             e_rot) in self._per_arm:
+            mujoco.mj_jacSite(model, data, jp, jr, site)
+            jac_block[...] = jac_src
+            np.subtract(target_pos, xpos, e_pos)
+            if body_quat is None:
+                mujoco.mju_mat2Quat(quat, xmat)
+                body_quat = quat
+            # Orientation error in the site frame, rotated into the world frame.
+            mujoco.mju_subQuat(rot, target_quat, body_quat)
+            frame.dot(rot, e_rot)
+        jac, jac_terms, w, tau, code = self._jac, self._jac_terms, self._wrench, self._tau, self._code
         # What the encoders say differs from the true pose by J (q̂ − q); the controller only knows q̂.
-        np.subtract(q_meas, q_true, out=dq)
-        err -= jac @ dq
-        np.dot(jac, self._qdot, out=self._vel)
-        w = self._wrench
-        np.multiply(self.stiffness, err, out=w)
-        self._vel *= self.damping
-        w -= self._vel
-        w += self.feedforward
-        np.dot(jac.T, w, out=self._tau)
-        np.multiply(self._tau, self._inv_limit, out=self._u)
-        self._ctrl_view[:] = quantize_command(self._u, self._u)
+        np.subtract(q_meas, q_true, self._delta)
+        jac.dot(self._stack, jac_terms)
+        np.multiply(jac_terms, self._jac_weights, jac_terms)
+        np.multiply(self._err, self.stiffness, w)
+        np.add(w, self._term_delta, w)
+        np.add(w, self._term_vel, w)
+        np.add(w, self.feedforward, w)
+        w.dot(jac, tau)
+        np.multiply(tau, self._code_scale, code)
+        np.add(code, self._code_offset, code)
+        np.minimum(code, self._code_top, out=code)
+        np.maximum(code, self._code_zero, out=code)
+        np.rint(code, code)
+        np.multiply(code, self._code_step, code)
+        np.subtract(code, self._code_one, self._ctrl_view)

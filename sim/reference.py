@@ -41,20 +41,34 @@ class ReferenceTrajectory:
         self.offset[:] = 0.0
         self.roll_rad = float(roll_rad)
         self.position[:] = start
+        self._start_xyz = tuple(self.start.tolist())
+        self._offset_xyz = (0.0, 0.0, 0.0)
+        self._reached_goal = None  # the x_d command (a tuple) the offset has fully slewed to, if any
 
     def step(self, line_offset_m: tuple[float, float, float], roll_rad: float, advance: bool) -> None:
         """Advance one period with the commanded ``x_d`` (m), absolute roll (rad) and advance flag."""
         # Plain floats: three components are cheaper in Python than through numpy's small-array overhead.
+        # The offset is mirrored in ``_offset_xyz`` so that the array is only written when it changes.
         if advance:
             self.travel_m += self.speed_m_s * self.timestep_s
-        lim, step = self.max_offset_m, self._offset_step
-        offset, position, start = self.offset, self.position, self.start
-        for i in range(3):
-            goal = min(max(float(line_offset_m[i]), -lim), lim)
-            current = float(offset[i])
-            current += min(max(goal - current, -step), step)
-            offset[i] = current
-            position[i] = start[i] + current
-        position[1] -= self.travel_m
+        # Once the offset has reached a command it stays put while that command is repeated (the usual case),
+        # so the slew is only evaluated when the command differs from the one reached (tuples only: other
+        # sequences, e.g. arrays, do not compare as one bool).
+        offset = self._offset_xyz
+        if not (type(line_offset_m) is tuple and line_offset_m == self._reached_goal):
+            lim, step, slewed, reached = self.max_offset_m, self._offset_step, [], True
+            for goal, current in zip(line_offset_m, offset):
+                goal = min(max(float(goal), -lim), lim)
+                if goal != current:
+                    current += min(max(goal - current, -step), step)
+                    reached = reached and current == goal
+                slewed.append(current)
+            offset = tuple(slewed)
+            if offset != self._offset_xyz:
+                self._offset_xyz = offset
+                self.offset[:] = offset
+            self._reached_goal = tuple(line_offset_m) if reached else None
+        (sx, sy, sz), (ox, oy, oz) = self._start_xyz, offset
+        self.position[:] = (sx + ox, (sy + oy) - self.travel_m, sz + oz)  # x_r + x_d, x_r moving in −y
         target = min(max(float(roll_rad), -self.max_roll_rad), self.max_roll_rad)
         self.roll_rad += min(max(target - self.roll_rad, -self._roll_step), self._roll_step)
