@@ -15,6 +15,7 @@ from typing import Sequence
 #: Command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = (
     "server.cli.lines",
+    "server.cli.experiments",
     "server.cli.bench",
 )
 

@@ -1,0 +1,113 @@
+"""PNG figures of the paper's analogues (matplotlib, Agg backend).
+
+* :func:`plot_probe_case` — Fig. 8: the feature samples of one probe case over time.
+* :func:`plot_insertions` — Fig. 11/12/15: per condition, tip depth vs sleeve end, forces, moments, the
+  LVQ class, and the offsets x_d (x, z) and sleeve roll over time.
+* :func:`plot_membership` — Fig. 14, through ``learning.fuzzy.plot_membership_functions``.
+* :func:`plot_confusion` — confusion matrices through ``learning.metrics.plot_confusion``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import numpy as np  # noqa: E402
+
+from learning.dataset import Dataset  # noqa: E402
+from learning.features import FEATURE_NAMES  # noqa: E402
+
+
+def _save(fig, path: str | os.PathLike) -> Path:
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def plot_probe_case(recording, path: str | os.PathLike) -> Path:
+    """Fig. 8 analogue: Fx, Fy, Fz [N] and Mx, Mz [N·m] samples of one case; flagged samples marked."""
+    fig, (ax_f, ax_m) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    t = recording.time_s
+    for j, name in enumerate(FEATURE_NAMES):
+        ax = ax_f if j < 3 else ax_m
+        ax.plot(t, recording.X[:, j], lw=1.0, label=name)
+    for ax in (ax_f, ax_m):
+        flagged = np.flatnonzero(recording.flagged)
+        if flagged.size:
+            ax.scatter(t[flagged], np.zeros(flagged.size), s=6, c="red", label="audit flagged", zorder=3)
+        for boundary in t[np.flatnonzero(np.diff(recording.take)) + 1]:
+            ax.axvline(boundary, color="0.8", lw=0.8)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8, ncol=4)
+    ax_f.set_ylabel("force [N]")
+    ax_m.set_ylabel("moment [N·m]")
+    ax_m.set_xlabel("time [s]  (grey lines: re-seat at the entrance)")
+    from sim.protocol import instruction
+
+    fig.suptitle(f"Probe case {recording.case} ({instruction(recording.case)}), line {recording.line}")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: str | os.PathLike, *,
+                    title: str) -> Path:
+    """Fig. 11/12/15 analogue: one column per condition (run dicts with a ``trace``)."""
+    fig, axes = plt.subplots(5, len(runs), figsize=(4.2 * len(runs), 11), sharex="col", squeeze=False)
+    for col, (run, name) in enumerate(zip(runs, names)):
+        tr = run["trace"]
+        if not tr:
+            continue
+        t = np.asarray(tr["time_s"])
+        ax = axes[0, col]
+        ax.plot(t, 1000 * np.asarray(tr["insertion_depth_m"]), label="tip depth")
+        ax.axhline(1000 * run["sleeve_length_m"], ls="--", color="k", label="sleeve end")
+        ax.set_title(f"condition {name}: {run['event']}")
+        ax.set_ylabel("depth [mm]")
+        ax.legend(fontsize=7)
+        w = np.asarray(tr["wrench"])
+        for j, lab in ((0, "Fx"), (1, "Fy"), (2, "Fz")):
+            axes[1, col].plot(t, w[:, j], lw=0.8, label=lab)
+        axes[1, col].set_ylabel("force [N]")
+        for j, lab in ((3, "Mx"), (5, "Mz")):
+            axes[2, col].plot(t, w[:, j], lw=0.8, label=lab)
+        axes[2, col].set_ylabel("moment [N·m]")
+        lab = np.asarray(tr["label"])
+        axes[3, col].step(t, np.where(lab > 0, lab, np.nan), where="post")
+        axes[3, col].set_ylim(0, 19)
+        axes[3, col].set_ylabel("LVQ class")
+        off = 1000 * np.asarray(tr["line_offset_m"])
+        axes[4, col].plot(t, off[:, 0], label="x_d x [mm]")
+        axes[4, col].plot(t, off[:, 2], label="x_d z [mm]")
+        axes[4, col].plot(t, np.degrees(np.asarray(tr["sleeve_roll_rad"])), label="roll [deg]")
+        axes[4, col].set_xlabel("time [s]")
+        for row in (1, 2, 4):
+            axes[row, col].legend(fontsize=7)
+        for row in range(5):
+            axes[row, col].grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_membership(dataset: Dataset, path: str | os.PathLike, *, label: int = 7) -> Path:
+    """Fig. 14 analogue: the membership functions of rule ``label`` designed from ``dataset``."""
+    from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
+
+    keep = ~dataset.flagged
+    rules = FuzzyRuleBase.from_measurements(dataset.X[keep], dataset.y[keep])
+    return Path(plot_membership_functions(rules, path, label=label))
+
+
+def plot_confusion(matrix, path: str | os.PathLike, *, title: str) -> Path:
+    """Confusion matrix (rows = true class) through the learning package's plot helper."""
+    from learning.metrics import plot_confusion as _plot
+
+    return Path(_plot(np.asarray(matrix), path, title=title))

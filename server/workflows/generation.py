@@ -1,0 +1,66 @@
+"""Virtual training data for a line type that was never probed (paper Section 5), and its ablation.
+
+``generate_for_line`` runs the fuzzy generator of ``learning.fuzzy`` on a measured dataset of one line:
+the magnitude scale for the target comes from the documented physics formula ``force_scale`` (source and
+target LineType parameters), refined by ``calibrate_scale`` when one short calibration recording of the
+target is given. ``rescale_for_line`` is the ablation without fuzzy inference: the measured samples,
+multiplied by the same scale, with their measured labels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from learning.dataset import Dataset
+from learning.errors import InvalidInputError
+from learning.fuzzy import calibrate_scale, force_scale, generate_virtual
+from sim.line_type import LineType
+
+
+def source_line(dataset: Dataset) -> LineType:
+    """The LineType a measured dataset was recorded with (``meta["line"]``, written by the probe)."""
+    params = dataset.meta.get("line")
+    if not isinstance(params, dict):
+        raise InvalidInputError("meta.line", "the source dataset does not record its line-type parameters",
+                                allowed="a dataset written by `liveline probe`")
+    return LineType.from_dict(params)
+
+
+def target_scale(source: Dataset, target: LineType, *, calibration: Dataset | None = None) -> float:
+    """Force/moment magnitude ratio target : source (physics, refined by a calibration recording)."""
+    scale = float(force_scale(source_line(source).to_dict(), target.to_dict()))
+    if calibration is not None:
+        src = (source.source == "measured") & ~source.flagged
+        cal = ~calibration.flagged
+        # Class-matched when the calibration recording is labelled (a probe case), else by the fuzzy rules.
+        cal_y = calibration.y[cal] if np.all(calibration.case[cal] > 0) else None
+        scale = float(calibrate_scale(source.X[src], calibration.X[cal], source_y=source.y[src],
+                                      calibration_y=cal_y))
+    return scale
+
+
+def generate_for_line(source: Dataset, target: LineType, *, n_samples: int = 5400, seed: int = 0,
+                      calibration: Dataset | None = None) -> Dataset:
+    """Fuzzy virtual dataset for ``target`` from the measured (unflagged) samples of ``source``."""
+    keep = (source.source == "measured") & ~source.flagged
+    if not keep.any():
+        raise InvalidInputError("source", "has no unflagged measured samples", allowed="a probe dataset")
+    scale = target_scale(source, target, calibration=calibration)
+    X, y = generate_virtual(source.X[keep], source.y[keep], scale=scale, n_samples=n_samples,
+                            rng=np.random.default_rng(seed))
+    meta = {"name": f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}", "kind": "fuzzy",
+            "seed": int(seed), "line": target.to_dict(), "scale": scale, "calibrated": calibration is not None,
+            "source": source.meta.get("name")}
+    return Dataset.from_arrays(X, y, line=target.name, recording=meta["name"], case=0,
+                               time_s=np.zeros(len(y)), source="virtual", flagged=False, meta=meta)
+
+
+def rescale_for_line(source: Dataset, target: LineType, *, calibration: Dataset | None = None) -> Dataset:
+    """Ablation: the unflagged measured samples of ``source`` times the target scale, labels unchanged."""
+    keep = (source.source == "measured") & ~source.flagged
+    scale = target_scale(source, target, calibration=calibration)
+    meta = {"name": f"rescaled-{target.name}-from-{source.meta.get('name', 'source')}", "kind": "rescaled",
+            "line": target.to_dict(), "scale": scale, "source": source.meta.get("name")}
+    return Dataset.from_arrays(source.X[keep] * scale, source.y[keep], line=target.name,
+                               recording=meta["name"], case=0, time_s=source.time_s[keep], source="virtual",
+                               flagged=False, meta=meta)

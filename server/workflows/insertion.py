@@ -1,0 +1,130 @@
+"""One autonomous insertion: the cell stepped at 1 kHz under the discrete-event controller.
+
+The controller (``sim.discrete_event``) recognises the contact state with the given model and corrects
+the line-arm offset x_d and the sleeve roll; the run ends when the episode reports an event (``inserted``
+is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, or at ``max_time_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from sim.conditions import InitialCondition
+from sim.discrete_event import (ControllerConfig, CorrectionTable, Decision, DiscreteEventController,
+                                timeline_dicts)
+from sim.episode import Episode, Observation
+from sim.line_type import LineType
+from sim.pacing import RealtimePacer
+
+#: Time allowed per sleeve length at the nominal 0.01 m/s: the reference alone needs 1×.
+TIME_BUDGET_FACTOR = 2.5
+NOMINAL_SPEED_M_S = 0.01
+#: Extra seconds for the approach and settling before the tip enters.
+TIME_BUDGET_EXTRA_S = 3.0
+
+
+@dataclass(frozen=True)
+class InsertionResult:
+    """Outcome of one insertion.
+
+    Attributes:
+        success: the tip reached the sleeve end (event ``inserted``).
+        event: the terminal event (``inserted``, ``jammed``, ``escaped``, ``diverged``, ``timeout``, ``stopped``).
+        insertion_time_s: episode time at the end of the run, s (time to insert on success).
+        final_depth_m: insertion depth of the tip at the end, m.
+        max_force_N: largest sensed |F| (norm of Fx, Fy, Fz) during the run, N.
+        timeline: state transitions and class changes, as dicts ``{time_s, kind, detail}``.
+        decisions: per discrete event ``{time_s, label, line_offset_m, sleeve_roll_rad}`` (label None = deadband).
+        trace: arrays sampled every ``trace_every`` steps: ``time_s``, ``tip_pos_m`` (n,3), ``insertion_depth_m``,
+            ``wrench`` (n,6), ``line_offset_m`` (n,3), ``sleeve_roll_rad``, ``label`` (last class, 0 = none).
+        sleeve_length_m: length of the sleeve (for plots of tip vs sleeve end), m.
+    """
+
+    success: bool
+    event: str
+    insertion_time_s: float
+    final_depth_m: float
+    max_force_N: float
+    timeline: list[dict[str, Any]]
+    decisions: list[dict[str, Any]]
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+    sleeve_length_m: float = 0.0
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able result without the trace."""
+        labels = [d["label"] for d in self.decisions if d["label"] is not None]
+        return {"success": self.success, "event": self.event, "insertion_time_s": self.insertion_time_s,
+                "final_depth_m": self.final_depth_m, "max_force_N": self.max_force_N,
+                "sleeve_length_m": self.sleeve_length_m, "n_decisions": len(self.decisions),
+                "class_counts": {str(k): labels.count(k) for k in sorted(set(labels))},
+                "timeline": self.timeline}
+
+
+def default_max_time_s(line: LineType) -> float:
+    return TIME_BUDGET_FACTOR * line.sleeve_length_m / NOMINAL_SPEED_M_S + TIME_BUDGET_EXTRA_S
+
+
+def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: int = 0, realtime: bool = False,
+                  on_tick: Callable[[Observation, Decision | None], None] | None = None,
+                  stop: Callable[[], bool] | None = None, episode: Episode | None = None,
+                  table: CorrectionTable | None = None, config: ControllerConfig | None = None,
+                  max_time_s: float | None = None, trace_every: int = 1) -> InsertionResult:
+    """Insert ``line`` from ``condition`` with the contact states recognised by ``model`` (any ``predict``).
+
+    ``on_tick(observation, decision)`` runs after every 1 kHz step; ``decision`` is a
+    :class:`sim.discrete_event.Decision` on discrete-event steps (attributes ``label`` — class 1..18 or
+    None in the force deadband —, ``line_offset_m`` (3,) m, ``sleeve_roll_rad``, ``features``, ``time_s``)
+    and None otherwise. ``episode`` reuses a viewer's episode (reset here with ``line, condition, seed``).
+    ``trace_every`` > 0 keeps every n-th step in ``trace``; 0 keeps no trace.
+    """
+    if episode is None:
+        episode = Episode(line, condition, seed=seed)
+    obs = episode.reset(line, condition, seed=seed)
+    controller = DiscreteEventController(model, table=table, config=config)
+    command = controller.reset(obs)
+    budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
+    pacer = RealtimePacer() if realtime else None
+    keys = ("time_s", "tip_pos_m", "insertion_depth_m", "wrench", "line_offset_m", "sleeve_roll_rad", "label")
+    trace: dict[str, list] = {k: [] for k in keys} if trace_every > 0 else {}
+    max_force = 0.0
+    label = 0
+    step = 0
+    event = "timeout"
+    start_time = float(obs.time_s)
+    while True:
+        obs = episode.step(command)
+        command, decision = controller.step(obs)
+        step += 1
+        if decision is not None and decision.label is not None:
+            label = decision.label
+        force = float(np.linalg.norm(obs.wrench[:3]))
+        if np.isfinite(force):
+            max_force = max(max_force, force)
+        if trace and step % trace_every == 0:
+            for key, value in zip(keys, (obs.time_s, obs.tip_pos_m, obs.insertion_depth_m, obs.wrench,
+                                         obs.line_offset_m, obs.sleeve_roll_rad, label)):
+                trace[key].append(np.array(value, dtype=float, copy=True))
+        if on_tick is not None:
+            on_tick(obs, decision)
+        if pacer is not None:
+            pacer.wait(obs.time_s)
+        if obs.event is not None or controller.done:
+            event = obs.event or controller.state
+            break
+        if stop is not None and stop():
+            event = "stopped"
+            controller.fail(obs.time_s, "stopped by the user")
+            break
+        if obs.time_s - start_time >= budget:
+            controller.fail(obs.time_s, f"no insertion within {budget:.1f} s")
+            break
+    decisions = [{"time_s": d.time_s, "label": d.label, "line_offset_m": d.line_offset_m.tolist(),
+                  "sleeve_roll_rad": d.sleeve_roll_rad} for d in controller.decisions]
+    return InsertionResult(success=event == "inserted", event=event, insertion_time_s=float(obs.time_s - start_time),
+                           final_depth_m=float(obs.insertion_depth_m), max_force_N=max_force,
+                           timeline=timeline_dicts(controller.timeline), decisions=decisions,
+                           trace={k: np.asarray(v) for k, v in trace.items()},
+                           sleeve_length_m=float(obs.sleeve_length_m))

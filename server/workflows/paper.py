@@ -1,0 +1,337 @@
+"""Reproduce the paper end to end in simulation: probe → LVQ → insertion, with and without fuzzy data.
+
+Rows (each over ``seeds`` insertions per condition):
+
+* (i)   LVQ trained on line A's probe, inserting A (paper Fig. 11: succeeds in conditions 1–3);
+* (ii)  the same LVQ inserting B (paper Fig. 12: fails);
+* (iii) LVQ trained on A's probe + fuzzy virtual data for B, inserting B (paper Fig. 15: succeeds);
+* ablation: A's probe + A's probe rescaled to B's magnitude (no fuzzy inference), inserting B;
+* oracle: LVQ trained on B's own probe, inserting B;
+* baselines ``none-A`` / ``none-B``: the same controller with an all-zero correction table (a straight
+  push, the sleeve held at the condition's roll) — the paper's premise is that this fails.
+
+Nothing depends on line names or condition numbers: A and B are any two LineTypes, the conditions any
+InitialConditions; every number is measured from the simulation and the learning. The paper's outcome
+is printed beside each row and the ``agrees`` column says whether the simulation reproduced it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from learning.model_file import load_model_bytes, save_model
+from server.workflows.generation import generate_for_line, rescale_for_line
+from server.workflows.insertion import run_insertion
+from server.workflows.parallel import run_tasks
+from server.workflows.probe import record_probes
+from server.workflows.training import evaluate, train_model
+from sim.catalog import get_line
+from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS, InitialCondition
+from sim.discrete_event import ControllerConfig, CorrectionTable
+from sim.errors import InvalidParameterError
+from sim.line_type import LineType
+from sim.protocol import ProbeProtocol
+
+#: Case shown as the Fig. 8 / Fig. 14 example (the paper shows class 7).
+EXAMPLE_CASE = 7
+#: Success-rate targets of the issue: what "succeeds" means for a row; a "fails" row agrees below 50 %.
+SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
+#: The baseline rows keep the controller (it still classifies) but correct nothing: the sleeve is held at
+#: the condition's roll and x_d stays 0, so they measure whether corrections are needed at all.
+NO_CORRECTION = CorrectionTable(rows=((0.0, 0.0, 0.0),) * 18)
+#: How each model's correction table is built (``sim.discrete_event.CorrectionTable``): the plain restoring
+#: table, or the restoring rule in expectation over the model's validation confusion.
+TABLE_MODES = ("restoring", "posterior")
+#: Correction per discrete event: line offset x, z (mm) and sleeve roll (degrees).
+DEFAULT_STEPS = {"step_x_mm": 0.3, "step_z_mm": 0.3, "step_roll_deg": 0.1}
+#: Trace decimation for the figure runs (1 kHz → 100 Hz).
+FIGURE_TRACE_EVERY = 10
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    """One (experiment, condition) cell of the table."""
+
+    experiment: str
+    label: str
+    model: str
+    line: str
+    condition: str
+    n: int
+    successes: int
+    success_rate: float
+    mean_insertion_time_s: float | None
+    max_force_N: float
+    events: dict[str, int]
+    paper_outcome: str
+    agrees: bool | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class PaperReport:
+    """Table rows, model metrics, figure paths and timings of one ``run_paper``."""
+
+    rows: list[PaperRow]
+    models: dict[str, dict[str, Any]]
+    audit: dict[str, Any]
+    figures: dict[str, str] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rows": [r.to_dict() for r in self.rows], "models": self.models, "audit": self.audit,
+                "figures": self.figures, "timings_s": self.timings_s, "settings": self.settings}
+
+    def markdown(self) -> str:
+        """A readable report: table, classifier accuracies, label audit, disagreements with the paper."""
+        parts = ["# Paper reproduction (simulation)", "", self.table_text(), "", "## Classifiers", "",
+                 "| model | validation acc. | on probe A | on probe B | samples | flagged left out |",
+                 "|---|---|---|---|---|---|"]
+        for name, info in self.models.items():
+            parts.append(f"| {name} | {100 * info['validation_accuracy']:.1f} % | "
+                         f"{100 * info['accuracy_on_A_probe']:.1f} % | {100 * info['accuracy_on_B_probe']:.1f} % | "
+                         f"{info['n_samples']} | {info['n_excluded_flagged']} |")
+        parts += ["", "## Label audit", ""]
+        for line, audit in self.audit.items():
+            parts.append(f"- probe {line}: {audit['n_flagged']} of {audit['n_samples']} samples flagged; "
+                         f"takes ended by {audit['take_ends']}")
+        wrong = [r for r in self.rows if r.agrees is False]
+        parts += ["", "## Where the simulation disagrees with the paper", ""]
+        parts += [f"- {r.experiment} ({r.label}), condition {r.condition}: {r.successes}/{r.n} succeeded, events "
+                  f"{r.events}; paper: {r.paper_outcome}" for r in wrong] or ["- nowhere"]
+        parts += ["", "Timings (s): " + ", ".join(f"{k} {v:.0f}" for k, v in self.timings_s.items()), ""]
+        return "\n".join(parts)
+
+    def table_text(self) -> str:
+        """The result table as Markdown."""
+        head = ("| exp | model | line | cond | success | mean time s | max abs F N | events | paper | agrees |\n"
+                "|---|---|---|---|---|---|---|---|---|---|")
+        lines = [head]
+        for r in self.rows:
+            t = "—" if r.mean_insertion_time_s is None else f"{r.mean_insertion_time_s:.2f}"
+            ev = ", ".join(f"{k} {v}" for k, v in sorted(r.events.items()))
+            agree = "—" if r.agrees is None else ("yes" if r.agrees else "NO")
+            lines.append(f"| {r.experiment} | {r.model} | {r.line} | {r.condition} | {r.successes}/{r.n} "
+                         f"({100 * r.success_rate:.0f} %) | {t} | {r.max_force_N:.1f} | {ev} | "
+                         f"{r.paper_outcome} | {agree} |")
+        return "\n".join(lines)
+
+
+def _model_payload(model, directory: Path, name: str, metrics: dict) -> tuple[bytes, str]:
+    path = save_model(model, directory / name, metrics={"accuracy": metrics.get("accuracy")})
+    npz = Path(path)
+    return npz.read_bytes(), npz.with_suffix(".json").read_text(encoding="utf-8")
+
+
+def _insert_task(model_npz: bytes, model_manifest: str, line: dict, condition: dict, seed: int,
+                 config: dict, table: dict, trace_every: int) -> dict[str, Any]:
+    """Worker: rebuild model, line and condition from plain data; run one insertion."""
+    model, _ = load_model_bytes(model_npz, model_manifest)
+    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=seed,
+                           config=ControllerConfig.from_dict(config), table=CorrectionTable.from_dict(table),
+                           trace_every=trace_every)
+    out = result.summary()
+    out["decisions"] = result.decisions if trace_every else []
+    out["trace"] = result.trace if trace_every else {}
+    return out
+
+
+def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float,
+                     roll_deg: float) -> InitialCondition:
+    """``condition`` moved by uniform noise (±``offset_mm`` in x and z, ±``roll_deg``), within the limits.
+
+    Seeds then vary the start pose around each condition, not only the sensor noise: a success rate over
+    seeds measures robustness near the condition rather than repeating one deterministic run.
+    """
+    def moved(value: float, spread: float, limit: float) -> float:
+        return float(np.clip(value + rng.uniform(-spread, spread), -limit, limit))
+
+    return InitialCondition(x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
+                            z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
+                            sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg,
+                                                  CONDITION_LIMITS["sleeve_roll_deg"]))
+
+
+def _agrees(experiment: str, rate: float) -> bool | None:
+    if experiment in SUCCESS_TARGET:
+        return rate >= SUCCESS_TARGET[experiment]
+    if experiment == "ii" or experiment.startswith("none"):
+        return rate < 0.5
+    return None
+
+
+def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", workers: int = 2,
+              progress: bool = True, line_a: str | LineType = "A", line_b: str | LineType = "B",
+              conditions: Sequence[InitialCondition] | None = None,
+              condition_names: Sequence[str] | None = None, probe_seed: int = 0,
+              protocol: ProbeProtocol | None = None, config: ControllerConfig | None = None,
+              table: CorrectionTable | None = None, table_mode: str = "restoring",
+              steps: dict[str, float] | None = None, n_virtual: int = 5400, figures: bool = True,
+              jitter_offset_mm: float = 0.5, jitter_roll_deg: float = 0.5) -> PaperReport:
+    """Run the whole reproduction; writes ``paper.json``, ``table.md``, PNG figures and (in ``data/``) the
+    datasets and models into ``out_dir``."""
+    from server.workflows import figures as figs
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    a = line_a if isinstance(line_a, LineType) else get_line(line_a)
+    b = line_b if isinstance(line_b, LineType) else get_line(line_b)
+    conds = list(conditions) if conditions is not None else [PAPER_CONDITIONS[k] for k in sorted(PAPER_CONDITIONS)]
+    if condition_names is not None:
+        cond_names = [str(n) for n in condition_names]
+    elif conditions is None:
+        cond_names = [str(k) for k in sorted(PAPER_CONDITIONS)]
+    else:
+        cond_names = [f"c{i + 1}" for i in range(len(conds))]
+    if len(cond_names) != len(conds):
+        raise InvalidParameterError("condition_names", f"{len(cond_names)} names for {len(conds)} conditions",
+                                    allowed="one name per condition")
+    protocol = protocol or ProbeProtocol()
+    config = config or ControllerConfig()
+    if table_mode not in TABLE_MODES:
+        raise InvalidParameterError("table_mode", f"{table_mode!r} is not a mode", allowed=", ".join(TABLE_MODES))
+    steps = dict(DEFAULT_STEPS if steps is None else steps)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+
+    probe_a, probe_b = record_probes([(a, probe_seed, (EXAMPLE_CASE,)), (b, probe_seed + 1, ())], protocol=protocol,
+                                     progress=progress, workers=workers)
+    timings["probe"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed)
+    rescaled_b = rescale_for_line(probe_a.dataset, b)
+    trained = {
+        "LVQ(A)": train_model([probe_a.dataset], seed=probe_seed),
+        "LVQ(A+fuzzy B)": train_model([probe_a.dataset, virtual_b], seed=probe_seed),
+        "LVQ(A+rescaled A)": train_model([probe_a.dataset, rescaled_b], seed=probe_seed),
+        "LVQ(B oracle)": train_model([probe_b.dataset], seed=probe_seed),
+    }
+    data_dir = out / "data"
+    data_dir.mkdir(exist_ok=True)
+    for name, dataset in (("probe_A", probe_a.dataset), ("probe_B", probe_b.dataset), ("virtual_B", virtual_b),
+                          ("rescaled_B", rescaled_b)):
+        dataset.save(data_dir / name)
+    for i, (name, r) in enumerate(trained.items()):
+        save_model(r.model, data_dir / f"model_{i}",
+                   metrics={k: r.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
+                   provenance={"name": name, "seed": probe_seed})
+    models_info = {name: {"validation_accuracy": r.metrics["accuracy"], "train_accuracy": r.metrics["train_accuracy"],
+                          "n_samples": r.metrics["n_samples"], "n_excluded_flagged": r.metrics["n_excluded_flagged"],
+                          "accuracy_on_A_probe": evaluate(r.model, probe_a.dataset)["accuracy"],
+                          "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"]}
+                   for name, r in trained.items()}
+    models_info["LVQ(A+fuzzy B)"]["fuzzy_scale"] = virtual_b.meta["scale"]
+    timings["learning"] = time.perf_counter() - t1
+
+    def table_for(model_name: str) -> CorrectionTable:
+        if table is not None:
+            return table
+        if table_mode == "posterior":
+            return CorrectionTable.from_confusion(np.asarray(trained[model_name].metrics["confusion"]), **steps)
+        return CorrectionTable.restoring(**steps)
+
+    tables = {name: table_for(name) for name in trained}
+    experiments = [("none-A", "no corrections (straight push) → insert A", "LVQ(A)", a, "— (premise: fails)"),
+                   ("none-B", "no corrections (straight push) → insert B", "LVQ(A)", b, "— (premise: fails)"),
+                   ("i", "A probe → LVQ → insert A", "LVQ(A)", a, "succeeds (Fig. 11)"),
+                   ("ii", "same LVQ → insert B", "LVQ(A)", b, "fails (Fig. 12)"),
+                   ("iii", "A + fuzzy virtual B → LVQ → insert B", "LVQ(A+fuzzy B)", b, "succeeds (Fig. 15)"),
+                   ("abl", "A + A rescaled to B (no fuzzy) → insert B", "LVQ(A+rescaled A)", b, "— (not in paper)"),
+                   ("oracle", "B's own probe → LVQ → insert B", "LVQ(B oracle)", b, "— (not in paper)")]
+    t2 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        payloads = {name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics)
+                    for i, (name, r) in enumerate(trained.items())}
+        tasks, keys = [], []
+        # Seed s starts every row from the same jittered pose (paired comparison); seed 0 is the exact condition.
+        starts = [[cond if s == 0 else jitter_condition(cond, np.random.default_rng([probe_seed, ci, s]),
+                                                        offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
+                   for s in range(seeds)] for ci, cond in enumerate(conds)]
+        for exp, _, model_name, line, _ in experiments:
+            for ci in range(len(conds)):
+                for s in range(seeds):
+                    npz, manifest = payloads[model_name]
+                    tasks.append({"model_npz": npz, "model_manifest": manifest, "line": line.to_dict(),
+                                  "condition": starts[ci][s].to_dict(), "seed": 1000 + s,
+                                  "config": config.to_dict(),
+                                  "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
+                                  "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0})
+                    keys.append((exp, ci, s))
+        results = run_tasks(_insert_task, tasks, workers=workers, progress=progress, desc="insertions")
+    timings["insertions"] = time.perf_counter() - t2
+
+    rows: list[PaperRow] = []
+    by_key = dict(zip(keys, results))
+    for exp, label, model_name, line, paper in experiments:
+        for ci, name in enumerate(cond_names):
+            runs = [by_key[(exp, ci, s)] for s in range(seeds)]
+            ok = [r for r in runs if r["success"]]
+            events: dict[str, int] = {}
+            for r in runs:
+                events[r["event"]] = events.get(r["event"], 0) + 1
+            rate = len(ok) / len(runs) if runs else 0.0
+            rows.append(PaperRow(experiment=exp, label=label, model=model_name, line=line.name, condition=name,
+                                 n=len(runs), successes=len(ok), success_rate=rate,
+                                 mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
+                                 max_force_N=float(max(r["max_force_N"] for r in runs)) if runs else 0.0,
+                                 events=events, paper_outcome=paper, agrees=_agrees(exp, rate)))
+
+    report = PaperReport(rows=rows, models=models_info,
+                         audit={"A": probe_a.audit, "B": probe_b.audit}, timings_s=timings,
+                         settings={"seeds": seeds, "workers": workers, "probe_seed": probe_seed,
+                                   "line_a": a.to_dict(), "line_b": b.to_dict(),
+                                   "conditions": {n: c.to_dict() for n, c in zip(cond_names, conds)},
+                                   "protocol": protocol.to_dict(), "controller": config.to_dict(),
+                                   "table_mode": "given" if table is not None else table_mode, "steps": steps,
+                                   "correction_tables": {k: t.to_dict() for k, t in tables.items()},
+                                   "n_virtual": n_virtual,
+                                   "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg}})
+    if figures:
+        t3 = time.perf_counter()
+        example = next(r for r in probe_a.recordings if r.case == EXAMPLE_CASE)
+        report.figures["fig8_probe_case"] = str(figs.plot_probe_case(example, out / "fig8_probe_case7.png"))
+        for exp, fig_name in (("i", "fig11_A_on_A"), ("ii", "fig12_A_model_on_B"), ("iii", "fig15_fuzzy_on_B"),
+                              ("abl", "ablation_rescaled_on_B"), ("oracle", "oracle_B_on_B")):
+            runs = [by_key[(exp, ci, 0)] for ci in range(len(conds))]
+            title = next(e[1] for e in experiments if e[0] == exp)
+            report.figures[fig_name] = str(figs.plot_insertions(runs, cond_names, out / f"{fig_name}.png", title=title))
+        report.figures["fig14_membership"] = str(figs.plot_membership(probe_a.dataset, out / "fig14_membership_case7.png",
+                                                                      label=EXAMPLE_CASE))
+        for name, r in trained.items():
+            slug = name.replace("(", "_").replace(")", "").replace("+", "_").replace(" ", "_")
+            report.figures[f"confusion_{slug}"] = str(figs.plot_confusion(
+                r.metrics["confusion"], out / f"confusion_{slug}.png",
+                title=f"{name}: validation accuracy {100 * r.metrics['accuracy']:.1f} %"))
+        timings["figures"] = time.perf_counter() - t3
+    timings["total"] = time.perf_counter() - t0
+    (out / "table.md").write_text(report.table_text() + "\n", encoding="utf-8")
+    (out / "REPORT.md").write_text(report.markdown(), encoding="utf-8")
+    _write_json(out / "paper.json", report.to_dict())
+    return report
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_jsonable), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    raise TypeError(f"not JSON-able: {type(value).__name__}")
+

@@ -1,0 +1,352 @@
+"""The discrete-event controller of paper Section 3.1 (Fig. 5): classify the contact state, correct x_d and roll.
+
+The continuous loop (the cell's impedance controller at 1 kHz) tracks ``x_c = x_r + x_d``. This controller
+sits above it: it averages the sensed wrench over a feature window (the same 5 features and window as
+the training samples: Fx, Fy, Fz, Mx, Mz, window mean over ``1/sample_rate_hz``), and at each discrete
+event (``rate_hz``) asks any classifier with ``predict(X)`` (``predict_one(x)`` is used when present)
+for the contact state k ∈ 1..18. The correction table maps k to an increment of the line-arm offset x_d
+(x and z, paper frame) and of the commanded sleeve roll; offsets and roll are clamped to stated limits.
+
+Plain correction (``CorrectionTable.restoring``): class k means "the contact looks like the line centre
+pushed (Dx, Dz) against a sleeve rolled Dφ" (that is how the probe labelled it), so the controller moves
+the other way::
+
+    Δx_d = −Dx · step_x_mm,   Δz_d = −Dz · step_z_mm,   Δroll = −Dφ · step_roll_deg
+
+``CorrectionTable.from_confusion`` takes the same rule in expectation over the classifier's validation
+confusion: where the classifier mixes up the roll sign of a class (the roll is weakly observable in the
+wrench while the line is pushed in z) that class's roll step shrinks to the net evidence, instead of
+rolling the sleeve the wrong way at full speed.
+
+Before a window is classified, a lateral-force deadband applies: if the window's lateral force (norm of
+the mean Fx and Fz) is below ``deadband_force_N``, the line slides freely along the bore and nothing is
+corrected. The 18 classes have no "free" state: every class asks for a roll step, so without the
+deadband a line sliding freely (axial friction Fy only) keeps being "corrected" and the roll drifts
+until the line wedges — measured, not assumed: on Type A, condition 2, the roll ran from +4° to −5° and
+jammed with a deadband on |F| that included the axial friction.
+
+State machine (timeline entries record every transition and every change of class)::
+
+    approach ──|F| >= contact_force_N──► contact ──depth > 0──► insert ──event "inserted"──► done
+        └───────────────┴──────────────────┴── event jammed / escaped / diverged, or fail() ──► failed
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from sim.errors import InvalidParameterError
+from sim.episode import Command, Observation
+from sim.protocol import CASE_SIGNS, N_CASES
+
+#: Wrench columns of the 5 features (Fx, Fy, Fz, Mx, Mz) — My is left out (paper Section 3.3).
+FEATURE_COLUMNS = (0, 1, 2, 3, 5)
+_FAIL_EVENTS = ("jammed", "escaped", "diverged")
+
+
+class Classifier(Protocol):
+    def predict(self, X: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class CorrectionTable:
+    """Class → increment (Δx_d mm, Δz_d mm, Δroll deg) applied at one discrete event.
+
+    ``rows[k - 1]`` is the increment of class k; 18 rows, paper frame, x lateral, z vertical, roll about x.
+    """
+
+    rows: tuple[tuple[float, float, float], ...]
+
+    def __post_init__(self) -> None:
+        rows = tuple(tuple(float(v) for v in row) for row in self.rows)
+        if len(rows) != N_CASES or any(len(r) != 3 for r in rows):
+            raise InvalidParameterError("rows", f"need {N_CASES} rows of (dx_mm, dz_mm, droll_deg)",
+                                        allowed="18 × 3 finite numbers")
+        if not all(math.isfinite(v) and abs(v) <= 5.0 for r in rows for v in r):
+            raise InvalidParameterError("rows", "an increment is not finite or exceeds 5 mm / 5° per event",
+                                        allowed="finite, |value| <= 5")
+        object.__setattr__(self, "rows", rows)
+
+    @classmethod
+    def restoring(cls, *, step_x_mm: float = 0.3, step_z_mm: float = 0.3,
+                  step_roll_deg: float = 0.1) -> "CorrectionTable":
+        """The default table: move opposite to the recognised state (module docstring)."""
+        steps = np.array([step_x_mm, step_z_mm, step_roll_deg], dtype=float)
+        return cls(rows=tuple(tuple(row) for row in (-CASE_SIGNS * steps).tolist()))
+
+    @classmethod
+    def from_confusion(cls, confusion: np.ndarray, *, step_x_mm: float = 0.3, step_z_mm: float = 0.3,
+                       step_roll_deg: float = 0.1) -> "CorrectionTable":
+        """The restoring correction in expectation over what the classifier confuses.
+
+        ``confusion`` is an (18, 18) count matrix, rows = true class, columns = predicted (a validation
+        confusion of the classifier). Row k of the table is ``−steps ⊙ Σ_j P(true j | predicted k)·signs(j)``
+        with ``P(true j | predicted k) = C[j, k] / Σ_i C[i, k]``: an axis the classifier gets right for
+        class k keeps its full step, an axis it confuses (the sleeve-roll sign, typically) is corrected
+        only by the net evidence. A class never predicted keeps its plain restoring row.
+        """
+        counts = np.asarray(confusion, dtype=float)
+        if counts.shape != (N_CASES, N_CASES) or not np.all(np.isfinite(counts)) or np.any(counts < 0):
+            raise InvalidParameterError("confusion", f"needs an (18, 18) matrix of counts, got {counts.shape}",
+                                        allowed="finite counts >= 0, rows = true class")
+        steps = np.array([step_x_mm, step_z_mm, step_roll_deg], dtype=float)
+        signs = CASE_SIGNS.astype(float)
+        totals = counts.sum(axis=0)
+        expected = np.where(totals[:, None] > 0, counts.T @ signs / np.maximum(totals, 1e-12)[:, None], signs)
+        return cls(rows=tuple(tuple(row) for row in (-expected * steps).tolist()))
+
+    def increment(self, label: int) -> tuple[float, float, float]:
+        """(Δx_d m, Δz_d m, Δroll rad) of class ``label``."""
+        if isinstance(label, bool) or not isinstance(label, (int, np.integer)) or not 1 <= label <= N_CASES:
+            raise InvalidParameterError("label", f"{label!r} is not a contact class", allowed="integers 1..18")
+        dx_mm, dz_mm, droll_deg = self.rows[int(label) - 1]
+        return dx_mm / 1000.0, dz_mm / 1000.0, math.radians(droll_deg)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rows": [list(r) for r in self.rows]}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "CorrectionTable":
+        if not isinstance(data, Mapping) or set(data) != {"rows"}:
+            raise InvalidParameterError("correction_table", "must be an object with exactly the key 'rows'",
+                                        allowed='{"rows": 18 × [dx_mm, dz_mm, droll_deg]}')
+        return cls(rows=tuple(tuple(r) for r in data["rows"]))
+
+
+#: Ranges of :class:`ControllerConfig` fields: (low, high), inclusive.
+CONFIG_RANGES: dict[str, tuple[float, float]] = {
+    "rate_hz": (0.5, 500.0),
+    "sample_rate_hz": (1.0, 500.0),
+    "stream_rate_hz": (100.0, 10000.0),
+    "contact_force_N": (0.0, 200.0),
+    "deadband_force_N": (0.0, 200.0),
+    "max_offset_mm": (0.0, 20.0),
+    "max_roll_deg": (0.0, 20.0),
+}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of the discrete-event controller.
+
+    Attributes:
+        rate_hz: discrete events per second (default 15: one decision per feature window, as trained).
+        sample_rate_hz: feature window length is ``1 / sample_rate_hz`` s — must match the training data.
+        stream_rate_hz: control rate of the observations, Hz.
+        contact_force_N: |F| that declares contact (approach → contact), N.
+        deadband_force_N: below this window lateral force sqrt(Fx² + Fz²) nothing is corrected, N.
+        max_offset_mm: clamp of |x_d| per axis (x, z), mm.
+        max_roll_deg: clamp of |commanded sleeve roll|, degrees.
+    """
+
+    rate_hz: float = 15.0
+    sample_rate_hz: float = 15.0
+    stream_rate_hz: float = 1000.0
+    contact_force_N: float = 0.5
+    deadband_force_N: float = 0.6
+    max_offset_mm: float = 6.0
+    max_roll_deg: float = 8.0
+
+    def __post_init__(self) -> None:
+        for name, (low, high) in CONFIG_RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+                raise InvalidParameterError(name, f"{value!r} is out of range", allowed=f"[{low:g}, {high:g}]")
+            object.__setattr__(self, name, float(value))
+
+    @property
+    def window_steps(self) -> int:
+        return max(1, int(self.stream_rate_hz // self.sample_rate_hz))
+
+    def event_step(self, k: int) -> int:
+        """Step count of the k-th discrete event, ``floor(k · stream_rate_hz / rate_hz)`` (k >= 1): at equal
+        rates the events fall exactly on the feature-window boundaries of the training data."""
+        return max(k, int(math.floor(k * self.stream_rate_hz / self.rate_hz + 1e-9)))
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "ControllerConfig":
+        names = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise InvalidParameterError(unknown[0], "is not a controller parameter", allowed=", ".join(sorted(names)))
+        return cls(**dict(data))
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One discrete event.
+
+    Attributes:
+        time_s: episode time of the decision, s.
+        label: contact class 1..18, or ``None`` inside the force deadband (no correction).
+        features: (5,) window mean Fx, Fy, Fz [N], Mx, Mz [N·m] that was classified.
+        line_offset_m: (3,) x_d commanded from now on, paper frame, m.
+        sleeve_roll_rad: sleeve roll commanded from now on, rad.
+        state: the controller state after the decision.
+    """
+
+    time_s: float
+    label: int | None
+    features: np.ndarray
+    line_offset_m: np.ndarray
+    sleeve_roll_rad: float
+    state: str
+
+
+@dataclass(frozen=True)
+class TimelineEvent:
+    """A state transition (``kind="state"``) or a change of the recognised class (``kind="class"``)."""
+
+    time_s: float
+    kind: str
+    detail: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class _Window:
+    """Ring buffer of the last ``size`` feature rows; the mean is summed once per event (no drift)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.buf = np.zeros((size, len(FEATURE_COLUMNS)))
+        self.count = 0
+        self.head = 0
+
+    def push(self, row: np.ndarray) -> None:
+        self.buf[self.head] = row
+        self.head = (self.head + 1) % self.size
+        self.count = min(self.count + 1, self.size)
+
+    def mean(self) -> np.ndarray:
+        return self.buf[: self.count].sum(axis=0) / max(self.count, 1)
+
+
+class DiscreteEventController:
+    """Recognise the contact state at the discrete-event rate and correct the reference (module docstring).
+
+    Use: ``command = controller.reset(first_observation)``, then per 1 kHz step
+    ``command, decision = controller.step(observation)`` and send ``command`` to ``Episode.step``.
+    """
+
+    def __init__(self, classifier: Classifier, *, table: CorrectionTable | None = None,
+                 config: ControllerConfig | None = None) -> None:
+        if not hasattr(classifier, "predict"):
+            raise InvalidParameterError("classifier", f"{type(classifier).__name__} has no predict(X)",
+                                        allowed="any object with predict(X) -> labels")
+        self.classifier = classifier
+        self.table = table or CorrectionTable.restoring()
+        self.config = config or ControllerConfig()
+        self._predict_one = getattr(classifier, "predict_one", None)
+        self._window = _Window(self.config.window_steps)
+        self.state = "approach"
+        self.timeline: list[TimelineEvent] = []
+        self.decisions: list[Decision] = []
+        self._offset = np.zeros(3)
+        self._roll = 0.0
+        self._steps = 0
+        self._events = 0
+        self._next_event_step = self.config.event_step(1)
+        self._last_label: int | None = None
+
+    def reset(self, observation: Observation) -> Command:
+        """Start from the episode's first observation: hold its x_d and its measured sleeve roll."""
+        self._window = _Window(self.config.window_steps)
+        self.state = "approach"
+        self.timeline = [TimelineEvent(float(observation.time_s), "state", "approach")]
+        self.decisions = []
+        self._offset = np.array(observation.line_offset_m, dtype=float).copy()
+        self._roll = float(observation.sleeve_roll_rad)
+        self._steps = 0
+        self._events = 0
+        self._next_event_step = self.config.event_step(1)
+        self._last_label = None
+        return self.command()
+
+    def command(self) -> Command:
+        """The command currently held (x_d and roll from the last decision; the reference advances)."""
+        return Command(line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll,
+                       advance=True)
+
+    @property
+    def done(self) -> bool:
+        return self.state in ("done", "failed")
+
+    def classify(self, features: np.ndarray) -> int:
+        """Class of one 5-feature vector through the classifier (``predict_one`` when available)."""
+        if self._predict_one is not None:
+            return int(self._predict_one(features))
+        return int(np.asarray(self.classifier.predict(features[None, :])).reshape(-1)[0])
+
+    def fail(self, time_s: float, reason: str) -> None:
+        """End the run as failed (a timeout or an abort decided outside the controller)."""
+        if not self.done:
+            self._transition(time_s, "failed", reason)
+
+    def step(self, observation: Observation) -> tuple[Command, Decision | None]:
+        """Take one control-period observation; return the command for the next step and the decision, if any."""
+        if self.done:
+            return self.command(), None
+        time_s = float(observation.time_s)
+        self._window.push(np.asarray(observation.wrench, dtype=float)[list(FEATURE_COLUMNS)])
+        self._advance_state(observation, time_s)
+        if self.done:
+            return self.command(), None
+        self._steps += 1
+        decision = None
+        if self._steps >= self._next_event_step:
+            self._events += 1
+            self._next_event_step = self.config.event_step(self._events + 1)
+            if self.state != "approach" and self._window.count == self._window.size:
+                decision = self._decide(time_s)
+        return self.command(), decision
+
+    def _advance_state(self, observation: Observation, time_s: float) -> None:
+        if observation.event == "inserted":
+            self._transition(time_s, "done", "inserted")
+            return
+        if observation.event in _FAIL_EVENTS:
+            self._transition(time_s, "failed", observation.event)
+            return
+        force = float(np.linalg.norm(np.asarray(observation.wrench, dtype=float)[:3]))
+        if self.state == "approach" and (force >= self.config.contact_force_N
+                                         or observation.insertion_depth_m > 0.0):
+            self._transition(time_s, "contact", f"|F| = {force:.2f} N")
+        if self.state == "contact" and observation.insertion_depth_m > 0.0:
+            self._transition(time_s, "insert", f"depth {observation.insertion_depth_m * 1000:.1f} mm")
+
+    def _decide(self, time_s: float) -> Decision:
+        features = self._window.mean()
+        label: int | None = None
+        if math.hypot(features[0], features[2]) >= self.config.deadband_force_N:
+            label = self.classify(features)
+            dx, dz, droll = self.table.increment(label)
+            limit = self.config.max_offset_mm / 1000.0
+            self._offset[0] = float(np.clip(self._offset[0] + dx, -limit, limit))
+            self._offset[2] = float(np.clip(self._offset[2] + dz, -limit, limit))
+            roll_limit = math.radians(self.config.max_roll_deg)
+            self._roll = float(np.clip(self._roll + droll, -roll_limit, roll_limit))
+        if label != self._last_label:
+            self.timeline.append(TimelineEvent(time_s, "class", "free" if label is None else str(label)))
+            self._last_label = label
+        decision = Decision(time_s=time_s, label=label, features=features, line_offset_m=self._offset.copy(),
+                            sleeve_roll_rad=self._roll, state=self.state)
+        self.decisions.append(decision)
+        return decision
+
+    def _transition(self, time_s: float, state: str, detail: str) -> None:
+        self.state = state
+        self.timeline.append(TimelineEvent(time_s, "state", f"{state}: {detail}"))
+
+
+def timeline_dicts(events: Sequence[TimelineEvent]) -> list[dict[str, Any]]:
+    """JSON-able form of a timeline."""
+    return [e.to_dict() for e in events]

@@ -1,0 +1,165 @@
+"""The discrete-event controller: a fixed-output classifier yields exactly the documented correction."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from learning.classes import motion_of
+from learning.features import window_features
+from sim.discrete_event import ControllerConfig, CorrectionTable, DiscreteEventController
+from sim.episode import Observation
+from sim.errors import InvalidParameterError
+
+
+class Fixed:
+    """Always answers ``label``; counts calls and records what it was shown."""
+
+    def __init__(self, label: int) -> None:
+        self.label = label
+        self.seen: list[np.ndarray] = []
+
+    def predict(self, X):
+        X = np.atleast_2d(X)
+        self.seen.extend(X)
+        return np.full(len(X), self.label)
+
+
+class FixedOne(Fixed):
+    def __init__(self, label: int) -> None:
+        super().__init__(label)
+        self.one_calls = 0
+
+    def predict_one(self, x):
+        self.one_calls += 1
+        return self.label
+
+
+def obs(t, wrench=(3.0, 1.0, -2.0, 0.0, 0.0, 0.0), depth=0.01, event=None, roll=0.0):
+    return Observation(time_s=t, wrench=np.asarray(wrench, dtype=float), tip_pos_m=np.array([0.0, -depth, 0.0]),
+                       insertion_depth_m=depth, sleeve_length_m=0.08, sleeve_roll_rad=roll,
+                       line_offset_m=np.zeros(3), in_contact=True, event=event)
+
+
+def run(controller, n_steps, **kw):
+    decisions = []
+    for i in range(1, n_steps + 1):
+        _, d = controller.step(obs(i * 0.001, **kw))
+        if d is not None:
+            decisions.append(d)
+    return decisions
+
+
+@pytest.mark.parametrize("label", [1, 9, 13, 18])
+def test_fixed_class_gives_the_documented_restoring_correction(label):
+    steps = dict(step_x_mm=0.3, step_z_mm=0.2, step_roll_deg=0.1)
+    roll0 = math.radians(2.0)
+    ctrl = DiscreteEventController(Fixed(label), table=CorrectionTable.restoring(**steps),
+                                   config=ControllerConfig(rate_hz=10.0, max_offset_mm=50.0 / 10, max_roll_deg=10))
+    first = ctrl.reset(obs(0.0, roll=roll0))
+    assert first.sleeve_roll_rad == pytest.approx(roll0)  # holds the measured roll, does not snap to 0
+    decisions = run(ctrl, 1000, roll=roll0)
+    assert len(decisions) == 10  # 1 s at 10 Hz
+    dx, dz, dphi = motion_of(label)
+    n = len(decisions)
+    last = decisions[-1]
+    np.testing.assert_allclose(last.line_offset_m, [-dx * n * 0.3e-3, 0.0, -dz * n * 0.2e-3], atol=1e-12)
+    assert last.sleeve_roll_rad == pytest.approx(roll0 - dphi * n * math.radians(0.1))
+    assert all(d.label == label for d in decisions)
+    command = ctrl.command()
+    np.testing.assert_allclose(command.line_offset_m, last.line_offset_m)
+    assert command.advance
+
+
+def test_corrections_are_clamped():
+    ctrl = DiscreteEventController(Fixed(17), table=CorrectionTable.restoring(step_x_mm=1.0, step_z_mm=1.0),
+                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0))
+    ctrl.reset(obs(0.0))
+    last = run(ctrl, 2000)[-1]
+    np.testing.assert_allclose(last.line_offset_m, [-2e-3, 0.0, -2e-3])
+    assert last.sleeve_roll_rad == pytest.approx(-math.radians(1.0))
+
+
+def test_custom_table_row_is_applied_verbatim():
+    rows = [(0.0, 0.0, 0.0)] * 18
+    rows[4] = (0.5, -0.25, 0.75)  # class 5
+    ctrl = DiscreteEventController(Fixed(5), table=CorrectionTable(rows=tuple(rows)),
+                                   config=ControllerConfig(rate_hz=15.0))
+    ctrl.reset(obs(0.0))
+    d = run(ctrl, 67)  # one window
+    assert len(d) == 1
+    np.testing.assert_allclose(d[0].line_offset_m, [0.5e-3, 0.0, -0.25e-3])
+    assert d[0].sleeve_roll_rad == pytest.approx(math.radians(0.75))
+    assert CorrectionTable.from_dict(ctrl.table.to_dict()) == ctrl.table
+
+
+def test_window_is_the_training_feature_window_and_predict_one_is_used():
+    rng = np.random.default_rng(0)
+    wrench = rng.normal(size=(200, 6)) + np.array([4, 1, 0, 0, 0, 0])
+    clf = FixedOne(9)
+    ctrl = DiscreteEventController(clf, config=ControllerConfig(rate_hz=15.0))
+    ctrl.reset(obs(0.0))
+    for i, w in enumerate(wrench[:66], start=1):
+        _, d = ctrl.step(obs(i * 0.001, wrench=w))
+    assert d is not None and clf.one_calls == 1 and not clf.seen
+    np.testing.assert_allclose(d.features, window_features(wrench[:66], sample_rate_hz=1000 / 66)[0])
+
+
+def test_deadband_means_no_class_and_no_correction():
+    # A large axial (friction) force with little lateral force: the line slides freely, nothing to correct.
+    ctrl = DiscreteEventController(Fixed(1), config=ControllerConfig(deadband_force_N=1.0, contact_force_N=0.0))
+    ctrl.reset(obs(0.0))
+    decisions = run(ctrl, 500, wrench=(0.6, 8.0, -0.7, 0.0, 0.0, 0.0))
+    assert decisions and all(d.label is None for d in decisions)
+    np.testing.assert_array_equal(ctrl.command().line_offset_m, (0.0, 0.0, 0.0))
+
+
+def test_state_machine_and_timeline():
+    ctrl = DiscreteEventController(Fixed(13))
+    ctrl.reset(obs(0.0, wrench=np.zeros(6), depth=-0.001))
+    ctrl.step(obs(0.001, wrench=np.zeros(6), depth=-0.001))
+    assert ctrl.state == "approach"
+    ctrl.step(obs(0.002, depth=-0.001))
+    assert ctrl.state == "contact"
+    ctrl.step(obs(0.003, depth=0.002))
+    assert ctrl.state == "insert"
+    run(ctrl, 200)
+    ctrl.step(obs(0.5, event="inserted"))
+    assert ctrl.state == "done" and ctrl.done
+    kinds = [(e.kind, e.detail.split(":")[0]) for e in ctrl.timeline]
+    assert kinds[:4] == [("state", "approach"), ("state", "contact"), ("state", "insert"), ("class", "13")]
+    assert kinds[-1] == ("state", "done")
+
+    failing = DiscreteEventController(Fixed(13))
+    failing.reset(obs(0.0))
+    failing.step(obs(0.001, event="jammed"))
+    assert failing.state == "failed" and "jammed" in failing.timeline[-1].detail
+
+
+def test_rejects_objects_without_predict_and_bad_tables():
+    with pytest.raises(InvalidParameterError):
+        DiscreteEventController(object())
+    with pytest.raises(InvalidParameterError):
+        CorrectionTable(rows=((0.0, 0.0, 0.0),) * 17)
+    with pytest.raises(InvalidParameterError) as err:
+        ControllerConfig(rate_hz=0)
+    assert err.value.field == "rate_hz"
+
+
+def test_confusion_table_weights_the_correction_by_the_posterior():
+    confusion = np.eye(18) * 10
+    # true class 10 (0, 0, roll −) is predicted as 9 (0, 0, roll +) 10 times out of 20 predictions of 9
+    confusion[9, 8] = 10
+    table = CorrectionTable.from_confusion(confusion, step_x_mm=0.4, step_z_mm=0.2, step_roll_deg=0.1)
+    plain = CorrectionTable.restoring(step_x_mm=0.4, step_z_mm=0.2, step_roll_deg=0.1)
+    np.testing.assert_allclose(table.rows[8], (0.0, 0.0, 0.0), atol=1e-12)  # roll evidence cancels
+    for k in range(18):
+        if k != 8:
+            np.testing.assert_allclose(table.rows[k], plain.rows[k])
+    never = np.eye(18) * 5
+    never[:, 3] = 0
+    np.testing.assert_allclose(CorrectionTable.from_confusion(never).rows[3], CorrectionTable.restoring().rows[3])
+    with pytest.raises(InvalidParameterError):
+        CorrectionTable.from_confusion(np.ones((3, 3)))
