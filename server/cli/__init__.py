@@ -16,6 +16,7 @@ from typing import Sequence
 COMMAND_MODULES = (
     "server.cli.lines",
     "server.cli.experiments",
+    "server.cli.serve",
     "server.cli.bench",
 )
 

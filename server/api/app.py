@@ -1,0 +1,59 @@
+"""The FastAPI application factory.
+
+``create_app(settings)`` builds a fresh app; nothing is created at import time. The app owns a
+:class:`~server.services.Services` built from the settings (started on start-up, closed on shut-down)
+unless the caller passes one it manages itself (``liveline serve`` shares it with the studio; tests pass
+one on a temporary database).
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, Depends, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from server.api.deps import require_token
+from server.api.errors import ERROR_RESPONSES, install_error_handlers
+from server.api.landing import router as landing_router
+from server.api.limits import BodyLimitMiddleware
+from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
+from server.services import Services
+from server.services.runs import code_version
+from server.settings import Settings
+
+
+def create_app(settings: Settings | None = None, *, services: Services | None = None) -> FastAPI:
+    """The REST API (+ landing page) over ``services`` or over new services built from ``settings``."""
+    if services is None and settings is None:
+        raise TypeError("create_app needs settings or services")
+    settings = settings or services.settings
+    owned = services is None
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if owned:
+            app.state.services.start()
+        try:
+            yield
+        finally:
+            if owned:
+                app.state.services.close()
+
+    app = FastAPI(title="LiveLine Studio", version=code_version(), lifespan=lifespan,
+                  description="Simulated live-line insertion cell: line types, probe recordings, datasets, "
+                  "fuzzy generation, LVQ training, autonomous runs and sweeps. Mutating requests need "
+                  "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.")
+    app.state.services = services if services is not None else Services(settings)
+    api = APIRouter(prefix="/api", dependencies=[Depends(require_token)], responses=ERROR_RESPONSES)
+    for module in (system, line_types, recordings, datasets, jobs, models, runs):
+        api.include_router(module.router)
+    app.include_router(api)
+    app.include_router(landing_router)
+    install_error_handlers(app)
+    if settings.cors_origins:
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
+                           allow_headers=["Authorization", "Content-Type"])
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    return app

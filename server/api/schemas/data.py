@@ -1,0 +1,106 @@
+"""Recording, dataset and model schemas."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from pydantic import Field
+
+from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.runs import LineSpec
+
+
+class RecordingCreate(StrictModel):
+    """Scripted probe takes: one case, a list, or the whole protocol (``cases`` omitted)."""
+
+    line: LineSpec
+    cases: list[Annotated[int, Field(ge=1, le=18)]] | None = Field(None, min_length=1, max_length=18,
+                                                                   description="cases 1..18; all when omitted")
+    seed: int = SeedField
+    build_dataset: bool | None = Field(None, description="build a dataset at the end (default: whole protocol)")
+
+
+class RecordingPublic(ORMModel):
+    id: str
+    line_name: str
+    case: int
+    operator: str
+    seed: int | None
+    status: str = Field(description="recording | complete | incomplete")
+    status_reason: str | None
+    n_samples: int
+    n_flagged: int
+    duration_s: float
+    group_id: str | None
+    job_id: str | None
+    created_at: datetime
+    completed_at: datetime | None
+
+
+class RecordingDetail(RecordingPublic):
+    line_params: dict[str, Any]
+    meta: dict[str, Any]
+    has_trace: bool
+
+
+class SamplesPublic(StrictModel):
+    feature_names: list[str]
+    X: list[list[float]]
+    time_s: list[float]
+    label: list[int]
+    flagged: list[bool]
+
+
+class DatasetCreate(StrictModel):
+    recording_ids: list[str] = Field(min_length=1, max_length=1000)
+    name: str | None = Field(None, min_length=1, max_length=128)
+    include_flagged: bool = True
+
+
+class UploadCreate(StrictModel):
+    """A file pair as written by ``save`` (npz base64-encoded, the JSON manifest as an object)."""
+
+    npz_base64: str = Field(min_length=4)
+    manifest: dict[str, Any]
+    name: str | None = Field(None, min_length=1, max_length=128)
+
+
+class DatasetPublic(ORMModel):
+    id: str
+    name: str
+    origin: str
+    line_name: str
+    n_samples: int
+    n_measured: int
+    n_virtual: int
+    n_flagged: int
+    job_id: str | None
+    created_at: datetime
+
+
+class DatasetDetail(DatasetPublic):
+    meta: dict[str, Any]
+
+
+class ModelPublic(ORMModel):
+    id: str
+    name: str
+    origin: str
+    n_prototypes: int
+    accuracy: float | None
+    dataset_ids: list[str]
+    job_id: str | None
+    created_at: datetime
+
+
+class ModelDetail(ModelPublic):
+    metrics: dict[str, Any]
+    manifest: dict[str, Any]
+
+
+class ConfusionPublic(StrictModel):
+    classes: list[int]
+    matrix: list[list[int]] = Field(description="rows = true class, columns = predicted")
+    per_class_recall: list[float | None]
+    accuracy: float | None

@@ -1,0 +1,81 @@
+"""Run and sweep schemas; lines are names or LineType objects, conditions 1..3 or condition objects."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Union
+
+from pydantic import BaseModel, Field
+
+from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.line_types import LineTypeCreate
+
+
+class ConditionCreate(StrictModel):
+    x_offset_mm: float = Field(0.0, ge=-6.0, le=6.0)
+    z_offset_mm: float = Field(0.0, ge=-6.0, le=6.0)
+    sleeve_roll_deg: float = Field(0.0, ge=-10.0, le=10.0)
+
+
+LineSpec = Union[Annotated[str, Field(min_length=1, max_length=64)], LineTypeCreate]
+ConditionSpec = Union[Annotated[int, Field(ge=1, le=3)], ConditionCreate]
+
+
+def spec_value(value: Any) -> Any:
+    """A LineSpec/ConditionSpec as the services take it (name/number or plain dict)."""
+    return value.model_dump() if isinstance(value, BaseModel) else value
+
+
+class RunCreate(StrictModel):
+    model_id: str = Field(min_length=1, max_length=64)
+    line: LineSpec
+    condition: ConditionSpec
+    seed: int = SeedField
+
+
+class RunPublic(ORMModel):
+    id: str
+    model_id: str
+    line_name: str
+    line_params: dict[str, Any]
+    condition: dict[str, Any]
+    seed: int
+    mode: str
+    status: str = Field(description="queued | running | succeeded | failed (execution, not outcome)")
+    error: str | None
+    success: bool | None
+    event: str | None
+    insertion_time_s: float | None
+    final_depth_m: float | None
+    max_force_N: float | None
+    sweep_id: str | None
+    job_id: str | None
+    code_version: str
+    created_at: datetime
+    finished_at: datetime | None
+
+
+class RunDetail(RunPublic):
+    timeline: list[Any]
+    has_trace: bool
+
+
+class SweepCreate(StrictModel):
+    model_ids: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(min_length=1, max_length=20)
+    lines: list[LineSpec] = Field(min_length=1, max_length=50)
+    conditions: list[ConditionSpec] = Field(min_length=1, max_length=50)
+    seeds: list[Annotated[int, Field(ge=0, le=2**31 - 1)]] = Field(min_length=1, max_length=1000)
+    name: str | None = Field(None, min_length=1, max_length=128)
+
+
+class SweepPublic(ORMModel):
+    id: str
+    name: str
+    spec: dict[str, Any]
+    status: str
+    n_tasks: int
+    n_done: int
+    summary: list[Any]
+    job_id: str | None
+    created_at: datetime
+    finished_at: datetime | None

@@ -1,0 +1,97 @@
+"""Pieces shared by the service modules: the context they run in, pages, and error translation."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from learning.errors import LearningError
+from server.db.session import Database
+from server.errors import Invalid, ServerError
+from server.settings import Settings
+from server.storage import ArtifactStore
+from sim.errors import SimError
+
+T = TypeVar("T")
+
+#: Largest page a list call returns.
+MAX_PAGE_SIZE = 500
+
+
+@dataclass
+class ServiceContext:
+    """What every service module works with: settings, database, artifact store and the job manager."""
+
+    settings: Settings
+    db: Database
+    store: ArtifactStore
+    jobs: Any  # server.jobs.JobManager (owner: JOBS); typed loosely to keep import order free
+
+
+@dataclass(frozen=True)
+class Page(Generic[T]):
+    """One page of a list: ``items`` from ``offset``, ``total`` matching rows overall."""
+
+    items: list[T]
+    total: int
+    limit: int
+    offset: int
+
+
+def check_page(limit: int, offset: int) -> None:
+    """Validate list paging arguments."""
+    if not 1 <= limit <= MAX_PAGE_SIZE:
+        raise Invalid(f"{limit} is out of range", field="limit", allowed=f"1..{MAX_PAGE_SIZE}")
+    if offset < 0:
+        raise Invalid(f"{offset} is negative", field="offset", allowed=">= 0")
+
+
+@contextmanager
+def domain_errors(prefix: str = "") -> Iterator[None]:
+    """Re-raise the pure cores' parameter errors as :class:`Invalid`, keeping their field and range."""
+    try:
+        yield
+    except ServerError:
+        raise
+    except (SimError, LearningError) as exc:
+        field = getattr(exc, "field", None)
+        allowed = getattr(exc, "allowed", None)
+        message = str(exc)
+        # The cores format "field: message (allowed: ...)"; keep only the message part.
+        if field and message.startswith(f"{field}: "):
+            message = message[len(field) + 2:]
+        if allowed and message.endswith(f" (allowed: {allowed})"):
+            message = message[: -len(f" (allowed: {allowed})")]
+        if field and prefix:
+            field = f"{prefix}.{field}"
+        raise Invalid(message, field=field, allowed=allowed) from exc
+
+
+def check_int(name: str, value: Any, low: int, high: int) -> int:
+    """An integer in ``[low, high]`` or :class:`Invalid` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise Invalid(f"must be an integer, got {type(value).__name__}", field=name, allowed=f"{low}..{high}")
+    if not low <= value <= high:
+        raise Invalid(f"{value} is out of range", field=name, allowed=f"{low}..{high}")
+    return value
+
+
+def check_float(name: str, value: Any, low: float, high: float) -> float:
+    """A finite number in ``[low, high]`` or :class:`Invalid` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (low <= float(value) <= high):
+        raise Invalid(f"{value!r} is out of range", field=name, allowed=f"[{low:g}, {high:g}]")
+    return float(value)
+
+
+def check_ids(name: str, ids: Sequence[str], *, max_items: int = 100) -> list[str]:
+    """A non-empty list of distinct ids (order kept)."""
+    if not isinstance(ids, (list, tuple)) or not ids:
+        raise Invalid("must be a non-empty list of ids", field=name, allowed=f"1..{max_items} ids")
+    if len(ids) > max_items:
+        raise Invalid(f"{len(ids)} ids given", field=name, allowed=f"1..{max_items} ids")
+    return list(dict.fromkeys(str(i) for i in ids))
+
+
+ProgressFn = Callable[[float, str | None], None]

@@ -1,0 +1,173 @@
+"""Datasets: immutable :class:`learning.dataset.Dataset` objects stored as npz + manifest artifacts.
+
+A dataset is built from complete recordings (their 15 Hz feature samples in the DB), produced by a
+generation job, or uploaded; it is never modified afterwards (no update route exists).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from learning.dataset import Dataset
+from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
+from server.db.models import Artifact, DatasetRow, FeatureSample, Recording
+from server.errors import Invalid, NotFound
+from server.services.common import Page, ServiceContext, check_ids, check_int, check_page, domain_errors
+
+#: Longest dataset name.
+MAX_NAME_LENGTH = 128
+
+
+def _check_name(name: str | None, default: str) -> str:
+    name = default if name is None else name
+    if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
+        raise Invalid("must be 1..128 printable characters", field="name", allowed="1..128 printable characters")
+    return name
+
+
+class DatasetService:
+    """Create (from recordings, a job's result or an upload), read, list and load datasets."""
+
+    def __init__(self, ctx: ServiceContext) -> None:
+        self._ctx = ctx
+
+    # ---- writing ---------------------------------------------------------------------------------
+    def store(self, dataset: Dataset, *, origin: str, name: str | None = None, job_id: str | None = None,
+              session: Session | None = None) -> DatasetRow:
+        """Write ``dataset`` to the artifact store and insert its row (in ``session`` when given)."""
+        if len(dataset) == 0:
+            raise Invalid("a dataset needs at least one sample", field="dataset", allowed=">= 1 sample")
+        name = _check_name(name, str(dataset.meta.get("name") or f"{origin} dataset"))
+        store = self._ctx.store
+        with store.scratch_dir() as scratch:
+            dataset.save(scratch / "dataset")
+
+            def insert(s: Session) -> DatasetRow:
+                npz = store.adopt(s, "dataset", scratch / "dataset.npz")
+                manifest = store.adopt(s, "dataset", scratch / "dataset.json")
+                lines = sorted(set(dataset.line.tolist()))
+                row = DatasetRow(
+                    name=name, origin=origin, line_name=lines[0] if len(lines) == 1 else "+".join(lines)[:64],
+                    n_samples=len(dataset), n_measured=int(np.sum(dataset.source == "measured")),
+                    n_virtual=int(np.sum(dataset.source == "virtual")), n_flagged=int(dataset.flagged.sum()),
+                    meta=dataset.meta, npz_artifact_id=npz.id, manifest_artifact_id=manifest.id, job_id=job_id)
+                s.add(row)
+                s.flush()
+                return row
+
+            if session is not None:
+                return insert(session)
+            with self._ctx.db.write() as s:
+                return insert(s)
+
+    def from_recordings(self, recording_ids: list[str], *, name: str | None = None,
+                        include_flagged: bool = True) -> DatasetRow:
+        """A measured dataset of the feature samples of complete recordings, in the given order."""
+        ids = check_ids("recording_ids", recording_ids, max_items=1000)
+        with self._ctx.db.read() as session:
+            recordings = {r.id: r for r in session.scalars(select(Recording).where(Recording.id.in_(ids)))}
+            for rid in ids:
+                if rid not in recordings:
+                    raise NotFound(f"no recording {rid!r}", field="recording_ids")
+                if recordings[rid].status != "complete":
+                    raise Invalid(f"recording {rid} is {recordings[rid].status}", field="recording_ids",
+                                  allowed="complete recordings")
+            samples = session.execute(
+                select(FeatureSample.recording_id, FeatureSample.time_s, FeatureSample.fx_N, FeatureSample.fy_N,
+                       FeatureSample.fz_N, FeatureSample.mx_Nm, FeatureSample.mz_Nm, FeatureSample.label,
+                       FeatureSample.flagged)
+                .where(FeatureSample.recording_id.in_(ids))
+                .order_by(FeatureSample.recording_id, FeatureSample.index)).all()
+        by_recording: dict[str, list[Any]] = {rid: [] for rid in ids}
+        for sample in samples:
+            if include_flagged or not sample.flagged:
+                by_recording[sample.recording_id].append(sample)
+        rows = [s for rid in ids for s in by_recording[rid]]
+        if not rows:
+            raise Invalid("the recordings hold no usable samples", field="recording_ids",
+                          allowed="recordings with feature samples")
+        lines = {r.line_name for r in recordings.values()}
+        meta = {"name": name or f"probe {'+'.join(sorted(lines))}", "origin": "recordings",
+                "recording_ids": ids, "lines": {r.line_name: r.line_params for r in recordings.values()},
+                "seeds": {rid: recordings[rid].seed for rid in ids}, "include_flagged": include_flagged}
+        if len(lines) == 1:
+            meta["line"] = next(iter(recordings.values())).line_params  # what generation reads as the source line
+        with domain_errors():
+            dataset = Dataset(
+                X=np.array([[s.fx_N, s.fy_N, s.fz_N, s.mx_Nm, s.mz_Nm] for s in rows], dtype=np.float64),
+                y=np.array([s.label for s in rows], dtype=np.int64),
+                line=np.array([recordings[s.recording_id].line_name for s in rows], dtype=str),
+                case=np.array([recordings[s.recording_id].case for s in rows], dtype=np.int64),
+                recording=np.array([s.recording_id for s in rows], dtype=str),
+                time_s=np.array([s.time_s for s in rows], dtype=np.float64),
+                source=np.full(len(rows), "measured"),
+                flagged=np.array([bool(s.flagged) for s in rows], dtype=bool),
+                meta=meta)
+        return self.store(dataset, origin="recordings", name=meta["name"])
+
+    def upload(self, npz_bytes: bytes, manifest_json: str | bytes, *, name: str | None = None) -> DatasetRow:
+        """Store an uploaded dataset pair after full validation (never unpickled)."""
+        with domain_errors("upload"):
+            dataset = Dataset.from_bytes(npz_bytes, manifest_json)
+        return self.store(dataset, origin="upload", name=name)
+
+    # ---- reading ---------------------------------------------------------------------------------
+    def list(self, *, limit: int = 50, offset: int = 0, line: str | None = None,
+             origin: str | None = None) -> Page[DatasetRow]:
+        check_page(limit, offset)
+        query = select(DatasetRow)
+        if line is not None:
+            query = query.where(DatasetRow.line_name == line)
+        if origin is not None:
+            query = query.where(DatasetRow.origin == origin)
+        with self._ctx.db.read() as session:
+            total = session.scalar(select(func.count()).select_from(query.subquery()))
+            items = session.scalars(query.order_by(DatasetRow.created_at.desc(), DatasetRow.id)
+                                    .limit(limit).offset(offset)).all()
+        return Page(list(items), int(total or 0), limit, offset)
+
+    def get(self, dataset_id: str) -> DatasetRow:
+        with self._ctx.db.read() as session:
+            row = session.get(DatasetRow, dataset_id)
+            if row is None:
+                raise NotFound(f"no dataset {dataset_id!r}", field="dataset_id")
+            return row
+
+    def files(self, dataset_id: str) -> tuple[bytes, bytes]:
+        """The stored ``(npz bytes, manifest bytes)``, checksums verified."""
+        row = self.get(dataset_id)
+        with self._ctx.db.read() as session:
+            npz = session.get(Artifact, row.npz_artifact_id)
+            manifest = session.get(Artifact, row.manifest_artifact_id)
+        return self._ctx.store.read_bytes(npz), self._ctx.store.read_bytes(manifest)
+
+    def load(self, dataset_id: str) -> Dataset:
+        """The dataset object, validated on load."""
+        npz, manifest = self.files(dataset_id)
+        return Dataset.from_bytes(npz, manifest)
+
+    def load_many(self, dataset_ids: list[str], *, field: str = "dataset_ids") -> list[Dataset]:
+        ids = check_ids(field, dataset_ids)
+        for dataset_id in ids:
+            try:
+                self.get(dataset_id)
+            except NotFound:
+                raise NotFound(f"no dataset {dataset_id!r}", field=field) from None
+        return [self.load(dataset_id) for dataset_id in ids]
+
+    def membership_png(self, dataset_id: str, *, label: int = 7) -> bytes:
+        """PNG of the fuzzy membership functions designed from the dataset's unflagged measured samples
+        (paper Fig. 14 analogue) for rule ``label`` 1..18."""
+        check_int("label", label, 1, 18)
+        dataset = self.load(dataset_id)
+        keep = (dataset.source == "measured") & ~dataset.flagged
+        with self._ctx.store.scratch_dir() as scratch, domain_errors("dataset"):
+            rule_base = FuzzyRuleBase.from_measurements(dataset.X[keep], dataset.y[keep])
+            path = plot_membership_functions(rule_base, scratch / "membership.png", label=label)
+            return Path(path).read_bytes()
+

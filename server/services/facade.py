@@ -1,0 +1,111 @@
+"""The :class:`Services` facade: the one service layer behind the CLI, the REST API and the studio.
+
+Built from :class:`~server.settings.Settings`; nothing is created at import time. ``start()`` runs the job
+manager (its crash reconciler first) and marks takes left open by a previous process incomplete;
+``close()`` stops jobs and releases the database.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from server.db.base import new_id
+from server.db.session import Database
+from server.errors import Invalid
+from server.jobs import JobManager, executor_from_settings
+from server.services.common import ServiceContext, check_float, check_ids, check_int
+from server.services.datasets import DatasetService
+from server.services.jobs import register_jobs
+from server.services.line_types import LineTypeService
+from server.services.models import ModelService
+from server.services.recordings import RecordingService
+from server.services.runs import RunService
+from server.services.sweeps import SweepService
+from server.settings import Settings
+from server.storage import ArtifactStore
+from sim.protocol import N_CASES
+
+
+class Services:
+    """Every user action, grouped by resource.
+
+    Attributes:
+        settings, db, store: configuration, database and artifact store.
+        jobs: the durable :class:`server.jobs.JobManager` (status, progress, cancel).
+        line_types, recordings, datasets, models, runs, sweeps: the resource services.
+        training / generation / recording: job starters (see :meth:`start_training` and friends).
+    """
+
+    def __init__(self, settings: Settings, *, db: Database | None = None, executor: Any = None) -> None:
+        self.settings = settings
+        self.db = db or Database.from_settings(settings)
+        self.store = ArtifactStore(settings.artifacts_dir)
+        if executor is None:
+            executor = executor_from_settings(settings)
+        self.jobs = JobManager(self.db, executor=executor)
+        ctx = ServiceContext(settings=settings, db=self.db, store=self.store, jobs=self.jobs)
+        self.line_types = LineTypeService(ctx)
+        self.recordings = RecordingService(ctx, self.line_types)
+        self.datasets = DatasetService(ctx)
+        self.models = ModelService(ctx)
+        self.runs = RunService(ctx, self.line_types, self.models)
+        self.sweeps = SweepService(ctx, self.line_types, self.models)
+        register_jobs(self)
+        self._started = False
+
+    def start(self) -> None:
+        """Start the job manager (reconciling jobs lost by a crash) and close abandoned takes."""
+        if self._started:
+            return
+        self.jobs.start()
+        self.recordings.mark_abandoned()
+        self._started = True
+
+    def close(self) -> None:
+        """Stop running jobs and release the database (idempotent)."""
+        if self._started:
+            self.jobs.shutdown()
+            self._started = False
+        self.db.dispose()
+
+    # ---- job starters (the studio and the API call these) ----------------------------------------
+    def start_training(self, dataset_ids: list[str], *, n_prototypes: int = 30, learning_rate: float = 0.01,
+                       epochs: int = 100, seed: int = 0, name: str | None = None) -> Any:
+        """Queue a training job; its result holds ``model_id`` and ``accuracy``. Returns the JobInfo."""
+        ids = check_ids("dataset_ids", dataset_ids)
+        for dataset_id in ids:
+            self.datasets.get(dataset_id)
+        params = {"dataset_ids": ids, "n_prototypes": check_int("n_prototypes", n_prototypes, 18, 1000),
+                  "learning_rate": check_float("learning_rate", learning_rate, 1e-6, 1.0),
+                  "epochs": check_int("epochs", epochs, 1, 2000), "seed": check_int("seed", seed, 0, 2**31 - 1),
+                  "name": name}
+        return self.jobs.submit("training", params)
+
+    def start_generation(self, source_dataset_id: str, target_line: Any, *, n_samples: int = 5400, seed: int = 0,
+                         calibration_dataset_id: str | None = None, name: str | None = None) -> Any:
+        """Queue a fuzzy generation job; its result holds ``dataset_id``. Returns the JobInfo."""
+        self.datasets.get(source_dataset_id)
+        if calibration_dataset_id is not None:
+            self.datasets.get(calibration_dataset_id)
+        target = self.line_types.resolve(target_line, field="target_line")
+        params = {"source_dataset_id": source_dataset_id, "target_line": target.to_dict(),
+                  "n_samples": check_int("n_samples", n_samples, 18, 100_000),
+                  "seed": check_int("seed", seed, 0, 2**31 - 1), "calibration_dataset_id": calibration_dataset_id,
+                  "name": name}
+        return self.jobs.submit("generation", params)
+
+    def start_recording(self, line: Any, *, cases: list[int] | None = None, seed: int = 0,
+                        build_dataset: bool | None = None) -> Any:
+        """Queue scripted probe takes of ``cases`` (default all 18) on ``line``. Returns the JobInfo.
+
+        A whole protocol (all 18 cases) also builds its dataset unless ``build_dataset`` is False.
+        """
+        line_type = self.line_types.resolve(line)
+        numbers = list(range(1, N_CASES + 1)) if cases is None else cases
+        if not isinstance(numbers, list) or not numbers or len(numbers) > N_CASES:
+            raise Invalid("must list 1..18 cases", field="cases", allowed="1..18 distinct cases in 1..18")
+        numbers = list(dict.fromkeys(check_int("cases", c, 1, N_CASES) for c in numbers))
+        whole = len(numbers) == N_CASES
+        params = {"line": line_type.to_dict(), "cases": numbers, "seed": check_int("seed", seed, 0, 2**31 - 1),
+                  "group_id": new_id("grp"), "build_dataset": whole if build_dataset is None else bool(build_dataset)}
+        return self.jobs.submit("recording", params)

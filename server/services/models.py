@@ -1,0 +1,107 @@
+"""Trained models: stored as an npz artifact plus the JSON manifest in the row; loaded without pickle.
+
+Uploads go through :func:`learning.model_file.load_model_bytes`, which validates every array and the
+manifest and never unpickles, before anything is stored.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from learning.model_file import load_model_bytes, save_model
+from server.db.models import Artifact, ModelRow
+from server.errors import Invalid, NotFound
+from server.services.common import Page, ServiceContext, check_page, domain_errors
+from server.services.datasets import MAX_NAME_LENGTH
+
+
+def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
+    """Metrics as plain JSON (numpy arrays to lists)."""
+    if not metrics:
+        return {}
+    return json.loads(json.dumps(metrics, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
+
+
+class ModelService:
+    """Store, list, read, download and load LVQ models."""
+
+    def __init__(self, ctx: ServiceContext) -> None:
+        self._ctx = ctx
+
+    def store(self, model: Any, *, name: str, origin: str, metrics: dict[str, Any] | None = None,
+              provenance: dict[str, Any] | None = None, dataset_ids: list[str] | None = None,
+              job_id: str | None = None, session: Session | None = None) -> ModelRow:
+        """Save a fitted :class:`learning.lvq.LVQClassifier` and insert its row."""
+        metrics = _metrics_json(metrics)
+        with self._ctx.store.scratch_dir() as scratch:
+            with domain_errors("model"):
+                save_model(model, scratch / "model", metrics=metrics, provenance=provenance or {})
+            npz_bytes = (scratch / "model.npz").read_bytes()
+            manifest_text = (scratch / "model.json").read_text(encoding="utf-8")
+        return self._insert(npz_bytes, manifest_text, name=name, origin=origin, metrics=metrics,
+                            n_prototypes=int(len(model.prototypes_)), dataset_ids=dataset_ids or [],
+                            job_id=job_id, session=session)
+
+    def upload(self, npz_bytes: bytes, manifest_json: str, *, name: str | None = None) -> ModelRow:
+        """Validate an uploaded model pair (never unpickled) and store it."""
+        with domain_errors("upload"):
+            model, manifest = load_model_bytes(npz_bytes, manifest_json)
+        metrics = manifest.get("metrics") if isinstance(manifest.get("metrics"), dict) else {}
+        return self._insert(npz_bytes, manifest_json, name=name or "uploaded model", origin="upload",
+                            metrics=_metrics_json(metrics), n_prototypes=int(len(model.prototypes_)),
+                            dataset_ids=[], job_id=None, session=None)
+
+    def _insert(self, npz_bytes: bytes, manifest_text: str, *, name: str, origin: str, metrics: dict[str, Any],
+                n_prototypes: int, dataset_ids: list[str], job_id: str | None,
+                session: Session | None) -> ModelRow:
+        if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
+            raise Invalid("must be 1..128 printable characters", field="name", allowed="1..128 printable characters")
+        manifest = json.loads(manifest_text)
+        accuracy = metrics.get("accuracy")
+
+        def insert(s: Session) -> ModelRow:
+            artifact = self._ctx.store.put_bytes(s, "model", ".npz", npz_bytes)
+            row = ModelRow(name=name, origin=origin, n_prototypes=n_prototypes,
+                           accuracy=float(accuracy) if isinstance(accuracy, (int, float)) else None,
+                           metrics=metrics, manifest=manifest, dataset_ids=list(dataset_ids),
+                           npz_artifact_id=artifact.id, job_id=job_id)
+            s.add(row)
+            s.flush()
+            return row
+
+        if session is not None:
+            return insert(session)
+        with self._ctx.db.write() as s:
+            return insert(s)
+
+    def list(self, *, limit: int = 50, offset: int = 0) -> Page[ModelRow]:
+        check_page(limit, offset)
+        with self._ctx.db.read() as session:
+            total = session.scalar(select(func.count()).select_from(ModelRow))
+            items = session.scalars(select(ModelRow).order_by(ModelRow.created_at.desc(), ModelRow.id)
+                                    .limit(limit).offset(offset)).all()
+        return Page(list(items), int(total or 0), limit, offset)
+
+    def get(self, model_id: str) -> ModelRow:
+        with self._ctx.db.read() as session:
+            row = session.get(ModelRow, model_id)
+            if row is None:
+                raise NotFound(f"no model {model_id!r}", field="model_id")
+            return row
+
+    def files(self, model_id: str) -> tuple[bytes, str]:
+        """``(npz bytes, manifest JSON)`` of a stored model, checksum verified (download, sweeps)."""
+        row = self.get(model_id)
+        with self._ctx.db.read() as session:
+            artifact = session.get(Artifact, row.npz_artifact_id)
+        return self._ctx.store.read_bytes(artifact), json.dumps(row.manifest)
+
+    def load(self, model_id: str) -> Any:
+        """The fitted classifier (``.predict``), rebuilt from arrays only."""
+        npz_bytes, manifest = self.files(model_id)
+        model, _ = load_model_bytes(npz_bytes, manifest)
+        return model

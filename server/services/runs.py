@@ -1,0 +1,160 @@
+"""Autonomous insertion runs: queued as jobs (headless) or stored after a live studio run."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from sqlalchemy import func, select
+
+from server.db.base import utcnow
+from server.db.models import Artifact, Run
+from server.errors import Conflict, Invalid, NotFound
+from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors
+from server.services.line_types import LineTypeService
+from server.services.models import ModelService
+from sim.conditions import PAPER_CONDITIONS, InitialCondition
+
+#: Largest seed accepted (seeds are stored as 32-bit integers).
+MAX_SEED = 2**31 - 1
+
+
+def code_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("liveline-studio")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def resolve_condition(spec: int | Mapping[str, Any], *, field: str = "condition") -> InitialCondition:
+    """Paper condition 1..3 or a condition object (mm, mm, deg)."""
+    if isinstance(spec, int) and not isinstance(spec, bool):
+        if spec not in PAPER_CONDITIONS:
+            raise Invalid(f"{spec} is not a paper condition", field=field, allowed="1, 2, 3 or a condition object")
+        return PAPER_CONDITIONS[spec]
+    if isinstance(spec, Mapping):
+        with domain_errors(field):
+            return InitialCondition.from_dict(spec)
+    raise Invalid(f"must be 1..3 or an object, got {type(spec).__name__}", field=field)
+
+
+def result_fields(result: Any) -> dict[str, Any]:
+    """Row columns of an :class:`~server.workflows.insertion.InsertionResult`."""
+    timeline = list(result.timeline) + [dict(d, kind="decision") for d in getattr(result, "decisions", [])]
+    timeline = _jsonable(timeline)
+    return {"success": bool(result.success), "event": str(result.event),
+            "insertion_time_s": float(result.insertion_time_s), "final_depth_m": float(result.final_depth_m),
+            "max_force_N": float(result.max_force_N), "timeline": timeline}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+class RunService:
+    """Queue, store, list and read insertion runs."""
+
+    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._ctx = ctx
+        self._line_types = line_types
+        self._models = models
+
+    def _new_row(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any],
+                 seed: int, mode: str) -> Run:
+        self._models.get(model_id)
+        line_type = self._line_types.resolve(line)
+        initial = resolve_condition(condition)
+        check_int("seed", seed, 0, MAX_SEED)
+        return Run(model_id=model_id, line_name=line_type.name, line_params=line_type.to_dict(),
+                   condition=initial.to_dict(), seed=seed, mode=mode, code_version=code_version())
+
+    def start(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], *,
+              seed: int = 0) -> tuple[Run, Any]:
+        """Queue a headless run; returns ``(run row, JobInfo)``."""
+        row = self._new_row(model_id, line, condition, seed, "headless")
+        with self._ctx.db.write() as session:
+            session.add(row)
+            session.flush()
+        job = self._ctx.jobs.submit("run", {"run_id": row.id})
+        with self._ctx.db.write() as session:
+            stored = session.get(Run, row.id)
+            stored.job_id = job.id
+            return stored, job
+
+    def store_result(self, run_id: str, result: Any) -> Run:
+        """Write a finished run's outcome and trace (called by the run job)."""
+        with self._ctx.db.write() as session:
+            row = session.get(Run, run_id)
+            if row is None:
+                raise NotFound(f"no run {run_id!r}", field="run_id")
+            trace = {k: np.asarray(v) for k, v in (getattr(result, "trace", None) or {}).items()}
+            if trace:
+                row.trace_artifact_id = self._ctx.store.put_arrays(session, "trace", trace).id
+            for key, value in result_fields(result).items():
+                setattr(row, key, value)
+            row.status = "succeeded"
+            row.finished_at = utcnow()
+            return row
+
+    def mark(self, run_id: str, status: str, error: str | None = None) -> None:
+        with self._ctx.db.write() as session:
+            row = session.get(Run, run_id)
+            if row is not None:
+                row.status = status
+                row.error = error[:1000] if error else None
+                if status in ("succeeded", "failed"):
+                    row.finished_at = utcnow()
+
+    def store_live(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any],
+                   seed: int, result: Any) -> Run:
+        """Store a run the studio executed live (``result`` is an InsertionResult)."""
+        row = self._new_row(model_id, line, condition, seed, "live")
+        row.status = "running"
+        with self._ctx.db.write() as session:
+            session.add(row)
+            session.flush()
+        return self.store_result(row.id, result)
+
+    def list(self, *, limit: int = 50, offset: int = 0, model_id: str | None = None, line: str | None = None,
+             sweep_id: str | None = None) -> Page[Run]:
+        check_page(limit, offset)
+        query = select(Run)
+        if model_id is not None:
+            query = query.where(Run.model_id == model_id)
+        if line is not None:
+            query = query.where(Run.line_name == line)
+        if sweep_id is not None:
+            query = query.where(Run.sweep_id == sweep_id)
+        with self._ctx.db.read() as session:
+            total = session.scalar(select(func.count()).select_from(query.subquery()))
+            items = session.scalars(query.order_by(Run.created_at.desc(), Run.id).limit(limit).offset(offset)).all()
+        return Page(list(items), int(total or 0), limit, offset)
+
+    def get(self, run_id: str) -> Run:
+        with self._ctx.db.read() as session:
+            row = session.get(Run, run_id)
+            if row is None:
+                raise NotFound(f"no run {run_id!r}", field="run_id")
+            return row
+
+    def trace_artifact(self, run_id: str) -> Artifact:
+        row = self.get(run_id)
+        if row.trace_artifact_id is None:
+            raise Conflict(f"run {run_id} has no trace ({row.status})", field="run_id", allowed="finished runs")
+        with self._ctx.db.read() as session:
+            return session.get(Artifact, row.trace_artifact_id)
+
+    def trace(self, run_id: str) -> dict[str, np.ndarray]:
+        """The run's trace arrays (time_s, tip_pos_m, insertion_depth_m, wrench, ...) for replay."""
+        return self._ctx.store.load_arrays(self.trace_artifact(run_id))

@@ -1,0 +1,103 @@
+"""Sweeps: models × lines × conditions × seeds fanned out as insertion tasks (JOBS's sweep job)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from sqlalchemy import func, select
+
+from server.db.base import utcnow
+from server.db.models import Sweep
+from server.errors import Invalid, NotFound
+from server.services.common import Page, ServiceContext, check_ids, check_int, check_page
+from server.services.line_types import LineTypeService
+from server.services.models import ModelService
+from server.services.runs import MAX_SEED, resolve_condition
+
+#: Largest grid one sweep may hold.
+MAX_SWEEP_TASKS = 5000
+
+
+class SweepService:
+    """Start, list and read sweeps."""
+
+    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._ctx = ctx
+        self._line_types = line_types
+        self._models = models
+
+    def start(self, *, model_ids: Sequence[str], lines: Sequence[str | Mapping[str, Any]],
+              conditions: Sequence[int | Mapping[str, Any]], seeds: Sequence[int],
+              name: str | None = None) -> tuple[Sweep, Any]:
+        """Queue a sweep; returns ``(sweep row, JobInfo)``."""
+        ids = check_ids("model_ids", model_ids, max_items=20)
+        for model_id in ids:
+            try:
+                self._models.get(model_id)
+            except NotFound:
+                raise NotFound(f"no model {model_id!r}", field="model_ids") from None
+        if not lines or len(lines) > 50:
+            raise Invalid(f"{len(lines)} lines given", field="lines", allowed="1..50 line types")
+        line_dicts = [self._line_types.resolve(line, field=f"lines[{i}]").to_dict() for i, line in enumerate(lines)]
+        if not conditions or len(conditions) > 50:
+            raise Invalid(f"{len(conditions)} conditions given", field="conditions", allowed="1..50 conditions")
+        condition_dicts = [resolve_condition(c, field=f"conditions[{i}]").to_dict() for i, c in enumerate(conditions)]
+        if not seeds or len(seeds) > 1000:
+            raise Invalid(f"{len(seeds)} seeds given", field="seeds", allowed="1..1000 seeds")
+        seed_list = list(dict.fromkeys(check_int(f"seeds[{i}]", s, 0, MAX_SEED) for i, s in enumerate(seeds)))
+        n_tasks = len(ids) * len(line_dicts) * len(condition_dicts) * len(seed_list)
+        if n_tasks > MAX_SWEEP_TASKS:
+            raise Invalid(f"{n_tasks} runs", field="seeds", allowed=f"a grid of at most {MAX_SWEEP_TASKS} runs")
+        spec = {"model_ids": ids, "lines": line_dicts, "conditions": condition_dicts, "seeds": seed_list}
+        label = name or f"sweep {len(ids)}×{len(line_dicts)}×{len(condition_dicts)}×{len(seed_list)}"
+        if not isinstance(label, str) or len(label) > 128 or not label.strip():
+            raise Invalid("must be 1..128 characters", field="name", allowed="1..128 characters")
+        with self._ctx.db.write() as session:
+            row = Sweep(name=label, spec=spec, status="queued", n_tasks=n_tasks)
+            session.add(row)
+            session.flush()
+        job = self._ctx.jobs.submit("sweep", dict(spec, sweep_id=row.id))
+        with self._ctx.db.write() as session:
+            stored = session.get(Sweep, row.id)
+            stored.job_id = job.id
+            return stored, job
+
+    def finish(self, sweep_id: str, *, status: str, result: Mapping[str, Any] | None = None) -> None:
+        """Record the end of a sweep job (called by the job wrapper)."""
+        with self._ctx.db.write() as session:
+            row = session.get(Sweep, sweep_id)
+            if row is None:
+                return
+            row.status = status
+            if result is not None:
+                row.summary = list(result.get("table", []))
+                row.n_done = int(result.get("n_runs", row.n_done))
+            row.finished_at = None if status == "queued" else utcnow()
+
+    def set_running(self, sweep_id: str) -> None:
+        with self._ctx.db.write() as session:
+            row = session.get(Sweep, sweep_id)
+            if row is not None:
+                row.status = "running"
+
+    def list(self, *, limit: int = 50, offset: int = 0) -> Page[Sweep]:
+        check_page(limit, offset)
+        with self._ctx.db.read() as session:
+            total = session.scalar(select(func.count()).select_from(Sweep))
+            items = session.scalars(select(Sweep).order_by(Sweep.created_at.desc(), Sweep.id)
+                                    .limit(limit).offset(offset)).all()
+        return Page(list(items), int(total or 0), limit, offset)
+
+    def get(self, sweep_id: str) -> Sweep:
+        with self._ctx.db.read() as session:
+            row = session.get(Sweep, sweep_id)
+            if row is None:
+                raise NotFound(f"no sweep {sweep_id!r}", field="sweep_id")
+            return row
+
+    def done_count(self, sweep: Sweep) -> int:
+        """Runs with a stored result: the final count, or the task results written so far while running."""
+        if sweep.status in ("queued", "running") and sweep.job_id:
+            return len(self._ctx.jobs.task_results(sweep.job_id))
+        return sweep.n_done
