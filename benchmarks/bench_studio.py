@@ -1,0 +1,261 @@
+"""The studio under a connected browser: real-time factor, scene rate, keypress-to-motion latency, memory.
+
+    .venv/bin/python -m benchmarks.bench_studio [--take-s 20] [--repeats 3] [--presses 10] [--soak-s 120] [--json]
+
+One process runs Services (temporary SQLite, in-process jobs), the studio (cell at 1 kHz paced to real
+time, scene at 30 Hz) and Debian's chromium through Playwright with one page open and holding control.
+
+* Recording: ``--repeats`` probe takes of ``--take-s`` seconds; for each, the simulated time over wall
+  time while recording (real-time factor, target >= 1.0), the scene updates per wall second (target
+  >= 30 Hz) and the CPU cores used by the studio process and by the browser. Baseline in the same run:
+  the same take run unpaced with no server and no browser (the cell's own headroom on this machine now;
+  pushing the line into the sleeve makes every MuJoCo step several times dearer than free motion).
+* Latency: ``--presses`` hotkey presses (``D``) in the page during a take; time from the Playwright
+  key press to the first physics step applying the new push (same process, same clock), and the
+  server-side part (command received → applied). The drawn motion follows within one frame period.
+* Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
+  (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
+
+Medians over repeats; one JSON document on stdout. ``--soak-s 1800`` is the issue's 30-minute session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+
+#: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
+VIEWPORT = (1024, 640)
+TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "memory_growth_mb_max": 50.0}
+CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+                  "--disable-quic", "--no-first-run", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync"]
+
+
+def _wait(predicate, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+def _services(data_dir: Path):
+    from server.db.migrate import upgrade
+    from server.services import Services
+    from server.settings import Settings
+
+    services = Services(Settings(_env_file=None, data_dir=data_dir, dask_scheduler="threads"))
+    upgrade(services.db.engine)
+    services.start()
+    return services
+
+
+def _model_id(services, seed: int) -> str:
+    """A small LVQ fitted on separable synthetic features (the soak needs any model, not a good one)."""
+    from learning.lvq import LVQClassifier
+
+    rng = np.random.default_rng(seed)
+    y = np.repeat(np.arange(1, 19), 20)
+    X = rng.normal(0.0, 5.0, size=(18, 5))[y - 1] + rng.normal(0.0, 0.3, size=(len(y), 5))
+    model = LVQClassifier(n_prototypes=18, max_epochs=5, random_state=seed).fit(X, y)
+    return services.models.store(model, name="bench lvq", origin="training").id
+
+
+class _NullSink:
+    """Discards rows: the baseline measures the cell and the take loop, not storage."""
+
+    def append(self, chunk) -> None:
+        pass
+
+    def finish(self, result) -> None:
+        pass
+
+    def abort(self, reason: str) -> None:
+        pass
+
+
+def headless_rtf(take_s: float, case: int = 1) -> float:
+    """Real-time factor of the same probe take run unpaced in a runner with no server and no browser."""
+    from sim.catalog import get_line
+    from sim.conditions import PAPER_CONDITIONS
+    from sim.episode import Episode
+    from sim.protocol import ProbeProtocol
+    from web.cell_runner import CellRunner
+    from web.probe_take import OperatorInput, ProbeTakeJob
+
+    protocol = ProbeProtocol(duration_s=take_s)
+    runner = CellRunner(Episode(get_line("A"), PAPER_CONDITIONS[1], seed=0))
+    runner.start()
+    try:
+        operator = OperatorInput(protocol.push_amplitude_mm / 1000)
+        operator.set_axis("x", -1)
+        operator.set_axis("z", -1)
+        job = ProbeTakeJob(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(),
+                           countdown_s=0.0)
+        job.rate_factor = None
+        runner.submit(job)
+        _wait(lambda: job.phase == "recording", 60, "recording")
+        sim0, wall0 = runner.stats.sim_time_s, time.perf_counter()
+        _wait(lambda: job.phase != "recording", 600, "the end of the take")
+        return (runner.stats.sim_time_s - sim0) / (time.perf_counter() - wall0)
+    finally:
+        runner.stop()
+
+
+def _cpu_s() -> tuple[float, float]:
+    """CPU seconds used so far by this process (server + studio) and by its children (the browser)."""
+    me = psutil.Process()
+    children = 0.0
+    for child in me.children(recursive=True):
+        try:
+            times = child.cpu_times()
+            children += times.user + times.system
+        except psutil.Error:
+            continue
+    times = me.cpu_times()
+    return times.user + times.system, children
+
+
+def measure_take(studio, case: int) -> dict[str, float]:
+    """Real-time factor, scene rate and CPU shares over the recording phase of one take."""
+    probe = studio.probe
+    job = probe.start_take(case)
+    _wait(lambda: job.phase == "recording", 60, "recording")
+    stats = studio.runner.stats
+    sim0, wall0, frames0 = stats.sim_time_s, time.perf_counter(), stats.frames
+    cpu0, browser0 = _cpu_s()
+    _wait(lambda: job.phase != "recording", 600, "the end of the take")
+    wall = time.perf_counter() - wall0
+    cpu1, browser1 = _cpu_s()
+    result = {"realtime_factor": (stats.sim_time_s - sim0) / wall, "scene_hz": (stats.frames - frames0) / wall,
+              "studio_cpu_cores": (cpu1 - cpu0) / wall, "browser_cpu_cores": (browser1 - browser0) / wall}
+    _wait(lambda: probe.pending_review is not None or job.phase != "done", 60, "the review")
+    probe.review("Discard")
+    return result
+
+
+def measure_latency(studio, page, presses: int) -> dict[str, float]:
+    """Hotkey press in the browser → first physics step applying it, during a take."""
+    probe = studio.probe
+    job = probe.start_take(9)
+    _wait(lambda: job.phase == "recording", 60, "recording")
+    total, server_side = [], []
+    for i in range(presses):
+        op = probe.operator
+        before = op.changed_at
+        t0 = time.perf_counter()
+        page.keyboard.press("d")
+        _wait(lambda: op.changed_at != before and op.moved_at is not None, 30, "the push to apply")
+        total.append(op.moved_at - t0)
+        server_side.append(op.moved_at - op.changed_at)
+        time.sleep(0.2)
+    studio.ctx.back_to_idle()
+    _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
+    return {"keypress_to_motion_ms_median": 1e3 * statistics.median(total),
+            "keypress_to_motion_ms_max": 1e3 * max(total),
+            "server_side_ms_median": 1e3 * statistics.median(server_side),
+            "frame_period_ms": 1e3 / studio.runner.frame_rate_hz}
+
+
+def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
+    """Alternate a discarded take and a short autonomous run; RSS after the first cycle and at the end."""
+    process = psutil.Process()
+    tab = studio.autonomous
+    tab.refresh()
+    tab.speed_dropdown.value = "as fast as possible"
+    start = time.monotonic()
+    cycles, rss_first, rss_max = 0, None, 0.0
+    while cycles == 0 or time.monotonic() - start < soak_s:
+        job = studio.probe.start_take(1 + cycles % 18)
+        _wait(lambda: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"), 600, "take")
+        studio.probe.review("Discard")
+        run = tab.start_run(model_id=model_id, max_time_s=3.0)
+        _wait(lambda: tab.job is run and (run.result is not None or run.error is not None), 600, "run")
+        _wait(lambda: studio.runner.current_job == "idle", 60, "idle")
+        cycles += 1
+        rss = process.memory_info().rss / 2**20
+        rss_max = max(rss_max, rss)
+        if rss_first is None:
+            rss_first = rss
+    rss_end = process.memory_info().rss / 2**20
+    return {"cycles": cycles, "soak_s": time.monotonic() - start, "rss_after_first_cycle_mb": rss_first,
+            "rss_end_mb": rss_end, "rss_max_mb": rss_max, "growth_mb": rss_end - rss_first,
+            "stored_runs": services.runs.list(limit=1).total}
+
+
+def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    from web.studio import Studio
+
+    loads = [os.getloadavg()[0]]
+    with tempfile.TemporaryDirectory() as tmp:
+        services = _services(Path(tmp) / "data")
+        model_id = _model_id(services, seed)
+        baseline = statistics.median(headless_rtf(take_s) for _ in range(repeats))
+        studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=take_s, countdown_s=0.5).start()
+        try:
+            with sync_playwright() as p:
+                browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_FLAGS)
+                page = browser.new_page(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
+                page.goto(studio.url)
+                page.get_by_role("button", name="Take control").click(timeout=120_000)
+                page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
+                takes = [measure_take(studio, case) for case in range(1, repeats + 1)]
+                latency = measure_latency(studio, page, presses)
+                studio.probe.set_take_duration(soak_take_s)
+                memory = soak(studio, services, model_id, soak_s)
+                browser.close()
+        finally:
+            studio.stop()
+            services.close()
+    load_start = loads[0]
+    rtf = statistics.median(t["realtime_factor"] for t in takes)
+    hz = statistics.median(t["scene_hz"] for t in takes)
+    return {
+        "take_s": take_s, "repeats": repeats, "browsers": 1,
+        "recording": {"realtime_factor_median": rtf, "realtime_factor_min": min(t["realtime_factor"] for t in takes),
+                      "scene_hz_median": hz, "scene_hz_min": min(t["scene_hz"] for t in takes),
+                      "headless_realtime_factor_baseline": baseline, "studio_vs_headless": rtf / baseline,
+                      "studio_cpu_cores_median": statistics.median(t["studio_cpu_cores"] for t in takes),
+                      "browser_cpu_cores_median": statistics.median(t["browser_cpu_cores"] for t in takes)},
+        "machine": {"cpus": os.cpu_count(), "loadavg_1min_start": load_start, "loadavg_1min_end": os.getloadavg()[0],
+                    "viewport": list(VIEWPORT)},
+        "latency": latency, "memory": memory, "targets": TARGETS,
+        "meets": {"realtime_factor": min(t["realtime_factor"] for t in takes) >= TARGETS["realtime_factor_min"],
+                  "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
+                  "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"]},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_studio", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--take-s", type=float, default=20.0, help="recorded seconds per measured take")
+    parser.add_argument("--repeats", type=int, default=3, help="measured takes (median)")
+    parser.add_argument("--presses", type=int, default=10, help="hotkey presses for the latency")
+    parser.add_argument("--soak-s", type=float, default=120.0, help="memory soak duration, s (1800 = 30 min)")
+    parser.add_argument("--soak-take-s", type=float, default=2.0, help="recorded seconds per soak take")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the soak model")
+    parser.add_argument("--json", action="store_true", help="compact one-line JSON")
+    args = parser.parse_args(argv)
+    # viser prints its banner on stdout; keep stdout for the JSON document only.
+    with contextlib.redirect_stdout(sys.stderr):
+        result = run(args.take_s, args.repeats, args.presses, args.soak_s, args.soak_take_s, args.seed)
+    json.dump(result, sys.stdout, indent=None if args.json else 2)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,73 @@
+"""Fixtures for the WEB tests: Services on a temporary SQLite, a stored model and dataset, a studio.
+
+Jobs run on the in-process thread executor (no Dask). The studio binds 127.0.0.1 on a free port and is
+always stopped by the fixture.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from learning.dataset import Dataset
+from learning.lvq import LVQClassifier
+from server.db.migrate import upgrade
+from server.services import Services
+from server.settings import Settings
+from sim.catalog import builtin_lines
+
+
+def make_services(tmp_path: Path) -> Services:
+    settings = Settings(_env_file=None, data_dir=tmp_path / "data", dask_scheduler="threads")
+    services = Services(settings)
+    upgrade(services.db.engine)
+    services.start()
+    return services
+
+
+def synthetic_dataset(*, per_class: int = 10, seed: int = 0, line: str = "A") -> Dataset:
+    """Separable 18-class features (class k has its own mean wrench), measured-looking."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(0.0, 5.0, size=(18, 5))
+    y = np.repeat(np.arange(1, 19), per_class)
+    X = centres[y - 1] + rng.normal(0.0, 0.2, size=(len(y), 5))
+    return Dataset.from_arrays(X, y, line=line, recording=np.repeat([f"rec{k}" for k in range(1, 19)], per_class),
+                               case=y, time_s=np.tile(np.arange(per_class) / 15.0, 18),
+                               meta={"name": "synthetic", "line": builtin_lines()[line].to_dict()})
+
+
+def store_model(services: Services) -> str:
+    """A small LVQ fitted on the synthetic dataset, stored through Services; returns its id."""
+    data = synthetic_dataset()
+    model = LVQClassifier(n_prototypes=18, max_epochs=5, random_state=0).fit(data.X, data.y)
+    return services.models.store(model, name="test lvq", origin="training", metrics={"accuracy": 1.0}).id
+
+
+def wait_for(predicate: Callable[[], bool], *, timeout_s: float = 60.0, what: str = "condition") -> None:
+    """Poll ``predicate`` (a functional wait, not a timing assertion)."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def services(tmp_path: Path) -> Iterator[Services]:
+    services = make_services(tmp_path)
+    yield services
+    services.close()
+
+
+@pytest.fixture
+def studio(services: Services):
+    from web.studio import Studio
+
+    studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=1.0, countdown_s=0.2).start()
+    yield studio
+    studio.stop()

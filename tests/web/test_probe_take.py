@@ -1,0 +1,119 @@
+"""A human-probe take in the live cell: operator input, chunks, windows per re-seat, audit, abort."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.catalog import get_line
+from sim.conditions import PAPER_CONDITIONS
+from sim.episode import Episode
+from sim.protocol import ProbeProtocol
+from tests.web.support import wait_for
+from web.cell_runner import CellRunner, IdleJob
+from web.probe_take import OperatorInput, ProbeTakeJob, summarize
+
+
+class ListSink:
+    """Collects what a take streams (a real sink, in memory)."""
+
+    def __init__(self) -> None:
+        self.chunks: list[dict] = []
+        self.finished = None
+        self.aborted: str | None = None
+
+    def append(self, chunk):
+        self.chunks.append(chunk)
+
+    def finish(self, result):
+        self.finished = result
+
+    def abort(self, reason):
+        self.aborted = reason
+
+
+def test_operator_toggle_and_smooth_push():
+    op = OperatorInput(0.003)
+    op.toggle_axis("x", 1)
+    op.toggle_axis("z", -1)
+    assert op.direction == (1, -1)
+    first = op.advance(0.001)
+    assert 0 < first[0] < 0.0003 and -0.0003 < first[1] < 0, "a key press is a ramp, not a step"
+    for _ in range(3000):
+        offset = op.advance(0.001)
+    assert np.allclose(offset, [0.003, -0.003], atol=1e-5)
+    op.toggle_axis("x", 1)
+    assert op.direction == (0, -1), "pressing the same key again holds the axis"
+    op.restart()
+    assert np.allclose(op.advance(0.001), [0.0, -0.003 * (1 - np.exp(-0.001 / 0.25))])
+    with pytest.raises(ValueError):
+        op.set_axis("y", 1)
+
+
+def test_summarize_never_lets_a_window_straddle_a_reseat():
+    protocol = ProbeProtocol(duration_s=1.0)
+    n = 1500
+    rows = {"segment": np.repeat([0, 1, 2], [400, 700, 400]), "time_s": np.arange(n) * 1e-3,
+            "wrench": np.zeros((n, 6)), "line_offset_m": np.zeros((n, 3)),
+            "sleeve_roll_rad": np.full(n, np.radians(3.0))}
+    rows["wrench"][:, 0] = rows["segment"]  # Fx = segment id: a straddling window would average two ids
+    result = summarize(9, rows, protocol)
+    assert len(result.features) == protocol.samples_per_case
+    assert set(np.unique(result.features[:, 0])) <= {0.0, 1.0, 2.0}
+    assert result.segments == 3
+
+
+@pytest.fixture
+def runner():
+    runner = CellRunner(Episode(get_line("A"), PAPER_CONDITIONS[1], seed=0))
+    runner.start()
+    yield runner
+    runner.stop()
+
+
+def test_take_streams_chunks_and_yields_the_case_samples_with_the_operators_motion(runner):
+    protocol = ProbeProtocol(duration_s=1.0)
+    op = OperatorInput(protocol.push_amplitude_mm / 1000)
+    op.set_axis("x", 1)
+    sink = ListSink()
+    job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1,
+                       chunk_s=0.25)
+    runner.submit(job)
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
+    assert job.phase == "done", job.error
+    result = sink.finished
+    assert result is job.result and result.case == 15
+    assert len(result.features) == protocol.samples_per_case
+    rows = sum(len(c["time_s"]) for c in sink.chunks)
+    assert rows == result.n_steps and len(sink.chunks) >= 4, "rows are streamed in chunks while recording"
+    offsets = np.concatenate([c["line_offset_m"] for c in sink.chunks])
+    assert offsets[-1, 0] > 0.5 * protocol.push_amplitude_mm / 1000 and abs(offsets[-1, 2]) < 1e-9
+    roll = np.concatenate([c["sleeve_roll_rad"] for c in sink.chunks])
+    assert np.allclose(roll, np.radians(protocol.case(15).sleeve_roll_deg)), "the case sets the sleeve roll"
+    # Case 15 = push +x, hold z, roll +: the operator did that, so after the ramp nothing is flagged.
+    assert not result.flagged[len(result.flagged) // 2:].any()
+    assert sink.aborted is None
+
+
+def test_take_against_the_case_is_flagged_by_the_audit(runner):
+    protocol = ProbeProtocol(duration_s=1.0)
+    op = OperatorInput(protocol.push_amplitude_mm / 1000)
+    op.set_axis("x", -1)          # case 15 wants +x
+    sink = ListSink()
+    job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1)
+    runner.submit(job)
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
+    assert job.result.status == "flagged" and job.result.flagged.all()
+    assert "case wants push +x" in next(r for r in job.result.reasons if r)
+
+
+def test_a_take_stopped_mid_recording_is_aborted_never_finished(runner):
+    protocol = ProbeProtocol(duration_s=30.0)
+    sink = ListSink()
+    job = ProbeTakeJob(get_line("A"), 9, protocol=protocol, operator=OperatorInput(0.003), sink=sink,
+                       countdown_s=0.0, chunk_s=0.1)
+    runner.submit(job)
+    wait_for(lambda: len(sink.chunks) >= 2, timeout_s=60, what="two chunks")
+    runner.submit(IdleJob(runner.last_observation))
+    wait_for(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
+    assert sink.finished is None and "stopped while recording" in sink.aborted

@@ -1,0 +1,263 @@
+"""Autonomous tab: a discrete-event insertion live in the cell, and replay of stored runs and recordings.
+
+Pick a model, a line type and an initial condition (paper 1-3 or custom offsets) and a speed; "Run"
+hands the live episode to ``server.workflows.insertion.run_insertion`` in the physics thread, paced to
+real time (or a multiple, or as fast as possible). The LVQ class and the correction it chose are shown
+as they happen, with the F/T plot and the tip depth against the sleeve end; a banner gives the result
+and the run is stored through ``services.runs.store_live``. Replay loads any stored run or recording's
+trace and scrubs it with a timeline slider (plots, tip marker and force arrow in the scene).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+import viser
+import viser.uplot
+
+from server.workflows.insertion import InsertionResult, run_insertion
+from sim.catalog import builtin_lines
+from sim.conditions import PAPER_CONDITIONS, InitialCondition
+from sim.discrete_event import Decision
+from sim.line_type import LineType
+from sim.protocol import instruction
+from web.cell_runner import CellContext
+from web.context import StudioContext
+from web.probe_take import FEATURE_COLUMNS
+from web.probe_tab import LivePlot, force_plot_series
+from web.scene import ARROW_M_PER_N, CellFrame
+
+#: Speed choices: label → rate factor (None = as fast as possible).
+SPEEDS: dict[str, float | None] = {"real time": 1.0, "2× real time": 2.0, "5× real time": 5.0,
+                                   "as fast as possible": None}
+#: Trace decimation of stored live runs (every 10th 1 kHz step → 100 Hz).
+TRACE_EVERY = 10
+
+
+def describe_class(label: int | None) -> str:
+    """``"7 (push 0x …)"``; class numbers equal probe case numbers (one codec, checked by EXPERIMENTS)."""
+    return "— (force deadband)" if label is None else f"{label}: {instruction(int(label))}"
+
+
+class InsertionJob:
+    """A :class:`web.cell_runner.CellJob` running one discrete-event insertion on the live episode."""
+
+    name = "autonomous"
+
+    def __init__(self, model: Any, line: LineType, condition: InitialCondition, *, seed: int,
+                 rate_factor: float | None, on_done: Callable[["InsertionJob"], None],
+                 max_time_s: float | None = None) -> None:
+        self.model, self.line, self.condition, self.seed = model, line, condition, int(seed)
+        self.max_time_s = max_time_s
+        self.rate_factor = rate_factor
+        self._on_done = on_done
+        self.decision: Decision | None = None
+        self.depth_m = 0.0
+        self.sleeve_length_m = line.sleeve_length_m
+        self.result: InsertionResult | None = None
+        self.error: str | None = None
+
+    def run(self, ctx: CellContext) -> None:
+        last: list[Any] = [None]
+
+        def on_tick(observation: Any, decision: Decision | None) -> None:
+            last[0] = observation
+            self.depth_m = float(observation.insertion_depth_m)
+            if decision is not None:
+                self.decision = decision
+                ctx.contact_label = f"LVQ class {describe_class(decision.label)}"
+            ctx.tick(observation)
+
+        try:
+            self.result = run_insertion(self.model, self.line, self.condition, seed=self.seed, on_tick=on_tick,
+                                        stop=ctx.should_stop, episode=ctx.episode, trace_every=TRACE_EVERY,
+                                        max_time_s=self.max_time_s)
+        except Exception as exc:
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            if last[0] is not None:
+                ctx.remember(last[0])
+            self._on_done(self)
+
+
+class AutonomousTab:
+    """GUI and state of the autonomous tab."""
+
+    def __init__(self, ctx: StudioContext, tab: viser.GuiTabHandle, *, max_time_s: float | None = None) -> None:
+        self.ctx = ctx
+        self.max_time_s = max_time_s
+        self.job: InsertionJob | None = None
+        self.last_run_id: str | None = None
+        self._model_id: str | None = None
+        self._replay: dict[str, np.ndarray] | None = None
+        gui = ctx.server.gui
+        with tab:
+            self.model_dropdown = gui.add_dropdown("Model", ["(no model yet)"])
+            self.refresh_button = gui.add_button("Refresh models and runs")
+            self.line_dropdown = gui.add_dropdown("Line type", list(builtin_lines()), initial_value="A")
+            self.condition_dropdown = gui.add_dropdown("Condition", ["1", "2", "3", "custom"], initial_value="1")
+            self.custom = gui.add_vector3("Custom x mm, z mm, roll °", (0.0, 0.0, 0.0), step=0.1, visible=False)
+            self.speed_dropdown = gui.add_dropdown("Speed", list(SPEEDS), initial_value="real time")
+            self.seed = gui.add_number("Seed", 0, min=0, max=2**31 - 1, step=1)
+            self.run_button = gui.add_button("Run insertion", color="green")
+            self.stop_button = gui.add_button("Stop run", color="red", visible=False)
+            self.banner = gui.add_markdown("")
+            self.live = gui.add_markdown("")
+            self.force_plot = LivePlot(gui.add_uplot(
+                data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="F/T",
+                height=180, scales={"x": viser.uplot.Scale(time=False)}))
+            self.depth_plot = LivePlot(gui.add_uplot(
+                data=tuple(np.zeros(2) for _ in range(3)),
+                series=(viser.uplot.Series(label="t [s]"),
+                        viser.uplot.Series(label="tip depth [mm]", stroke="#1f77b4", width=1.5),
+                        viser.uplot.Series(label="sleeve end [mm]", stroke="#444", width=1, dash=[4, 4])),
+                title="Depth vs sleeve end", height=150, scales={"x": viser.uplot.Scale(time=False)}), columns=3)
+            with gui.add_folder("Replay", expand_by_default=False):
+                self.replay_dropdown = gui.add_dropdown("Stored run or recording", ["(none)"])
+                self.replay_load = gui.add_button("Load for replay")
+                self.scrubber = gui.add_slider("Timeline [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0,
+                                               disabled=True)
+                self.replay_text = gui.add_markdown("")
+                self.replay_plot = gui.add_uplot(
+                    data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="Replay F/T",
+                    height=160, scales={"x": viser.uplot.Scale(time=False)})
+        self._tip = ctx.server.scene.add_icosphere("/replay/tip", radius=0.004, color=(250, 200, 0), visible=False)
+        self._arrow = ctx.server.scene.add_arrows("/replay/force", np.zeros((1, 2, 3)), (250, 120, 0),
+                                                  shaft_radius=0.002, head_radius=0.005, head_length=0.01,
+                                                  visible=False)
+        ctx.operator_only(self.model_dropdown, self.line_dropdown, self.condition_dropdown, self.custom,
+                          self.speed_dropdown, self.seed)
+        self.condition_dropdown.on_update(lambda _e: setattr(self.custom, "visible",
+                                                             self.condition_dropdown.value == "custom"))
+        self.refresh_button.on_click(lambda _e: self.refresh())
+        self.run_button.on_click(ctx.guarded(lambda _e: self.start_run()))
+        self.stop_button.on_click(ctx.guarded(lambda _e: self.ctx.back_to_idle()))
+        self.replay_load.on_click(lambda e: self._load_replay_clicked(e.client))
+        self.scrubber.on_update(lambda _e: self.show_replay_time(self.scrubber.value))
+        self.refresh()
+
+    # ---- lists -----------------------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Reload the model, line-type and replay lists from Services."""
+        services = self.ctx.services
+        models = services.models.list(limit=100).items
+        self._models = {f"{m.name} ({m.id})": m.id for m in models}
+        self.model_dropdown.options = list(self._models) or ["(no model yet)"]
+        custom = [v.name for v in services.line_types.list(limit=100, builtin=False).items]
+        self.line_dropdown.options = list(builtin_lines()) + [n for n in custom if n not in builtin_lines()]
+        runs = [f"run {r.id}" for r in services.runs.list(limit=50).items if r.trace_artifact_id]
+        recs = [f"recording {r.id}" for r in services.recordings.list(limit=50, status="complete").items]
+        self.replay_dropdown.options = runs + recs or ["(none)"]
+
+    def condition(self) -> InitialCondition:
+        if self.condition_dropdown.value == "custom":
+            x, z, roll = self.custom.value
+            return InitialCondition(x_offset_mm=x, z_offset_mm=z, sleeve_roll_deg=roll)
+        return PAPER_CONDITIONS[int(self.condition_dropdown.value)]
+
+    # ---- live run --------------------------------------------------------------------------------
+    def start_run(self, *, model_id: str | None = None, max_time_s: float | None = None) -> InsertionJob:
+        """Start the insertion with the panel's choices (``model_id`` overrides the dropdown).
+
+        ``max_time_s`` caps the run's simulated time (default: the workflow's budget for the line).
+        """
+        if self.job is not None and self.job.result is None and self.job.error is None:
+            raise RuntimeError("a run is in progress")
+        model_id = model_id or self._models.get(self.model_dropdown.value)
+        if model_id is None:
+            raise RuntimeError("no model: train one in the Train tab (or upload one through the API)")
+        model = self.ctx.services.models.load(model_id)
+        line = self.ctx.services.line_types.resolve(self.line_dropdown.value)
+        self._model_id = model_id
+        job = InsertionJob(model, line, self.condition(), seed=int(self.seed.value),
+                           rate_factor=SPEEDS[self.speed_dropdown.value], on_done=self._run_done,
+                           max_time_s=max_time_s if max_time_s is not None else self.max_time_s)
+        self.job = job
+        self.force_plot.clear()
+        self.depth_plot.clear()
+        self.banner.content = "### Running…"
+        self.run_button.visible, self.stop_button.visible = False, True
+        self.ctx.runner.submit(job)
+        return job
+
+    def _run_done(self, job: InsertionJob) -> None:
+        self.run_button.visible, self.stop_button.visible = True, False
+        if job.error is not None or job.result is None:
+            self.banner.content = f"### Run failed: {job.error}"
+            return
+        result = job.result
+        try:
+            row = self.ctx.services.runs.store_live(self._model_id, job.line.to_dict(), job.condition.to_dict(),
+                                                    job.seed, result)
+            self.last_run_id, stored = row.id, f"stored as `{row.id}`"
+        except Exception as exc:
+            stored = f"not stored ({type(exc).__name__}: {exc})"
+        outcome = "INSERTED" if result.success else f"FAILED — {result.event.upper()}"
+        self.banner.content = (f"### Result: {outcome}\n{result.insertion_time_s:.2f} s, final depth "
+                               f"{result.final_depth_m * 1e3:.1f} / {result.sleeve_length_m * 1e3:.0f} mm, max |F| "
+                               f"{result.max_force_N:.1f} N, {len(result.decisions)} decisions — run {stored}")
+
+    def on_frame(self, frame: CellFrame) -> None:
+        job = self.job
+        if job is None or job.result is not None or job.error is not None:
+            return
+        self.force_plot.add(frame.time_s, frame.wrench[list(FEATURE_COLUMNS)])
+        self.depth_plot.add(frame.time_s, np.array([frame.insertion_depth_m * 1e3, frame.sleeve_length_m * 1e3]))
+        decision = job.decision
+        if decision is None:
+            chosen = "waiting for the first discrete event"
+        else:
+            off = np.asarray(decision.line_offset_m) * 1e3
+            chosen = (f"class **{describe_class(decision.label)}** → offset x {off[0]:+.2f} mm, z {off[2]:+.2f} mm, "
+                      f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state})")
+        self.live.content = (f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
+                             f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}")
+
+    # ---- replay ----------------------------------------------------------------------------------
+    def _load_replay_clicked(self, client: viser.ClientHandle | None) -> None:
+        try:
+            self.load_replay(self.replay_dropdown.value)
+        except Exception as exc:
+            self.ctx.notify(client, "Replay", f"{type(exc).__name__}: {exc}", color="red")
+
+    def load_replay(self, choice: str) -> dict[str, np.ndarray]:
+        """Load the trace of ``"run <id>"`` or ``"recording <id>"`` and enable the scrubber."""
+        kind, _, item_id = choice.partition(" ")
+        if kind == "run":
+            trace = self.ctx.services.runs.trace(item_id)
+        elif kind == "recording":
+            trace = self.ctx.services.recordings.trace(item_id)
+        else:
+            raise ValueError("pick a stored run or recording")
+        time_s = np.asarray(trace["time_s"], dtype=float)
+        wrench = np.asarray(trace["wrench"], dtype=float)
+        self._replay = {"time_s": time_s, "wrench": wrench, "tip_pos_m": np.asarray(trace["tip_pos_m"], float),
+                        "depth": np.asarray(trace.get("insertion_depth_m", np.full(len(time_s), np.nan)), float),
+                        "label": np.asarray(trace.get("label", np.zeros(len(time_s))), float)}
+        step = max(1, len(time_s) // 2000)
+        self.replay_plot.data = (time_s[::step],) + tuple(wrench[::step, i].copy() for i in FEATURE_COLUMNS)
+        self.scrubber.min, self.scrubber.max = float(time_s[0]), float(time_s[-1])
+        self.scrubber.disabled = False
+        self.scrubber.value = float(time_s[0])
+        self._tip.visible = self._arrow.visible = True
+        self.show_replay_time(float(time_s[0]))
+        return self._replay
+
+    def show_replay_time(self, time_s: float) -> None:
+        """Draw the replayed state at ``time_s``: tip marker, force arrow and the values."""
+        trace = self._replay
+        if trace is None:
+            return
+        i = int(np.clip(np.searchsorted(trace["time_s"], time_s), 0, len(trace["time_s"]) - 1))
+        tip, wrench = trace["tip_pos_m"][i], trace["wrench"][i]
+        self._tip.position = tip
+        self._arrow.points = np.stack([tip, tip + wrench[:3] * ARROW_M_PER_N])[None].astype(np.float32)
+        label = int(trace["label"][i])
+        depth = trace["depth"][i]
+        self.replay_text.content = (f"t = {trace['time_s'][i]:.3f} s · F = ({wrench[0]:+.1f}, {wrench[1]:+.1f}, "
+                                    f"{wrench[2]:+.1f}) N · tip ({tip[0] * 1e3:+.1f}, {tip[1] * 1e3:+.1f}, "
+                                    f"{tip[2] * 1e3:+.1f}) mm"
+                                    + (f" · depth {depth * 1e3:.1f} mm" if np.isfinite(depth) else "")
+                                    + (f" · class {describe_class(label)}" if label > 0 else ""))

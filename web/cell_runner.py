@@ -1,0 +1,264 @@
+"""The live cell: one Episode stepped at 1 kHz in a background thread, drawn at the display rate.
+
+The physics thread runs one :class:`CellJob` at a time (idle hold, a probe take, an autonomous insertion,
+a replay). A job steps the episode itself and calls :meth:`CellContext.tick` after every control step;
+``tick`` paces simulated time to wall time with :class:`sim.pacing.RealtimePacer` (or not at all when
+the job asks for "as fast as possible") and, at most ``frame_rate_hz`` times per wall second, copies the
+drawable state into a :class:`web.scene.CellFrame`. A separate display thread hands the newest frame to
+the listeners (scene, plots), so a slow browser never slows the physics and the physics never waits
+for the network. When a job ends the runner returns to the idle hold of the same episode.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import mujoco
+import numpy as np
+
+from sim.conditions import InitialCondition
+from sim.episode import Command, Episode, Observation
+from sim.line_type import LineType
+from sim.pacing import RealtimePacer
+from web.scene import CellFrame
+
+_log = logging.getLogger(__name__)
+
+#: Steps between two pacing sleeps: sleeping every 1 ms step costs a context switch each, and on a
+#: loaded machine every wake-up can come late; 4 ms batches keep sim time within 4 ms of wall time.
+PACE_EVERY_STEPS = 4
+
+FrameListener = Callable[[CellFrame, mujoco.MjModel], None]
+
+
+class CellJob(Protocol):
+    """Work for the physics thread. ``run`` returns when done or when ``ctx.tick`` returns False."""
+
+    name: str
+
+    def run(self, ctx: "CellContext") -> None: ...
+
+
+@dataclass
+class RunnerStats:
+    """Counters since the runner started (benchmarks take differences over a wall-clock interval).
+
+    Attributes:
+        sim_time_s: simulated time stepped by all jobs, s.
+        steps: control steps; frames: frames handed to the display listeners (scene updates).
+    """
+
+    sim_time_s: float = 0.0
+    steps: int = 0
+    frames: int = 0
+
+
+class CellContext:
+    """What a job sees of the runner: the episode, ``tick`` after each step, and a stop flag."""
+
+    def __init__(self, runner: "CellRunner", *, rate_factor: float | None) -> None:
+        self._runner = runner
+        self._pacer = RealtimePacer(rate_factor) if rate_factor is not None else None
+        self._job_time_s = 0.0
+        self._next_frame_wall = 0.0
+        self._unpaced_steps = 0
+        self.contact_label = "—"
+
+    @property
+    def episode(self) -> Episode:
+        return self._runner.episode
+
+    @property
+    def job_time_s(self) -> float:
+        """Simulated time since this job started (continues across episode resets), s."""
+        return self._job_time_s
+
+    def should_stop(self) -> bool:
+        return self._runner._stop_job.is_set()
+
+    def tick(self, observation: Observation) -> bool:
+        """Account one control step; publish a frame when due; pace. False when the job must end."""
+        runner = self._runner
+        self._job_time_s += runner.episode.timestep_s
+        now = time.perf_counter()
+        runner.stats.steps += 1
+        runner.stats.sim_time_s += runner.episode.timestep_s
+        if now >= self._next_frame_wall:
+            # Fixed schedule (not "now + period") so step granularity does not lower the frame rate.
+            period = 1.0 / runner.frame_rate_hz
+            self._next_frame_wall = max(self._next_frame_wall + period, now - period)
+            runner._publish(self._capture(observation))
+        self._unpaced_steps += 1
+        if self._pacer is not None and self._unpaced_steps >= PACE_EVERY_STEPS:
+            self._unpaced_steps = 0
+            self._pacer.wait(self._job_time_s)
+        return not runner._stop_job.is_set()
+
+    def remember(self, observation: Observation) -> None:
+        """Leave the job's last observation so the idle hold continues from it."""
+        self._runner.remember(observation)
+
+    def publish(self, observation: Observation) -> None:
+        """Publish a frame now (after a reset, or from a job that does not step)."""
+        self._runner._publish(self._capture(observation))
+
+    def _capture(self, observation: Observation) -> CellFrame:
+        episode = self._runner.episode
+        return CellFrame.capture(episode.data, episode.line_vertices_m(), observation.wrench,
+                                 insertion_depth_m=observation.insertion_depth_m,
+                                 sleeve_length_m=observation.sleeve_length_m,
+                                 contact_label=self.contact_label, time_s=self._job_time_s)
+
+
+class IdleJob:
+    """Hold the line still (no advance) at the current sleeve roll, in real time, until replaced.
+
+    With ``line`` or ``condition`` the episode is first reset to them (tip at the sleeve entrance);
+    otherwise the hold continues from ``observation`` (or from a fresh reset when there is none).
+    """
+
+    name = "idle"
+
+    def __init__(self, observation: Observation | None = None, *, line: LineType | None = None,
+                 condition: InitialCondition | None = None, seed: int | None = None) -> None:
+        self._observation = observation
+        self._reset = (line, condition, seed) if (line is not None or condition is not None) else None
+
+    def run(self, ctx: CellContext) -> None:
+        if self._reset is not None or self._observation is None:
+            line, condition, seed = self._reset or (None, None, None)
+            obs = ctx.episode.reset(line=line, condition=condition, seed=seed)
+        else:
+            obs = self._observation
+        ctx.contact_label = "—"
+        ctx.remember(obs)
+        ctx.publish(obs)
+        hold = hold_command(obs)
+        while not ctx.should_stop():
+            if ctx.episode.done:
+                # A finished episode is shown frozen; re-publish so late browsers still see it.
+                ctx.publish(obs)
+                time.sleep(0.1)
+                continue
+            obs = ctx.episode.step(hold)
+            if not ctx.tick(obs):
+                break
+
+
+class CellRunner:
+    """Owns the live :class:`Episode`, its physics thread and its display thread.
+
+    Args:
+        episode: the cell to step (its model/data are read by the display thread only via frames).
+        frame_rate_hz: frames handed to the listeners per wall second (>= 30 for a fluid view).
+    """
+
+    def __init__(self, episode: Episode, *, frame_rate_hz: float = 32.0) -> None:
+        self.episode = episode
+        self.frame_rate_hz = float(frame_rate_hz)
+        self.stats = RunnerStats()
+        self._listeners: list[FrameListener] = []
+        self._jobs: list[CellJob] = []
+        self._jobs_cv = threading.Condition()
+        self._stop_job = threading.Event()
+        self._closing = False
+        self._current: CellJob | None = None
+        self._last_obs: Observation | None = None
+        self._frame: tuple[CellFrame, mujoco.MjModel] | None = None
+        self._frame_cv = threading.Condition()
+        self._physics = threading.Thread(target=self._physics_loop, name="cell-physics", daemon=True)
+        self._display = threading.Thread(target=self._display_loop, name="cell-display", daemon=True)
+        self.last_frame: CellFrame | None = None
+
+    # ---- lifecycle ---------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._physics.start()
+        self._display.start()
+
+    def stop(self) -> None:
+        """End the current job, both threads, and wait for them."""
+        with self._jobs_cv:
+            self._closing = True
+            self._jobs.clear()
+            self._stop_job.set()
+            self._jobs_cv.notify_all()
+        with self._frame_cv:
+            self._frame_cv.notify_all()
+        for thread in (self._physics, self._display):
+            if thread.is_alive():
+                thread.join(timeout=10.0)
+
+    def on_frame(self, listener: FrameListener) -> None:
+        """``listener(frame, model)`` on the display thread for every published frame."""
+        self._listeners.append(listener)
+
+    # ---- jobs ---------------------------------------------------------------------------------------
+    @property
+    def current_job(self) -> str:
+        job = self._current
+        return job.name if job is not None else "stopped"
+
+    def submit(self, job: CellJob) -> None:
+        """Run ``job`` next, ending the current one (its ``tick`` returns False)."""
+        with self._jobs_cv:
+            if self._closing:
+                return
+            self._jobs = [job]
+            self._stop_job.set()
+            self._jobs_cv.notify_all()
+
+    def _physics_loop(self) -> None:
+        while True:
+            with self._jobs_cv:
+                if self._closing:
+                    return
+                job: CellJob = self._jobs.pop(0) if self._jobs else IdleJob(self._last_obs)
+                self._stop_job.clear()
+                self._current = job
+            try:
+                job.run(CellContext(self, rate_factor=getattr(job, "rate_factor", 1.0)))
+            except Exception:  # the job reports its own failure; the cell must keep running for everyone
+                _log.exception("cell job %s failed", job.name)
+            finally:
+                self._current = None
+
+    def remember(self, observation: Observation) -> None:
+        """Jobs leave their last observation here so the idle hold continues from it."""
+        self._last_obs = observation
+
+    @property
+    def last_observation(self) -> Observation | None:
+        return self._last_obs
+
+    # ---- frames -------------------------------------------------------------------------------------
+    def _publish(self, frame: CellFrame) -> None:
+        with self._frame_cv:
+            self._frame = (frame, self.episode.model)
+            self.last_frame = frame
+            self._frame_cv.notify_all()
+
+    def _display_loop(self) -> None:
+        while True:
+            with self._frame_cv:
+                while self._frame is None and not self._closing:
+                    self._frame_cv.wait(timeout=0.5)
+                if self._closing:
+                    return
+                frame, model = self._frame
+                self._frame = None
+            self.stats.frames += 1
+            for listener in list(self._listeners):
+                try:
+                    listener(frame, model)
+                except Exception:  # a drawing bug must not freeze the view for everyone
+                    _log.exception("frame listener %r failed", listener)
+
+
+def hold_command(observation: Observation) -> Command:
+    """A command that keeps what ``observation`` shows applied, without advancing."""
+    return Command(line_offset_m=tuple(float(v) for v in np.asarray(observation.line_offset_m)),
+                   sleeve_roll_rad=float(observation.sleeve_roll_rad), advance=False)

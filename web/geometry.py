@@ -1,0 +1,100 @@
+"""Triangle meshes of MuJoCo geoms, in the geom's own frame (metres), for drawing in viser.
+
+Every primitive is meshed here rather than through viser's box/cylinder helpers so that one convention
+holds for all of them: MuJoCo's (cylinders and capsules along local z, sizes as half-extents).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+#: Quad strips around a revolved shape; enough for smooth arms at 30 Hz on software WebGL.
+_SEGMENTS = 20
+_RINGS = 8
+
+
+def _revolve(rings: list[tuple[float, float]], segments: int = _SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
+    """Surface of revolution about z through ``(radius, z)`` rings, closed by pole vertices where radius is 0."""
+    angles = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    vertices: list[np.ndarray] = []
+    for radius, z in rings:
+        vertices.append(np.stack([radius * np.cos(angles), radius * np.sin(angles), np.full(segments, z)], axis=1))
+    verts = np.concatenate(vertices)
+    faces = []
+    for r in range(len(rings) - 1):
+        a = r * segments + np.arange(segments)
+        b = r * segments + (np.arange(segments) + 1) % segments
+        c, d = a + segments, b + segments
+        faces.append(np.stack([a, b, d], axis=1))
+        faces.append(np.stack([a, d, c], axis=1))
+    return verts.astype(np.float32), np.concatenate(faces).astype(np.uint32)
+
+
+def _capped(verts: np.ndarray, faces: np.ndarray, z_bottom: float, z_top: float,
+            segments: int = _SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
+    """Close the first and last ring of a revolved surface with centre fans."""
+    n = len(verts)
+    centres = np.array([[0.0, 0.0, z_bottom], [0.0, 0.0, z_top]], dtype=np.float32)
+    ring = np.arange(segments)
+    bottom = np.stack([np.full(segments, n), (ring + 1) % segments, ring], axis=1)
+    last = n - segments
+    top = np.stack([np.full(segments, n + 1), last + ring, last + (ring + 1) % segments], axis=1)
+    return np.concatenate([verts, centres]), np.concatenate([faces, bottom, top]).astype(np.uint32)
+
+
+def box_mesh(half_extents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float32)
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.uint32)
+    return corners * np.asarray(half_extents, dtype=np.float32), faces
+
+
+def sphere_mesh(radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ellipsoid with semi-axes ``radii`` (a sphere when all three are equal)."""
+    theta = np.linspace(0.0, np.pi, _RINGS * 2 + 1)[1:-1]
+    verts, faces = _revolve([(float(np.sin(t)), float(-np.cos(t))) for t in theta])
+    verts, faces = _capped(verts, faces, -1.0, 1.0)
+    return verts * np.asarray(radii, dtype=np.float32), faces
+
+
+def cylinder_mesh(radius: float, half_length: float) -> tuple[np.ndarray, np.ndarray]:
+    verts, faces = _revolve([(radius, -half_length), (radius, half_length)])
+    return _capped(verts, faces, -half_length, half_length)
+
+
+def capsule_mesh(radius: float, half_length: float) -> tuple[np.ndarray, np.ndarray]:
+    theta = np.linspace(0.0, np.pi / 2, _RINGS + 1)[1:]
+    lower = [(radius * float(np.sin(t)), -half_length - radius * float(np.cos(t))) for t in theta]
+    upper = [(r, -z) for r, z in reversed(lower)]
+    verts, faces = _revolve(lower + upper)
+    return _capped(verts, faces, -half_length - radius, half_length + radius)
+
+
+def geom_mesh(model: mujoco.MjModel, geom_id: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Mesh of geom ``geom_id`` in its local frame, or None for types not drawn (planes, height fields)."""
+    kind = int(model.geom_type[geom_id])
+    size = model.geom_size[geom_id]
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return box_mesh(size)
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return sphere_mesh(np.full(3, size[0]))
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return sphere_mesh(size)
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return cylinder_mesh(float(size[0]), float(size[1]))
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return capsule_mesh(float(size[0]), float(size[1]))
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh_id = int(model.geom_dataid[geom_id])
+        v0, nv = int(model.mesh_vertadr[mesh_id]), int(model.mesh_vertnum[mesh_id])
+        f0, nf = int(model.mesh_faceadr[mesh_id]), int(model.mesh_facenum[mesh_id])
+        return (model.mesh_vert[v0:v0 + nv].astype(np.float32),
+                model.mesh_face[f0:f0 + nf].astype(np.uint32))
+    return None
+
+
+def geom_rgba(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
+    """RGBA in [0, 1]: the material's colour when the geom has one, else the geom's."""
+    mat = int(model.geom_matid[geom_id])
+    return np.array(model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[geom_id], dtype=float)

@@ -1,0 +1,314 @@
+"""Probe tab: the guided 18-case human probe, recorded live in the cell and stored through Services.
+
+Pick a line type (the cell resets with the tip at the sleeve entrance), pick a case (its instruction
+is shown), "Record" counts down and records the case while the operator pushes with the hotkeys
+(D/A = push +x/−x, W/S = push +z/−z; pressing the same key again holds that axis) or the on-screen
+buttons. The sleeve roll is set by the case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz;
+after it a review plot of the 15 Hz feature samples, the label-audit warning and keep / discard /
+re-record. "Build dataset" becomes available when all 18 cases are kept.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+import viser.uplot
+
+from sim.catalog import builtin_lines
+from sim.line_type import LineType
+from sim.protocol import N_CASES, ProbeProtocol
+from web.context import StudioContext
+from web.probe_take import FEATURE_COLUMNS, OperatorInput, ProbeTakeJob, TakeResult
+from web.recording_sink import ServicesTakeSink
+from web.scene import CellFrame
+
+#: Seconds of live F/T shown during a take.
+LIVE_WINDOW_S = 20.0
+#: Live plot refresh rate, Hz (the scene runs at the frame rate; plots need less).
+PLOT_RATE_HZ = 10.0
+_SERIES = (("Fx", "N", "#d62728"), ("Fy", "N", "#2ca02c"), ("Fz", "N", "#1f77b4"),
+           ("Mx", "N·m", "#9467bd"), ("Mz", "N·m", "#ff7f0e"))
+#: Hotkeys: (label, key, axis, sign).
+HOTKEYS = (("Push +x", "D", "x", 1), ("Push −x", "A", "x", -1), ("Push +z", "W", "z", 1), ("Push −z", "S", "z", -1))
+
+
+def force_plot_series() -> tuple[viser.uplot.Series, ...]:
+    series: list[viser.uplot.Series] = [viser.uplot.Series(label="t [s]")]
+    for name, unit, colour in _SERIES:
+        series.append(viser.uplot.Series(label=f"{name} [{unit}]", stroke=colour, width=1.5))
+    return tuple(series)
+
+
+class LivePlot:
+    """Ring buffer of (t, series...) rows fed by frames, pushed to a uPlot at PLOT_RATE_HZ."""
+
+    def __init__(self, handle: viser.GuiUplotHandle, *, columns: int = 6, window_s: float = LIVE_WINDOW_S,
+                 frame_rate_hz: float = 30.0) -> None:
+        self.handle = handle
+        self._columns = columns
+        self._rows: list[np.ndarray] = []
+        self._max_rows = int(window_s * frame_rate_hz)
+        self._last_push = -1.0
+        self._lock = threading.Lock()
+
+    def clear(self) -> None:
+        with self._lock:
+            self._rows.clear()
+
+    def add(self, time_s: float, values: np.ndarray) -> None:
+        """Append one row (``values`` = one value per series after time)."""
+        row = np.concatenate([[time_s], np.asarray(values, dtype=float)])
+        with self._lock:
+            if self._rows and time_s < self._rows[-1][0]:
+                self._rows.clear()
+            self._rows.append(row)
+            del self._rows[:-self._max_rows]
+            due = time_s - self._last_push >= 1.0 / PLOT_RATE_HZ or time_s < self._last_push
+            if not due or len(self._rows) < 2:
+                return
+            self._last_push = time_s
+            data = np.stack(self._rows)
+        self.handle.data = tuple(data[:, i].copy() for i in range(self._columns))
+
+
+@dataclass
+class CaseSlot:
+    """State of one case in the protocol panel."""
+
+    status: str = "pending"          # pending | recorded | flagged
+    recording_id: str | None = None
+    flagged_share: float = 0.0
+
+
+class ProbeTab:
+    """GUI and state of the probe tab (one per studio; every browser sees the same panel)."""
+
+    def __init__(self, ctx: StudioContext, tab: viser.GuiTabHandle, *, line: LineType,
+                 protocol: ProbeProtocol | None = None, seed: int = 0) -> None:
+        self.ctx = ctx
+        base = protocol or ProbeProtocol()
+        self.protocol = ProbeProtocol.from_dict({**base.to_dict(), "duration_s": ctx.take_duration_s})
+        self.seed = seed
+        self.operator = OperatorInput(self.protocol.push_amplitude_mm / 1000.0)
+        self.line = line
+        self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
+        self.job: ProbeTakeJob | None = None
+        self.pending_review: tuple[int, str, TakeResult] | None = None
+        self.dataset_id: str | None = None
+        # The display thread writes the take status while the physics thread ends the take: one lock.
+        self._status_lock = threading.Lock()
+        self._take_ended = True
+        gui = ctx.server.gui
+        with tab:
+            self.line_dropdown = gui.add_dropdown("Line type", self._line_names(), initial_value=self.line.name)
+            self.load_button = gui.add_button("Load line (reset cell)")
+            self.progress = gui.add_markdown("")
+            self.case_dropdown = gui.add_dropdown("Case", [self._case_option(k) for k in self.slots])
+            self.instruction = gui.add_markdown("")
+            self.record_button = gui.add_button("Record case", color="green")
+            self.stop_button = gui.add_button("Stop take", color="red", visible=False)
+            self.take_status = gui.add_markdown("")
+            self.x_group = gui.add_button_group("Push x", ["−x", "hold x", "+x"])
+            self.z_group = gui.add_button_group("Push z", ["−z", "hold z", "+z"])
+            self.push_status = gui.add_markdown("")
+            self.live_plot = LivePlot(gui.add_uplot(
+                data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="Live F/T",
+                height=200, scales={"x": viser.uplot.Scale(time=False)}))
+            with gui.add_folder("Review of the last take", expand_by_default=True) as self.review_folder:
+                self.review_text = gui.add_markdown("No take to review.")
+                self.review_plot = gui.add_uplot(
+                    data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(),
+                    title="15 Hz feature samples", height=180, scales={"x": viser.uplot.Scale(time=False)})
+                self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"],
+                                                           visible=False)
+            self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
+            self.case_table = gui.add_markdown("")
+        ctx.operator_only(self.line_dropdown, self.case_dropdown)
+        self.load_button.on_click(ctx.guarded(lambda e: self.load_line(self.line_dropdown.value)))
+        self.case_dropdown.on_update(lambda _e: self._show_instruction())
+        self.record_button.on_click(ctx.guarded(lambda _e: self.start_take(self.selected_case)))
+        self.stop_button.on_click(ctx.guarded(lambda _e: self.stop_take()))
+        self.x_group.on_click(ctx.guarded(lambda e: self._push_button("x", e.target.value)))
+        self.z_group.on_click(ctx.guarded(lambda e: self._push_button("z", e.target.value)))
+        self.review_buttons.on_click(ctx.guarded(lambda e: self.review(e.target.value)))
+        self.build_button.on_click(ctx.guarded(lambda _e: self.build_dataset()))
+        for label, key, axis, sign in HOTKEYS:
+            command = gui.add_command(label, hotkey=key, description=f"toggle {label.lower()} during a take")
+            command.on_trigger(ctx.guarded(lambda _e, a=axis, s=sign: self._hotkey(a, s)))
+        ctx.control.lock.on_change(self._on_control_change)
+        self._refresh()
+
+    def set_take_duration(self, duration_s: float) -> None:
+        """Recorded seconds per case for the next takes (the paper's 20 s by default)."""
+        self.protocol = ProbeProtocol.from_dict({**self.protocol.to_dict(), "duration_s": float(duration_s)})
+        self._refresh()
+
+    # ---- state helpers --------------------------------------------------------------------------
+    def _line_names(self) -> list[str]:
+        names = list(builtin_lines())
+        custom = self.ctx.services.line_types.list(limit=100, builtin=False).items
+        names += [view.name for view in custom if view.name not in names]
+        return names
+
+    def _case_option(self, k: int) -> str:
+        return f"{k:2d}: {self.protocol.case(k).text}"
+
+    @property
+    def selected_case(self) -> int:
+        return int(self.case_dropdown.value.split(":")[0])
+
+    @property
+    def kept(self) -> int:
+        return sum(slot.status != "pending" for slot in self.slots.values())
+
+    def _show_instruction(self) -> None:
+        spec = self.protocol.case(self.selected_case)
+        self.instruction.content = (f"**Case {spec.number}: {spec.text}**  \nsleeve roll {spec.sleeve_roll_deg:+.1f}° "
+                                    f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
+                                    f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
+                                    "mm/s in −y. Keys: D/A ±x, W/S ±z (again = hold).")
+
+    def _refresh(self) -> None:
+        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{self.line.name}**"
+        icon = {"pending": "pending", "recorded": "**recorded**", "flagged": "**flagged**"}
+        rows = ["| case | instruction | status |", "|---:|---|---|"]
+        for k, slot in self.slots.items():
+            extra = f" ({slot.flagged_share:.0%} audit)" if slot.status == "flagged" else ""
+            rows.append(f"| {k} | {self.protocol.case(k).text} | {icon[slot.status]}{extra} |")
+        self.case_table.content = "\n".join(rows)
+        self.build_button.disabled = self.kept < N_CASES or self.job_running
+        self._show_instruction()
+
+    @property
+    def job_running(self) -> bool:
+        return self.job is not None and self.job.phase in ("waiting", "countdown", "recording")
+
+    # ---- actions (operator only; callers are wrapped by ctx.guarded) -------------------------------
+    def load_line(self, name: str) -> None:
+        """Reset the cell with ``name``'s line, tip at the sleeve entrance; clears the protocol panel."""
+        if self.job_running:
+            raise RuntimeError("a take is recording; stop it first")
+        self.line = self.ctx.services.line_types.resolve(name)
+        self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
+        self.dataset_id = None
+        self.ctx.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
+        self._refresh()
+
+    def start_take(self, case: int) -> ProbeTakeJob:
+        """Countdown then record ``case``; rows stream to storage while recording."""
+        if self.job_running:
+            raise RuntimeError("a take is already running")
+        if self.pending_review is not None:
+            self.review("Discard")
+        self.operator.set_axis("x", 0)
+        self.operator.set_axis("z", 0)
+        sink = ServicesTakeSink(self.ctx.services, line=self.line, case=case, protocol=self.protocol,
+                                seed=self.seed + case, on_finish=self._take_finished, on_abort=self._take_aborted)
+        job = ProbeTakeJob(self.line, case, protocol=self.protocol, operator=self.operator, sink=sink,
+                           countdown_s=self.ctx.countdown_s, seed=self.seed + case)
+        self.job = job
+        self._take_ended = False
+        self.live_plot.clear()
+        self.record_button.visible, self.stop_button.visible = False, True
+        self.review_buttons.visible = False
+        self.ctx.runner.submit(job)
+        self._refresh()
+        return job
+
+    def stop_take(self) -> None:
+        if self.job_running:
+            self.ctx.back_to_idle()
+
+    def _push_button(self, axis: str, value: str) -> None:
+        self.operator.set_axis(axis, {"−": -1, "+": 1}.get(value[0], 0))
+
+    def _hotkey(self, axis: str, sign: int) -> None:
+        self.operator.toggle_axis(axis, sign)
+
+    def review(self, choice: str) -> None:
+        """Keep, discard or re-record the take awaiting review."""
+        if self.pending_review is None:
+            return
+        case, recording_id, result = self.pending_review
+        self.pending_review = None
+        self.review_buttons.visible = False
+        if choice == "Keep":
+            previous = self.slots[case].recording_id
+            if previous is not None and previous != recording_id:
+                self.ctx.services.recordings.discard(previous)
+            self.slots[case] = CaseSlot(result.status, recording_id, result.flagged_share)
+            self.review_text.content = f"Case {case} kept ({result.status})."
+            nxt = next((k for k, s in self.slots.items() if s.status == "pending"), None)
+            if nxt is not None:
+                self.case_dropdown.value = self._case_option(nxt)
+        else:
+            self.ctx.services.recordings.discard(recording_id)
+            self.review_text.content = f"Case {case} take discarded."
+            if choice == "Re-record":
+                self.start_take(case)
+        self._refresh()
+
+    def build_dataset(self) -> str:
+        """Build the dataset from the 18 kept recordings (through Services); returns its id."""
+        if self.kept < N_CASES:
+            raise RuntimeError(f"only {self.kept}/{N_CASES} cases are recorded")
+        ids = [slot.recording_id for slot in self.slots.values() if slot.recording_id is not None]
+        self.dataset_id = self.ctx.services.datasets.from_recordings(ids, name=f"probe-{self.line.name}").id
+        self.ctx.notify(None, "Dataset built", f"{self.dataset_id} from {len(ids)} recordings", color="green")
+        return self.dataset_id
+
+    # ---- job callbacks (physics thread) ----------------------------------------------------------
+    def _take_finished(self, recording_id: str, result: TakeResult) -> None:
+        self.pending_review = (result.case, recording_id, result)
+        data = (result.time_s,) + tuple(result.features[:, i] for i in range(5))
+        if len(result.time_s) >= 2:
+            self.review_plot.data = tuple(np.ascontiguousarray(col) for col in data)
+        warn = ""
+        if result.flagged.any():
+            first = next(r for r in result.reasons if r)
+            warn = (f"\n\n**Label audit warning: {int(result.flagged.sum())}/{len(result.flagged)} samples contradict "
+                    f"the case** — e.g. {first}")
+        self.review_text.content = (f"**Case {result.case}** ({self.protocol.case(result.case).text}): "
+                                    f"{len(result.time_s)} samples, {result.segments} re-seat(s), recording "
+                                    f"`{recording_id}`.{warn}\n\nKeep, discard or re-record?")
+        self.review_buttons.visible = True
+        self._take_over(f"Case {result.case} recorded — review it below.")
+
+    def _take_aborted(self, recording_id: str | None, reason: str) -> None:
+        self.review_text.content = f"Take stopped ({reason}); recording `{recording_id}` marked incomplete."
+        self._take_over("Take stopped (incomplete).")
+
+    def _take_over(self, status: str) -> None:
+        with self._status_lock:
+            self._take_ended = True
+            self.take_status.content = status
+        self.record_button.visible, self.stop_button.visible = True, False
+        self.operator.set_axis("x", 0)
+        self.operator.set_axis("z", 0)
+        self._refresh()
+
+    def _on_control_change(self, holder: int | None) -> None:
+        # The operator released control or their browser closed: a take in progress stops (incomplete).
+        if holder is None and self.job_running:
+            self.ctx.back_to_idle()
+
+    # ---- display thread ------------------------------------------------------------------------
+    def on_frame(self, frame: CellFrame) -> None:
+        job = self.job
+        if job is None or not self.job_running:
+            return
+        self.live_plot.add(frame.time_s, frame.wrench[list(FEATURE_COLUMNS)])
+        with self._status_lock:
+            if self._take_ended:
+                return
+            if job.phase == "countdown":
+                self.take_status.content = f"## Starting in {max(job.countdown_left_s, 0.0):.0f} s…"
+            else:
+                self.take_status.content = (f"## ● Recording case {job.case}: {job.recorded_s:.1f} s "
+                                            f"(of ≥ {self.protocol.duration_s:g} s)")
+        dx, dz = self.operator.direction
+        word = {-1: "−", 0: "hold", 1: "+"}
+        self.push_status.content = f"push x: **{word[dx]}**  z: **{word[dz]}**"

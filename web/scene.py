@@ -1,0 +1,168 @@
+"""The 3D cell in viser: arms, grippers, sleeve, the bending line, the F/T arrow and two labels.
+
+:class:`CellScene` builds one scene frame per moving MuJoCo body with that body's geoms as static
+children (so a frame update moves a whole link), draws static world geoms once, and each
+:meth:`CellScene.update` moves the frames, the line spline (a world-space tube as thick as the line),
+the force arrow at the line tip and the labels. Every pose is the MuJoCo world frame (metres);
+:class:`CellFrame` is the copy of the state it draws, taken by the physics thread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import viser
+
+from web.geometry import geom_mesh, geom_rgba
+
+#: Length of the drawn force arrow per newton, m/N (a 10 N contact is drawn 4 cm long).
+ARROW_M_PER_N = 0.004
+#: Longest drawn force arrow, m.
+ARROW_MAX_M = 0.15
+#: Opacity of sleeve geoms so that the tip stays visible inside.
+SLEEVE_OPACITY = 0.35
+#: A body pose change below this (m, and quaternion components ≈ rad/2) is not sent: the servo jitter
+#: of the arms would otherwise cost one message per body per frame for invisible motion.
+POSE_TOLERANCE = 1e-4
+#: Geoms hidden by MuJoCo convention (groups 3..5 are collision/debug in most models).
+_VISIBLE_GROUPS = 3
+
+
+@dataclass(frozen=True)
+class CellFrame:
+    """One drawable state of the cell (world frame, metres; wrench in the paper frame).
+
+    Attributes:
+        body_pos_m: (nbody, 3) body positions ``data.xpos``.
+        body_quat: (nbody, 4) body orientations ``data.xquat`` (w, x, y, z).
+        line_vertices_m: (N, 3) flex vertices of the line.
+        wrench: (6,) Fx, Fy, Fz [N], Mx, My, Mz [N·m] as sensed.
+        insertion_depth_m: tip depth inside the sleeve along its axis (< 0 outside).
+        sleeve_length_m: sleeve length, so the tip-to-end distance is ``sleeve_length_m - depth``.
+        contact_label: text of the current contact class (case label while probing, LVQ class while inserting).
+        time_s: simulated time of this frame.
+    """
+
+    body_pos_m: np.ndarray
+    body_quat: np.ndarray
+    line_vertices_m: np.ndarray
+    wrench: np.ndarray
+    insertion_depth_m: float
+    sleeve_length_m: float
+    contact_label: str
+    time_s: float
+
+    @classmethod
+    def capture(cls, data: mujoco.MjData, line_vertices_m: np.ndarray, wrench: np.ndarray, *,
+                insertion_depth_m: float, sleeve_length_m: float, contact_label: str,
+                time_s: float) -> "CellFrame":
+        """Copy what is drawn out of ``data`` (the physics thread keeps mutating it)."""
+        return cls(data.xpos.copy(), data.xquat.copy(), np.array(line_vertices_m, dtype=float),
+                   np.array(wrench, dtype=float), float(insertion_depth_m), float(sleeve_length_m),
+                   contact_label, float(time_s))
+
+
+def _is_sleeve(model: mujoco.MjModel, geom_id: int) -> bool:
+    body = int(model.geom_bodyid[geom_id])
+    names = (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom_id) or "",
+             mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or "")
+    return any("sleeve" in name.lower() for name in names)
+
+
+def _line_end_near(vertices: np.ndarray, target: np.ndarray) -> int:
+    """Index of the line end (first or last vertex) nearer to ``target``: that end is the tip."""
+    return 0 if np.linalg.norm(vertices[0] - target) < np.linalg.norm(vertices[-1] - target) else len(vertices) - 1
+
+
+class CellScene:
+    """Scene nodes for one MjModel under ``root`` (e.g. ``/cell``)."""
+
+    def __init__(self, scene: viser.SceneApi, model: mujoco.MjModel, *, line_radius_m: float | None = None,
+                 root: str = "/cell") -> None:
+        if line_radius_m is None:
+            line_radius_m = float(model.flex_radius[0]) if model.nflex else 0.005
+        self._scene = scene
+        self._root = root
+        self._line_radius_m = line_radius_m
+        self._frames: dict[int, viser.FrameHandle] = {}
+        self._last_pose: dict[int, np.ndarray] = {}
+        self._sleeve_bodies: list[int] = []
+        self.model = model
+        self._root_handle = scene.add_frame(root, show_axes=False)
+        self._build_geoms(model)
+        self._line = scene.add_spline_catmull_rom(
+            f"{root}/line", points=np.zeros((2, 3)), thickness=2.0 * line_radius_m, thickness_units="world",
+            color=(30, 30, 30), segments=96)
+        self._arrow = scene.add_arrows(f"{root}/force", points=np.zeros((1, 2, 3)), colors=(230, 60, 30),
+                                       shaft_radius=0.003, head_radius=0.007, head_length=0.012)
+        self._distance = scene.add_label(f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0),
+                                         anchor="bottom-left")
+        self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0),
+                                        anchor="top-left")
+
+    def _build_geoms(self, model: mujoco.MjModel) -> None:
+        for geom_id in range(model.ngeom):
+            if int(model.geom_group[geom_id]) >= _VISIBLE_GROUPS:
+                continue
+            rgba = geom_rgba(model, geom_id)
+            if rgba[3] <= 0.0:
+                continue
+            if int(model.geom_type[geom_id]) == mujoco.mjtGeom.mjGEOM_PLANE:
+                self._scene.add_grid(f"{self._root}/floor{geom_id}", width=2.0, height=2.0, cell_size=0.1,
+                                     position=tuple(model.geom_pos[geom_id]), wxyz=tuple(model.geom_quat[geom_id]))
+                continue
+            mesh = geom_mesh(model, geom_id)
+            if mesh is None:
+                continue
+            body = int(model.geom_bodyid[geom_id])
+            sleeve = _is_sleeve(model, geom_id)
+            if sleeve and body not in self._sleeve_bodies:
+                self._sleeve_bodies.append(body)
+            parent = self._root if body == 0 else self._body_frame(body)
+            opacity = SLEEVE_OPACITY if sleeve else (float(rgba[3]) if rgba[3] < 1.0 else None)
+            self._scene.add_mesh_simple(
+                f"{parent}/g{geom_id}", mesh[0], mesh[1], color=tuple(int(c * 255) for c in rgba[:3]),
+                opacity=opacity, side="double" if sleeve else "front", cast_shadow=False, receive_shadow=False,
+                position=tuple(model.geom_pos[geom_id]), wxyz=tuple(model.geom_quat[geom_id]))
+
+    def _body_frame(self, body: int) -> str:
+        name = f"{self._root}/b{body}"
+        if body not in self._frames:
+            self._frames[body] = self._scene.add_frame(name, show_axes=False)
+        return name
+
+    def remove(self) -> None:
+        """Delete every node of this cell (before drawing a cell of another model)."""
+        self._root_handle.remove()
+
+    def update(self, frame: CellFrame) -> None:
+        """Move everything to ``frame``; bodies that did not move send nothing."""
+        for body, handle in self._frames.items():
+            pose = np.concatenate([frame.body_pos_m[body], frame.body_quat[body]])
+            last = self._last_pose.get(body)
+            if last is not None and np.allclose(last, pose, atol=POSE_TOLERANCE):
+                continue
+            self._last_pose[body] = pose
+            handle.position = pose[:3]
+            handle.wxyz = pose[3:]
+        vertices = frame.line_vertices_m
+        if len(vertices) >= 2:
+            self._line.points = vertices.astype(np.float32)
+            sleeve_pos = (frame.body_pos_m[self._sleeve_bodies[0]] if self._sleeve_bodies
+                          else vertices[-1])
+            tip = vertices[_line_end_near(vertices, sleeve_pos)]
+        else:
+            tip = np.zeros(3)
+        force = frame.wrench[:3] * ARROW_M_PER_N
+        length = float(np.linalg.norm(force))
+        if length > ARROW_MAX_M:
+            force *= ARROW_MAX_M / length
+        self._arrow.points = np.stack([tip, tip + force])[None].astype(np.float32)
+        remaining_mm = (frame.sleeve_length_m - frame.insertion_depth_m) * 1e3
+        self._distance.text = (f"tip → sleeve end: {remaining_mm:.1f} mm   |F| = "
+                               f"{np.linalg.norm(frame.wrench[:3]):.1f} N   t = {frame.time_s:.2f} s")
+        self._distance.position = tip + np.array([0.0, 0.0, 0.03])
+        self._contact.text = f"contact: {frame.contact_label}"
+        self._contact.position = tip + np.array([0.0, 0.0, -0.03])

@@ -1,0 +1,120 @@
+"""The LiveLine studio: one entry object, like viser's, over ``server.services.Services``.
+
+``Studio(services, host="127.0.0.1", port=8080).start()`` opens a viser server with the live 3D cell
+(stepped at 1 kHz in a background thread, drawn at >= 30 Hz), the control panel (one operator, everyone
+else watches) and three tabs: Probe, Autonomous (with replay) and Train. ``stop()`` ends the cell threads
+and the server. Nothing is built at import time.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import mujoco
+import viser
+
+from sim.catalog import get_line
+from sim.conditions import PAPER_CONDITIONS
+from sim.episode import Episode
+from web.autonomous_tab import AutonomousTab
+from web.cell_runner import CellRunner
+from web.context import StudioContext
+from web.control import ControlLock, ControlPanel
+from web.probe_tab import ProbeTab
+from web.scene import CellFrame, CellScene
+from web.train_tab import TrainTab
+
+#: Camera on the +x side, slightly above, centred left of the GUI panel so both arms are in view (+y is
+#: screen-right from there).
+CAMERA_POSITION = (1.6, 0.4, 0.35)
+CAMERA_LOOK_AT = (0.0, 0.4, -0.15)
+
+
+class Studio:
+    """The browser studio.
+
+    Args:
+        services: the ``Services`` facade (recordings, datasets, models, runs, line types, jobs).
+        host: bind address; loopback by default (viser has no authentication).
+        port: HTTP/websocket port of the studio.
+        line: line type the cell starts with.
+        take_duration_s: recorded time per probe case, s (paper 20; tests shorten it).
+        countdown_s: countdown before a take, s.
+        frame_rate_hz: scene updates per second.
+        run_max_time_s: cap on an autonomous run's simulated time, s (None: the workflow's budget; tests shorten it).
+    """
+
+    def __init__(self, services: Any, *, host: str = "127.0.0.1", port: int = 8080, line: str = "A",
+                 take_duration_s: float = 20.0, countdown_s: float = 3.0, frame_rate_hz: float = 32.0,
+                 run_max_time_s: float | None = None) -> None:
+        self._run_max_time_s = run_max_time_s
+        self.services = services
+        self.host, self.port = host, int(port)
+        self._line_name = line
+        self._take_duration_s, self._countdown_s = float(take_duration_s), float(countdown_s)
+        self._frame_rate_hz = float(frame_rate_hz)
+        self.server: viser.ViserServer | None = None
+        self.runner: CellRunner | None = None
+        self.ctx: StudioContext | None = None
+        self.probe: ProbeTab | None = None
+        self.autonomous: AutonomousTab | None = None
+        self.train: TrainTab | None = None
+        self._scene: CellScene | None = None
+        self._scene_lock = threading.Lock()
+
+    @property
+    def url(self) -> str:
+        """Address of the studio (the bound port when ``port=0`` asked for any free one)."""
+        port = self.server.get_port() if self.server is not None else self.port
+        return f"http://{self.host}:{port}"
+
+    def start(self) -> "Studio":
+        """Build the cell, open the server and start stepping. Returns self."""
+        line = get_line(self._line_name)
+        episode = Episode(line, PAPER_CONDITIONS[1], seed=0)
+        server = viser.ViserServer(host=self.host, port=self.port, label="LiveLine Studio", verbose=False)
+        server.gui.configure_theme(control_width="large", dark_mode=False, show_share_button=False,
+                                   titlebar_content=None)
+        server.initial_camera.position = CAMERA_POSITION
+        server.initial_camera.look_at = CAMERA_LOOK_AT
+        server.scene.set_up_direction("+z")
+        self.server = server
+        self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
+        control = ControlPanel(server, ControlLock())
+        self.ctx = StudioContext(server=server, runner=self.runner, control=control, services=self.services,
+                                 take_duration_s=self._take_duration_s, countdown_s=self._countdown_s)
+        tabs = server.gui.add_tab_group(order=1)
+        self.probe = ProbeTab(self.ctx, tabs.add_tab("Probe"), line=line)
+        self.autonomous = AutonomousTab(self.ctx, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
+        self.train = TrainTab(self.ctx, tabs.add_tab("Train"))
+        self.runner.on_frame(self._draw)
+        self.runner.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the cell threads, the tabs' background work and the server."""
+        if self.train is not None:
+            self.train.stop()
+        if self.runner is not None:
+            self.runner.stop()
+        if self.server is not None:
+            self.server.stop()
+        self.server = self.runner = None
+
+    def __enter__(self) -> "Studio":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _draw(self, frame: CellFrame, model: mujoco.MjModel) -> None:
+        """Display thread: rebuild the scene when the model changed (new line type), then move it."""
+        with self._scene_lock:
+            if self._scene is None or self._scene.model is not model:
+                if self._scene is not None:
+                    self._scene.remove()
+                self._scene = CellScene(self.server.scene, model)
+            self._scene.update(frame)
+        for tab in (self.probe, self.autonomous):
+            tab.on_frame(frame)
