@@ -163,6 +163,11 @@ def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, o
                                                   CONDITION_LIMITS["sleeve_roll_deg"]))
 
 
+def _shown_model(experiment: str, model_name: str) -> str:
+    """The model column: a no-correction row still classifies (its timeline shows the classes) but ignores them."""
+    return f"none ({model_name} ignored)" if experiment.startswith("none") else model_name
+
+
 def _agrees(experiment: str, rate: float) -> bool | None:
     if experiment in SUCCESS_TARGET:
         return rate >= SUCCESS_TARGET[experiment]
@@ -282,7 +287,7 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
             for r in runs:
                 events[r["event"]] = events.get(r["event"], 0) + 1
             rate = len(ok) / len(runs) if runs else 0.0
-            rows.append(PaperRow(experiment=exp, label=label, model=model_name, line=line.name, condition=name,
+            rows.append(PaperRow(experiment=exp, label=label, model=_shown_model(exp, model_name), line=line.name, condition=name,
                                  n=len(runs), successes=len(ok), success_rate=rate,
                                  mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
                                  max_force_N=float(max(r["max_force_N"] for r in runs)) if runs else 0.0,
