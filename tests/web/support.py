@@ -11,7 +11,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import pytest
 
 from learning.dataset import Dataset
@@ -19,7 +18,7 @@ from learning.lvq import LVQClassifier
 from server.db.migrate import upgrade
 from server.services import Services
 from server.settings import Settings
-from sim.catalog import builtin_lines
+from tests.server.api_support import synthetic_dataset as api_synthetic_dataset
 
 
 def make_services(tmp_path: Path) -> Services:
@@ -31,14 +30,8 @@ def make_services(tmp_path: Path) -> Services:
 
 
 def synthetic_dataset(*, per_class: int = 10, seed: int = 0, line: str = "A") -> Dataset:
-    """Separable 18-class features (class k has its own mean wrench), measured-looking."""
-    rng = np.random.default_rng(seed)
-    centres = rng.normal(0.0, 5.0, size=(18, 5))
-    y = np.repeat(np.arange(1, 19), per_class)
-    X = centres[y - 1] + rng.normal(0.0, 0.2, size=(len(y), 5))
-    return Dataset.from_arrays(X, y, line=line, recording=np.repeat([f"rec{k}" for k in range(1, 19)], per_class),
-                               case=y, time_s=np.tile(np.arange(per_class) / 15.0, 18),
-                               meta={"name": "synthetic", "line": builtin_lines()[line].to_dict()})
+    """The API tests' separable 18-class dataset, smaller by default for the studio tests."""
+    return api_synthetic_dataset(per_class=per_class, seed=seed, line=line)
 
 
 def store_model(services: Services) -> str:
