@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -59,8 +60,8 @@ def test_autonomous_run_shows_its_result_banner(open_studio, stack):
     page.get_by_text("Running").first.wait_for(timeout=30_000)
     page.wait_for_timeout(1500)
     path = shot(page, "autonomous_running")
-    DOCS_SCREENSHOT.parent.mkdir(exist_ok=True)
-    shutil.copyfile(path, DOCS_SCREENSHOT)
+    if os.environ.get("LIVELINE_UPDATE_DOCS") == "1":  # refresh the README picture only when asked
+        shutil.copyfile(path, DOCS_SCREENSHOT)
     banner = page.get_by_text("run stored as")
     banner.wait_for(timeout=90_000)
     shot(page, "autonomous_result")
