@@ -73,7 +73,8 @@ class _Regions:
 
 def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400, rng,
                      rule_base: FuzzyRuleBase | None = None, jitter: float = JITTER,
-                     contact_fraction: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     contact_fraction: float | None = None,
+                     require_all_classes: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Virtual features X (n_samples, 5) [N, N·m] and fuzzy labels y (n_samples,) for a target line.
 
     Args:
@@ -84,6 +85,8 @@ def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400,
         rule_base: a rule base already built from the same source data (built here when omitted).
         jitter: direction jitter in antecedent spreads (>= 0).
         contact_fraction: low-load cut of the source samples (default: the rule base's fit default).
+        require_all_classes: raise when the rule base cannot express some class (module docstring);
+            False leaves such a class out.
     """
     X = as_features(source_X, field="source_X")
     rb = rule_base if rule_base is not None else FuzzyRuleBase.from_measurements(X, source_y)
@@ -106,15 +109,19 @@ def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400,
     labels = rb.infer(virtual).classes
     for k in CLASSES:
         if not np.any(labels == k):
-            _repair(k, virtual, labels, regions, n_wanted=int(per_class[k - 1]), jitter=jitter,
-                    scale=scale, rng=rng)
+            expressed = _repair(k, virtual, labels, regions, n_wanted=int(per_class[k - 1]), jitter=jitter,
+                                scale=scale, rng=rng)
+            if not expressed and require_all_classes:
+                raise LearningError(f"class {k}: the fuzzy rule base infers none of class {k}'s measured "
+                                    f"directions as class {k}; its ratios are not distinguishable from "
+                                    f"another class's")
     order = rng.permutation(n_samples)
     return virtual[order], labels[order]
 
 
 def _repair(k: int, virtual: np.ndarray, labels: np.ndarray, regions: _Regions, *, n_wanted: int,
-            jitter: float, scale: float, rng: np.random.Generator) -> None:
-    """Put class-k samples into ``virtual``/``labels`` in place (see the module docstring)."""
+            jitter: float, scale: float, rng: np.random.Generator) -> bool:
+    """Put class-k samples into ``virtual``/``labels`` in place (module docstring); False if none is inferred as k."""
     rounds = [(n_wanted, jitter / 2**i) for i in range(1, _REPAIR_ROUNDS)] + [(None, 0.0)]
     for n, j in rounds:
         candidates = regions.draw(k, n, jitter=j, scale=scale, rng=rng)
@@ -129,6 +136,5 @@ def _repair(k: int, virtual: np.ndarray, labels: np.ndarray, regions: _Regions, 
                 virtual[slot], labels[slot] = row, k
                 counts[donor] -= 1
                 counts[k] += 1
-            return
-    raise LearningError(f"class {k}: the fuzzy rule base infers none of class {k}'s measured directions "
-                        f"as class {k}; its ratios are not distinguishable from another class's")
+            return True
+    return False

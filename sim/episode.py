@@ -419,6 +419,11 @@ class Episode:
             return "escaped"  # past the mouth but not in the bore: the line slid along the outside
         return None
 
+    @property
+    def end_cap_off_axis_m(self) -> float:
+        """Distance of the line's end-cap centre (the tip vertex) from the sleeve axis, m, at the last step."""
+        return self._cap_radial
+
     def line_vertices_m(self) -> np.ndarray:
         """(N, 3) flex vertex positions of the line, world frame, m (a copy), from the tip (0) to the clamp."""
         return self.data.flexvert_xpos[self._verts].copy()

@@ -48,6 +48,14 @@ POISSON = 0.3
 TORSION_FRACTION = 0.02
 #: Collision bit shared by the line and the sleeve bore; nothing else collides.
 CONTACT_BIT = 2
+#: Line–bore contact: time constant of two 1 ms steps and a near-hard impedance. MuJoCo scales contact
+#: softness with the effective mass, which for a flex vertex is only grams; with the default impedance a
+#: 10 N push would sink the line ~1 mm into a wall whose clearance is 0.5 mm. Both the line and the
+#: bore carry these values because MuJoCo averages the two sides' solref/solimp (solmix 1:1): set on the
+#: bore alone, the flex's defaults (0.02 s, 0.9) made the wall ~30× softer and let a line 5° off the
+#: sleeve axis sink 1.5 mm into it instead of jamming.
+CONTACT_SOLREF = "0.002 1"
+CONTACT_SOLIMP = "0.999 0.9999 0.0005"
 
 
 def second_moment_m4(diameter_m: float) -> float:
@@ -116,7 +124,7 @@ def flexcomp_mjcf(line: LineType, disc: LineDiscretisation, clamp_pos: tuple[flo
         f'<edge equality="true" solref="{equality_solref(timestep_s)}" solimp="{EQUALITY_SOLIMP}"/>'
         f'<elasticity young="{young:.9g}" poisson="{POISSON}" shear="{shear:.9g}" damping="{damping_s:.9g}"/>'
         f'<contact condim="3" friction="{line.friction:.9g} 0.005 0.0001" selfcollide="none" '
-        f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}"/>'
+        f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" solref="{CONTACT_SOLREF}" solimp="{CONTACT_SOLIMP}"/>'
         f'</flexcomp>'
     )
 

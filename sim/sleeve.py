@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from sim.line_model import CONTACT_BIT
+from sim.line_model import CONTACT_BIT, CONTACT_SOLIMP, CONTACT_SOLREF
 from sim.line_type import LineType
 
 N_STAVES = 16
@@ -24,11 +24,6 @@ CHAMFER_RADIAL_M = 0.002
 CHAMFER_ANGLE_RAD = math.radians(30.0)
 CHAMFER_DEPTH_M = CHAMFER_RADIAL_M / math.tan(CHAMFER_ANGLE_RAD)
 SLEEVE_MASS_KG = 0.35
-#: Contact of the bore: time constant of two 1 ms steps, and a near-hard impedance. MuJoCo scales contact
-#: softness with the effective mass, which for a flex vertex is only grams; with the default impedance a
-#: 10 N push would sink the line ~1 mm into a wall whose clearance is 0.5 mm.
-SOLREF = "0.002 1"
-SOLIMP = "0.999 0.9999 0.0005"
 
 
 def _fmt(v: np.ndarray) -> str:
@@ -39,7 +34,8 @@ def _stave(name: str, centre: np.ndarray, x_axis: np.ndarray, y_axis: np.ndarray
            half: tuple[float, float, float], friction: float, rgba: str) -> str:
     return (f'<geom name="{name}" type="box" size="{half[0]:.9g} {half[1]:.9g} {half[2]:.9g}" '
             f'pos="{_fmt(centre)}" xyaxes="{_fmt(x_axis)} {_fmt(y_axis)}" friction="{friction:.9g} 0.005 0.0001" '
-            f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" condim="3" solref="{SOLREF}" solimp="{SOLIMP}" '
+            f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" condim="3" solref="{CONTACT_SOLREF}" '
+            f'solimp="{CONTACT_SOLIMP}" '
             f'rgba="{rgba}" '
             f'mass="0"/>')
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError
+from learning.classes import CLASSES
 from learning.fuzzy import calibrate_scale, force_scale, generate_virtual
 from sim.line_type import LineType
 
@@ -40,17 +41,22 @@ def target_scale(source: Dataset, target: LineType, *, calibration: Dataset | No
 
 
 def generate_for_line(source: Dataset, target: LineType, *, n_samples: int = 5400, seed: int = 0,
-                      calibration: Dataset | None = None) -> Dataset:
-    """Fuzzy virtual dataset for ``target`` from the measured (unflagged) samples of ``source``."""
+                      calibration: Dataset | None = None, require_all_classes: bool = True) -> Dataset:
+    """Fuzzy virtual dataset for ``target`` from the measured (unflagged) samples of ``source``.
+
+    ``require_all_classes=False`` accepts a source whose rule base cannot express some class (a short
+    probe); those classes get no virtual samples and are listed in ``meta["classes_missing"]``.
+    """
     keep = (source.source == "measured") & ~source.flagged
     if not keep.any():
         raise InvalidInputError("source", "has no unflagged measured samples", allowed="a probe dataset")
     scale = target_scale(source, target, calibration=calibration)
     X, y = generate_virtual(source.X[keep], source.y[keep], scale=scale, n_samples=n_samples,
-                            rng=np.random.default_rng(seed))
+                            rng=np.random.default_rng(seed), require_all_classes=require_all_classes)
+    missing = sorted(set(CLASSES) - set(np.unique(y).tolist()))
     meta = {"name": f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}", "kind": "fuzzy",
             "seed": int(seed), "line": target.to_dict(), "scale": scale, "calibrated": calibration is not None,
-            "source": source.meta.get("name")}
+            "source": source.meta.get("name"), "classes_missing": missing}
     return Dataset.from_arrays(X, y, line=target.name, recording=meta["name"], case=0,
                                time_s=np.zeros(len(y)), source="virtual", flagged=False, meta=meta)
 

@@ -215,7 +215,9 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
     timings["probe"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed)
+    # A class the short or weak probe cannot express is left to A's measured samples (and reported).
+    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed,
+                                  require_all_classes=False)
     rescaled_b = rescale_for_line(probe_a.dataset, b)
     trained = {
         "LVQ(A)": train_model([probe_a.dataset], seed=probe_seed),
@@ -238,6 +240,7 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
                           "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"]}
                    for name, r in trained.items()}
     models_info["LVQ(A+fuzzy B)"]["fuzzy_scale"] = virtual_b.meta["scale"]
+    models_info["LVQ(A+fuzzy B)"]["fuzzy_classes_missing"] = virtual_b.meta["classes_missing"]
     timings["learning"] = time.perf_counter() - t1
 
     def table_for(model_name: str) -> CorrectionTable:

@@ -97,6 +97,17 @@ def test_an_inexpressible_class_is_an_error_not_a_silent_gap(measured):
         generate_virtual(twin, y, scale=1.0, n_samples=180, rng=0)
 
 
+def test_an_inexpressible_class_can_be_left_out_on_request(measured):
+    X, y = measured
+    twin = X.copy()
+    twin[y == 10] = X[y == 9]
+    Xv, yv = generate_virtual(twin, y, scale=1.0, n_samples=180, rng=0, require_all_classes=False)
+    present = set(np.unique(yv).tolist())
+    assert len(yv) == 180 and Xv.shape == (180, 5)
+    assert len({9, 10} - present) == 1  # exactly one of the twins is gone, every other class is kept
+    assert set(CLASSES) - {9, 10} <= present
+
+
 def test_virtual_data_teach_a_classifier_the_target_line():
     source_X, source_y = synthetic_probe(150, rng=21, magnitude_N=6.0)
     target_X, target_y = synthetic_probe(60, rng=22, magnitude_N=6.0 * 0.2)

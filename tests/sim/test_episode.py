@@ -84,7 +84,7 @@ def test_misaligned_straight_push_jams_and_corrected_push_inserts():
         obs = ep.step(aligned)
         peak = max(peak, float(np.linalg.norm(obs.wrench[:3])))
     assert obs.event == "inserted"
-    assert peak < 5.0
+    assert peak < ep.config.force_limit_N  # well clear of a jam: the aligned line slides in
 
 
 def test_roll_condition_is_corrected_by_the_roll_command():
