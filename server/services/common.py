@@ -9,7 +9,7 @@ from typing import Any, Generic, TypeVar
 
 from learning.errors import LearningError
 from server.db.session import Database
-from server.errors import Invalid, ServerError
+from server.errors import Invalid, NotFound, ServerError
 from server.settings import Settings
 from server.storage import ArtifactStore
 from sim.errors import SimError
@@ -38,6 +38,15 @@ class Page(Generic[T]):
     total: int
     limit: int
     offset: int
+
+
+def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, field: str,
+                       lock: bool = False) -> T:
+    """The ``model`` row with primary key ``row_id``, or :class:`NotFound` naming ``field`` (``lock``: FOR UPDATE)."""
+    row = session.get(model, row_id, with_for_update=lock)
+    if row is None:
+        raise NotFound(f"no {what} {row_id!r}", field=field)
+    return row
 
 
 def check_page(limit: int, offset: int) -> None:

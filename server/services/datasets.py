@@ -17,7 +17,8 @@ from learning.dataset import Dataset
 from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
 from server.db.models import Artifact, DatasetRow, FeatureSample, Recording
 from server.errors import Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_ids, check_int, check_page, domain_errors
+from server.services.common import (Page, ServiceContext, check_ids, check_int, check_page, domain_errors,
+                                    fetch_or_not_found)
 
 #: Longest dataset name.
 MAX_NAME_LENGTH = 128
@@ -133,10 +134,7 @@ class DatasetService:
 
     def get(self, dataset_id: str) -> DatasetRow:
         with self._ctx.db.read() as session:
-            row = session.get(DatasetRow, dataset_id)
-            if row is None:
-                raise NotFound(f"no dataset {dataset_id!r}", field="dataset_id")
-            return row
+            return fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id")
 
     def files(self, dataset_id: str) -> tuple[bytes, bytes]:
         """The stored ``(npz bytes, manifest bytes)``, checksums verified."""

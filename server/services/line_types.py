@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import func, select
+from sqlalchemy.orm import Session
 
 from server.db.models import LineTypeRow
 from server.errors import Conflict, Invalid, NotFound
@@ -88,13 +89,8 @@ class LineTypeService:
 
     def update(self, name: str, changes: Mapping[str, Any]) -> LineTypeView:
         """Change fields of a custom line type (a rename keeps names unique)."""
-        if name in builtin_lines():
-            raise Conflict(f"{name!r} is a built-in line type and read-only", field="name",
-                           allowed="custom line types")
         with self._ctx.db.write() as session:
-            row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == name))
-            if row is None:
-                raise NotFound(f"no custom line type named {name!r}", field="name")
+            row = _custom_row(session, name)
             merged = dict(row.to_line_type().to_dict(), **dict(changes))
             with domain_errors():
                 line = LineType.from_dict(merged)
@@ -107,11 +103,17 @@ class LineTypeService:
         return LineTypeView(line, False)
 
     def delete(self, name: str) -> None:
-        if name in builtin_lines():
-            raise Conflict(f"{name!r} is a built-in line type and read-only", field="name",
-                           allowed="custom line types")
         with self._ctx.db.write() as session:
-            row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == name))
-            if row is None:
-                raise NotFound(f"no custom line type named {name!r}", field="name")
+            row = _custom_row(session, name)
             session.delete(row)
+
+
+def _custom_row(session: Session, name: str) -> LineTypeRow:
+    """The stored custom line type ``name``; a built-in name is a :class:`Conflict` (read-only)."""
+    if name in builtin_lines():
+        raise Conflict(f"{name!r} is a built-in line type and read-only", field="name",
+                       allowed="custom line types")
+    row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == name))
+    if row is None:
+        raise NotFound(f"no custom line type named {name!r}", field="name")
+    return row

@@ -14,8 +14,8 @@ from sqlalchemy.orm import Session
 
 from learning.model_file import load_model_bytes, save_model
 from server.db.models import Artifact, ModelRow
-from server.errors import Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_page, domain_errors
+from server.errors import Invalid
+from server.services.common import Page, ServiceContext, check_page, domain_errors, fetch_or_not_found
 from server.services.datasets import MAX_NAME_LENGTH
 
 
@@ -88,10 +88,7 @@ class ModelService:
 
     def get(self, model_id: str) -> ModelRow:
         with self._ctx.db.read() as session:
-            row = session.get(ModelRow, model_id)
-            if row is None:
-                raise NotFound(f"no model {model_id!r}", field="model_id")
-            return row
+            return fetch_or_not_found(session, ModelRow, model_id, "model", field="model_id")
 
     def files(self, model_id: str) -> tuple[bytes, str]:
         """``(npz bytes, manifest JSON)`` of a stored model, checksum verified (download, sweeps)."""

@@ -21,9 +21,9 @@ from sqlalchemy.orm import Session
 from learning.features import window_bounds, window_features
 from server.db.base import utcnow
 from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
-from server.errors import Conflict, Invalid, NotFound
+from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
-from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors
+from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors, fetch_or_not_found
 from server.services.line_types import LineTypeService
 from sim.protocol import N_CASES, ProbeProtocol, window_means
 
@@ -104,9 +104,7 @@ class RecordingService:
 
     def _open_row(self, session: Session, recording_id: str, *, lock: bool = True) -> Recording:
         # FOR UPDATE: on PostgreSQL two appends to one take must not both read the same n_chunks.
-        row = session.get(Recording, recording_id, with_for_update=lock)
-        if row is None:
-            raise NotFound(f"no recording {recording_id!r}", field="recording_id")
+        row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id", lock=lock)
         if row.status != "recording":
             raise Conflict(f"recording {recording_id} is {row.status}", field="status", allowed="recording")
         return row
@@ -205,9 +203,7 @@ class RecordingService:
     def discard(self, recording_id: str) -> None:
         """Delete a take, its samples and its files (datasets built from it keep their own copy)."""
         with self._ctx.db.write() as session:
-            row = session.get(Recording, recording_id)
-            if row is None:
-                raise NotFound(f"no recording {recording_id!r}", field="recording_id")
+            row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
             artifact_ids = [c.artifact_id for c in row.chunks]
             if row.trace_artifact_id:
                 artifact_ids.append(row.trace_artifact_id)
@@ -264,9 +260,7 @@ class RecordingService:
 
     def get(self, recording_id: str) -> Recording:
         with self._ctx.db.read() as session:
-            row = session.get(Recording, recording_id)
-            if row is None:
-                raise NotFound(f"no recording {recording_id!r}", field="recording_id")
+            row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
             return row
 
     def samples(self, recording_id: str) -> dict[str, np.ndarray]:

@@ -10,8 +10,8 @@ from sqlalchemy import func, select
 
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
-from server.errors import Conflict, Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors
+from server.errors import Conflict, Invalid
+from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors, fetch_or_not_found
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
@@ -95,9 +95,7 @@ class RunService:
     def store_result(self, run_id: str, result: Any) -> Run:
         """Write a finished run's outcome and trace (called by the run job)."""
         with self._ctx.db.write() as session:
-            row = session.get(Run, run_id)
-            if row is None:
-                raise NotFound(f"no run {run_id!r}", field="run_id")
+            row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
             trace = {k: np.asarray(v) for k, v in (getattr(result, "trace", None) or {}).items()}
             if trace:
                 row.trace_artifact_id = self._ctx.store.put_arrays(session, "trace", trace).id
@@ -143,9 +141,7 @@ class RunService:
 
     def get(self, run_id: str) -> Run:
         with self._ctx.db.read() as session:
-            row = session.get(Run, run_id)
-            if row is None:
-                raise NotFound(f"no run {run_id!r}", field="run_id")
+            row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
             return row
 
     def trace_artifact(self, run_id: str) -> Artifact:

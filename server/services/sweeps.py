@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 from server.db.base import utcnow
 from server.db.models import Sweep
 from server.errors import Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_ids, check_int, check_page
+from server.services.common import Page, ServiceContext, check_ids, check_int, check_page, fetch_or_not_found
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from server.services.runs import MAX_SEED, resolve_condition
@@ -91,10 +91,7 @@ class SweepService:
 
     def get(self, sweep_id: str) -> Sweep:
         with self._ctx.db.read() as session:
-            row = session.get(Sweep, sweep_id)
-            if row is None:
-                raise NotFound(f"no sweep {sweep_id!r}", field="sweep_id")
-            return row
+            return fetch_or_not_found(session, Sweep, sweep_id, "sweep", field="sweep_id")
 
     def done_count(self, sweep: Sweep) -> int:
         """Runs with a stored result: the final count, or the task results written so far while running."""

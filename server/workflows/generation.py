@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from learning.classes import CLASSES
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError
-from learning.classes import CLASSES
 from learning.fuzzy import calibrate_scale, force_scale, generate_virtual
 from sim.line_type import LineType
 
