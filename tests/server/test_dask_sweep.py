@@ -86,12 +86,32 @@ def cluster(tmp_path):
 
 
 def markers(marker_dir: Path) -> list[tuple[int, int]]:
-    """(seed, pid) of every task execution so far."""
+    """(seed, pid) of every task execution started so far."""
     out = []
     for path in marker_dir.iterdir():
-        seed, pid, _ = path.name.split("-")
-        out.append((int(seed), int(pid)))
+        if path.suffix != ".done":
+            seed, pid, _ = path.name.split("-")
+            out.append((int(seed), int(pid)))
     return out
+
+
+def running_on(marker_dir: Path, pid: int, min_left_s: float) -> list[int]:
+    """Seeds whose execution on ``pid`` has not finished and has at least ``min_left_s`` of its delay left.
+
+    A result the job store has not written yet may already have left the worker, so only the task's own
+    markers tell whether it is still running.
+    """
+    now = time.time()
+    seeds = []
+    for path in marker_dir.iterdir():
+        if path.suffix == ".done":
+            continue
+        seed, marker_pid, _ = path.name.split("-")
+        started_s_ago = now - path.stat().st_mtime
+        if (int(marker_pid) == pid and not path.with_suffix(".done").exists()
+                and started_s_ago < TASK_DELAY_S - min_left_s):
+            seeds.append(int(seed))
+    return seeds
 
 
 @pytest.mark.slow
@@ -118,8 +138,7 @@ def test_sweep_survives_a_killed_worker_and_stores_each_result_once(cluster, tmp
             deadline = time.monotonic() + 60
             while in_flight is None and time.monotonic() < deadline and not jobs.get(job.id).terminal:
                 done = {r["seed"] for r in jobs.store.task_results(job.id).values()}
-                on_victim = [seed for seed, pid in markers(marker_dir) if pid == victim.pid]
-                pending = [seed for seed in on_victim if seed not in done]
+                pending = running_on(marker_dir, victim.pid, min_left_s=0.2)
                 if len(done) >= 3 and pending:
                     in_flight = pending[0]
                     Processes.kill(victim)      # SIGKILL while the victim runs task `in_flight`
