@@ -1,4 +1,4 @@
-"""``liveline probe | generate | train | insert | paper``: the paper's experiments from the command line.
+"""``liveline probe | generate | train | insert | paper | sweep``: the paper's experiments from the command line.
 
 Each command works on files (datasets and models are ``.npz`` + JSON manifest pairs) and goes through
 ``server.workflows``; progress bars go to stderr, results to stdout (``--json`` for machine use).
@@ -110,6 +110,19 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _table(args: argparse.Namespace, manifest: dict):
+    from sim.discrete_event import CorrectionTable
+    from sim.errors import InvalidParameterError
+
+    if args.table_mode == "posterior":
+        confusion = manifest.get("metrics", {}).get("confusion")
+        if confusion is None:
+            raise InvalidParameterError("table_mode", "the model file has no validation confusion matrix",
+                                        allowed="restoring, or a model written by `liveline train`")
+        return CorrectionTable.from_confusion(confusion, **_steps(args))
+    return CorrectionTable.restoring(**_steps(args))
+
+
 def _insert(args: argparse.Namespace) -> int:
     from learning.model_file import load_model
     from server.workflows.insertion import run_insertion
@@ -117,18 +130,8 @@ def _insert(args: argparse.Namespace) -> int:
     from sim.conditions import get_condition
     from tqdm import tqdm
 
-    from sim.discrete_event import CorrectionTable
-    from sim.errors import InvalidParameterError
-
     model, manifest = load_model(args.model)
-    if args.table_mode == "posterior":
-        confusion = manifest.get("metrics", {}).get("confusion")
-        if confusion is None:
-            raise InvalidParameterError("table_mode", "the model file has no validation confusion matrix",
-                                        allowed="restoring, or a model written by `liveline train`")
-        table = CorrectionTable.from_confusion(confusion, **_steps(args))
-    else:
-        table = CorrectionTable.restoring(**_steps(args))
+    table = _table(args, manifest)
     line = get_line(args.line)
     condition = get_condition(args.condition)
     bar = tqdm(desc="insert", unit=" sim s", file=sys.stderr, leave=False,
@@ -177,6 +180,34 @@ def _paper(args: argparse.Namespace) -> int:
                   f"{100 * info['accuracy_on_A_probe']:.1f} %, on B's probe {100 * info['accuracy_on_B_probe']:.1f} %")
         print(f"figures and paper.json in {args.out}; timings (s): "
               + ", ".join(f"{k} {v:.0f}" for k, v in report.timings_s.items()))
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from learning.model_file import load_model_bytes
+    from learning.safe_npz import read_pair
+    from server.workflows.condition_sweep import condition_grid, run_condition_sweep
+    from server.workflows.figures import plot_sweep
+    from sim.catalog import get_line
+
+    npz, manifest_text = read_pair(args.model)
+    _, manifest = load_model_bytes(npz, manifest_text)       # validates the pair before any worker starts
+    line = get_line(args.line)
+    conditions = condition_grid(args.x_offset_mm, args.z_offset_mm, args.roll_deg)
+    started = time.perf_counter()
+    report = run_condition_sweep(npz, manifest_text, line, conditions, seeds=args.seeds, baseline=args.baseline,
+                                 table=_table(args, manifest), config=_controller(args), jitter_mm=args.jitter_mm,
+                                 jitter_deg=args.jitter_deg, workers=args.workers, progress=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "sweep.json").write_text(json.dumps(report.to_dict(), indent=2), encoding="utf-8")
+    (args.out / "sweep.md").write_text(report.table_text() + "\n", encoding="utf-8")
+    figure = plot_sweep(report, args.out / "sweep.png")
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(report.table_text())
+        print(f"\n{len(report.cells) * report.seeds} insertions in {time.perf_counter() - started:.0f} s; "
+              f"sweep.json, sweep.md{', sweep.png' if figure else ''} in {args.out}")
     return 0
 
 
@@ -241,3 +272,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
     p.set_defaults(func=_paper)
+
+    p = sub.add_parser("sweep", help="success rate of a model over a grid of initial conditions",
+                       description="Insert a line with a trained model from every combination of the given x "
+                       "offsets, z offsets and sleeve rolls, N seeds each (seed 0 exact, the others jittered), "
+                       "optionally next to the uncorrected straight push; writes sweep.json, sweep.md and a "
+                       "PNG of success against the varied axis (or a heatmap for two axes).")
+    p.add_argument("--model", required=True, type=Path, help="model file (from `liveline train`)")
+    p.add_argument("--line", required=True, help="line name or line-type JSON file")
+    p.add_argument("--x-offset-mm", type=float, nargs="+", default=[0.0],
+                   help="lateral tip offsets to try, mm (default 0)")
+    p.add_argument("--z-offset-mm", type=float, nargs="+", default=[0.0],
+                   help="vertical tip offsets to try, mm (default 0)")
+    p.add_argument("--roll-deg", type=float, nargs="+", default=[0.0], help="sleeve rolls to try, deg (default 0)")
+    p.add_argument("--seeds", type=_positive_int, default=5, help="insertions per grid point (default 5)")
+    p.add_argument("--baseline", action="store_true", help="also run the straight push without corrections")
+    p.add_argument("--jitter-mm", type=float, default=0.5, help="start-pose jitter of seeds > 0, ± mm (default 0.5)")
+    p.add_argument("--jitter-deg", type=float, default=0.5, help="start-roll jitter of seeds > 0, ± deg (default 0.5)")
+    p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output directory (default sweep-out)")
+    p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    _add_controller_options(p)
+    p.set_defaults(func=_sweep)

@@ -5,6 +5,7 @@
   LVQ class, and the offsets x_d (x, z) and sleeve roll over time.
 * :func:`plot_membership` — Fig. 14, through ``learning.fuzzy.plot_membership_functions``.
 * :func:`plot_confusion` — confusion matrices through ``learning.metrics.plot_confusion``.
+* :func:`plot_sweep` — beyond the paper: success rate over a grid of initial conditions.
 """
 
 from __future__ import annotations
@@ -111,3 +112,48 @@ def plot_confusion(matrix, path: str | os.PathLike, *, title: str) -> Path:
     from learning.metrics import plot_confusion as _plot
 
     return Path(_plot(np.asarray(matrix), path, title=title))
+
+
+def plot_sweep(report, path: str | os.PathLike) -> Path | None:
+    """:class:`~server.workflows.condition_sweep.SweepReport`: success against the varied axis (one axis: lines per row; two: a heatmap of the model's row).
+
+    Returns None (nothing drawn) when no axis or all three vary — a table reads better then.
+    """
+    from server.workflows.condition_sweep import AXES
+
+    labels = dict(AXES)
+    if len(report.varied) == 1:
+        axis = report.varied[0]
+        fig, ax = plt.subplots(figsize=(6.4, 3.6))
+        for row, style in (("lvq", "o-"), ("none", "s--")):
+            cells = [c for c in report.cells if c.row == row]
+            if cells:
+                ax.plot([c.condition[axis] for c in cells], [100 * c.success_rate for c in cells], style,
+                        label="corrected by the model" if row == "lvq" else "straight push (no correction)")
+        ax.set_xlabel(labels[axis])
+        ax.set_ylabel(f"success over {report.seeds} seeds, %")
+        ax.set_ylim(-5, 105)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    elif len(report.varied) == 2:
+        a, b = report.varied
+        cells = [c for c in report.cells if c.row == "lvq"]
+        xs = sorted({c.condition[a] for c in cells})
+        ys = sorted({c.condition[b] for c in cells})
+        grid = np.full((len(ys), len(xs)), np.nan)
+        for c in cells:
+            grid[ys.index(c.condition[b]), xs.index(c.condition[a])] = 100 * c.success_rate
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        image = ax.imshow(grid, origin="lower", vmin=0, vmax=100, cmap="viridis", aspect="auto")
+        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+        for (i, j), value in np.ndenumerate(grid):
+            ax.text(j, i, f"{value:.0f}", ha="center", va="center", color="w" if value < 60 else "k", fontsize=8)
+        ax.set_xlabel(labels[a])
+        ax.set_ylabel(labels[b])
+        fig.colorbar(image, ax=ax, label=f"success over {report.seeds} seeds, %")
+    else:
+        return None
+    ax.set_title(f"line {report.line}: insertion success by initial condition")
+    fig.tight_layout()
+    return _save(fig, path)

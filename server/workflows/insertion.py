@@ -128,3 +128,21 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
                            timeline=timeline_dicts(controller.timeline), decisions=decisions,
                            trace={k: np.asarray(v) for k, v in trace.items()},
                            sleeve_length_m=float(obs.sleeve_length_m))
+
+
+def insertion_task(model_npz: bytes, model_manifest: str, line: dict, condition: dict, seed: int,
+                   config: dict, table: dict, trace_every: int = 0) -> dict[str, Any]:
+    """Process-pool worker: rebuild model, line and condition from plain data and run one insertion.
+
+    Returns :meth:`InsertionResult.summary`, plus ``decisions`` and ``trace`` when ``trace_every`` > 0.
+    """
+    from learning.model_file import load_model_bytes
+
+    model, _ = load_model_bytes(model_npz, model_manifest)
+    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=seed,
+                           config=ControllerConfig.from_dict(config), table=CorrectionTable.from_dict(table),
+                           trace_every=trace_every)
+    out = result.summary()
+    out["decisions"] = result.decisions if trace_every else []
+    out["trace"] = result.trace if trace_every else {}
+    return out

@@ -27,9 +27,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from learning.model_file import load_model_bytes, save_model
+from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import run_insertion
+from server.workflows.insertion import insertion_task
 from server.workflows.parallel import run_tasks
 from server.workflows.probe import record_probes
 from server.workflows.training import evaluate, train_model
@@ -132,19 +132,6 @@ def _model_payload(model, directory: Path, name: str, metrics: dict) -> tuple[by
     path = save_model(model, directory / name, metrics={"accuracy": metrics.get("accuracy")})
     npz = Path(path)
     return npz.read_bytes(), npz.with_suffix(".json").read_text(encoding="utf-8")
-
-
-def _insert_task(model_npz: bytes, model_manifest: str, line: dict, condition: dict, seed: int,
-                 config: dict, table: dict, trace_every: int) -> dict[str, Any]:
-    """Worker: rebuild model, line and condition from plain data; run one insertion."""
-    model, _ = load_model_bytes(model_npz, model_manifest)
-    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=seed,
-                           config=ControllerConfig.from_dict(config), table=CorrectionTable.from_dict(table),
-                           trace_every=trace_every)
-    out = result.summary()
-    out["decisions"] = result.decisions if trace_every else []
-    out["trace"] = result.trace if trace_every else {}
-    return out
 
 
 def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float,
@@ -277,7 +264,7 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
                                   "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
                                   "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0})
                     keys.append((exp, ci, s))
-        results = run_tasks(_insert_task, tasks, workers=workers, progress=progress, desc="insertions")
+        results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="insertions")
     timings["insertions"] = time.perf_counter() - t2
 
     rows: list[PaperRow] = []
