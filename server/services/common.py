@@ -7,6 +7,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+from sqlalchemy import func, select
+
 from learning.errors import LearningError
 from server.db.session import Database
 from server.errors import Invalid, NotFound, ServerError
@@ -47,6 +49,19 @@ def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, 
     if row is None:
         raise NotFound(f"no {what} {row_id!r}", field=field)
     return row
+
+
+def newest_first_page(db: Database, entity: type[T], *, limit: int, offset: int,
+                      where: Sequence[Any] = ()) -> Page[T]:
+    """One page of ``entity`` rows matching every clause in ``where``, newest first (ties broken by id)."""
+    check_page(limit, offset)
+    query = select(entity)
+    if where:
+        query = query.where(*where)
+    with db.read() as session:
+        total = session.scalar(select(func.count()).select_from(query.subquery()))
+        items = session.scalars(query.order_by(entity.created_at.desc(), entity.id).limit(limit).offset(offset)).all()
+    return Page(list(items), int(total or 0), limit, offset)
 
 
 def check_page(limit: int, offset: int) -> None:

@@ -10,15 +10,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from learning.dataset import Dataset
 from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
 from server.db.models import Artifact, DatasetRow, FeatureSample, Recording
 from server.errors import Invalid, NotFound
-from server.services.common import (Page, ServiceContext, check_ids, check_int, check_page, domain_errors,
-                                    fetch_or_not_found)
+from server.services.common import (Page, ServiceContext, check_ids, check_int, domain_errors, fetch_or_not_found,
+                                    newest_first_page)
 
 #: Longest dataset name.
 MAX_NAME_LENGTH = 128
@@ -120,17 +120,9 @@ class DatasetService:
     # ---- reading ---------------------------------------------------------------------------------
     def list(self, *, limit: int = 50, offset: int = 0, line: str | None = None,
              origin: str | None = None) -> Page[DatasetRow]:
-        check_page(limit, offset)
-        query = select(DatasetRow)
-        if line is not None:
-            query = query.where(DatasetRow.line_name == line)
-        if origin is not None:
-            query = query.where(DatasetRow.origin == origin)
-        with self._ctx.db.read() as session:
-            total = session.scalar(select(func.count()).select_from(query.subquery()))
-            items = session.scalars(query.order_by(DatasetRow.created_at.desc(), DatasetRow.id)
-                                    .limit(limit).offset(offset)).all()
-        return Page(list(items), int(total or 0), limit, offset)
+        where = [clause for value, clause in ((line, DatasetRow.line_name == line),
+                                              (origin, DatasetRow.origin == origin)) if value is not None]
+        return newest_first_page(self._ctx.db, DatasetRow, limit=limit, offset=offset, where=where)
 
     def get(self, dataset_id: str) -> DatasetRow:
         with self._ctx.db.read() as session:

@@ -9,13 +9,12 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from learning.model_file import load_model_bytes, save_model
 from server.db.models import Artifact, ModelRow
 from server.errors import Invalid
-from server.services.common import Page, ServiceContext, check_page, domain_errors, fetch_or_not_found
+from server.services.common import Page, ServiceContext, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.datasets import MAX_NAME_LENGTH
 
 
@@ -79,12 +78,7 @@ class ModelService:
             return insert(s)
 
     def list(self, *, limit: int = 50, offset: int = 0) -> Page[ModelRow]:
-        check_page(limit, offset)
-        with self._ctx.db.read() as session:
-            total = session.scalar(select(func.count()).select_from(ModelRow))
-            items = session.scalars(select(ModelRow).order_by(ModelRow.created_at.desc(), ModelRow.id)
-                                    .limit(limit).offset(offset)).all()
-        return Page(list(items), int(total or 0), limit, offset)
+        return newest_first_page(self._ctx.db, ModelRow, limit=limit, offset=offset)
 
     def get(self, model_id: str) -> ModelRow:
         with self._ctx.db.read() as session:

@@ -23,7 +23,8 @@ from server.db.base import utcnow
 from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
 from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
-from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors, fetch_or_not_found
+from server.services.common import (Page, ServiceContext, check_int, domain_errors, fetch_or_not_found,
+                                    newest_first_page)
 from server.services.line_types import LineTypeService
 from sim.protocol import N_CASES, ProbeProtocol, window_means
 
@@ -242,21 +243,10 @@ class RecordingService:
     # ---- reading ---------------------------------------------------------------------------------
     def list(self, *, limit: int = 50, offset: int = 0, line: str | None = None, status: str | None = None,
              case: int | None = None, group_id: str | None = None) -> Page[Recording]:
-        check_page(limit, offset)
-        query = select(Recording)
-        if line is not None:
-            query = query.where(Recording.line_name == line)
-        if status is not None:
-            query = query.where(Recording.status == status)
-        if case is not None:
-            query = query.where(Recording.case == case)
-        if group_id is not None:
-            query = query.where(Recording.group_id == group_id)
-        with self._ctx.db.read() as session:
-            total = session.scalar(select(func.count()).select_from(query.subquery()))
-            items = session.scalars(query.order_by(Recording.created_at.desc(), Recording.id)
-                                    .limit(limit).offset(offset)).all()
-        return Page(list(items), int(total or 0), limit, offset)
+        where = [clause for value, clause in ((line, Recording.line_name == line),
+                                              (status, Recording.status == status), (case, Recording.case == case),
+                                              (group_id, Recording.group_id == group_id)) if value is not None]
+        return newest_first_page(self._ctx.db, Recording, limit=limit, offset=offset, where=where)
 
     def get(self, recording_id: str) -> Recording:
         with self._ctx.db.read() as session:

@@ -6,12 +6,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, select
 
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
-from server.services.common import Page, ServiceContext, check_int, check_page, domain_errors, fetch_or_not_found
+from server.services.common import (Page, ServiceContext, check_int, domain_errors, fetch_or_not_found,
+                                    newest_first_page)
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
@@ -126,18 +126,9 @@ class RunService:
 
     def list(self, *, limit: int = 50, offset: int = 0, model_id: str | None = None, line: str | None = None,
              sweep_id: str | None = None) -> Page[Run]:
-        check_page(limit, offset)
-        query = select(Run)
-        if model_id is not None:
-            query = query.where(Run.model_id == model_id)
-        if line is not None:
-            query = query.where(Run.line_name == line)
-        if sweep_id is not None:
-            query = query.where(Run.sweep_id == sweep_id)
-        with self._ctx.db.read() as session:
-            total = session.scalar(select(func.count()).select_from(query.subquery()))
-            items = session.scalars(query.order_by(Run.created_at.desc(), Run.id).limit(limit).offset(offset)).all()
-        return Page(list(items), int(total or 0), limit, offset)
+        where = [clause for value, clause in ((model_id, Run.model_id == model_id), (line, Run.line_name == line),
+                                              (sweep_id, Run.sweep_id == sweep_id)) if value is not None]
+        return newest_first_page(self._ctx.db, Run, limit=limit, offset=offset, where=where)
 
     def get(self, run_id: str) -> Run:
         with self._ctx.db.read() as session:

@@ -5,12 +5,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import func, select
 
 from server.db.base import utcnow
 from server.db.models import Sweep
 from server.errors import Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_ids, check_int, check_page, fetch_or_not_found
+from server.services.common import Page, ServiceContext, check_ids, check_int, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from server.services.runs import MAX_SEED, resolve_condition
@@ -82,12 +81,7 @@ class SweepService:
                 row.status = "running"
 
     def list(self, *, limit: int = 50, offset: int = 0) -> Page[Sweep]:
-        check_page(limit, offset)
-        with self._ctx.db.read() as session:
-            total = session.scalar(select(func.count()).select_from(Sweep))
-            items = session.scalars(select(Sweep).order_by(Sweep.created_at.desc(), Sweep.id)
-                                    .limit(limit).offset(offset)).all()
-        return Page(list(items), int(total or 0), limit, offset)
+        return newest_first_page(self._ctx.db, Sweep, limit=limit, offset=offset)
 
     def get(self, sweep_id: str) -> Sweep:
         with self._ctx.db.read() as session:

@@ -115,7 +115,8 @@ def plot_confusion(matrix, path: str | os.PathLike, *, title: str) -> Path:
 
 
 def plot_sweep(report, path: str | os.PathLike) -> Path | None:
-    """:class:`~server.workflows.condition_sweep.SweepReport`: success against the varied axis (one axis: lines per row; two: a heatmap of the model's row).
+    """Success of a :class:`~server.workflows.condition_sweep.SweepReport` against its varied axis: one axis
+    gives a line per row (model, straight push), two give a heatmap of the model's row.
 
     Returns None (nothing drawn) when no axis or all three vary — a table reads better then.
     """
