@@ -8,13 +8,13 @@ combined one; any other condition can be given as JSON ``{"x_offset_mm", "z_offs
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
 from sim.errors import InvalidParameterError
+from sim.json_text import parse_json
 
 #: Allowed magnitude of each field; beyond these the tip would not touch the entrance at all.
 CONDITION_LIMITS: dict[str, float] = {"x_offset_mm": 6.0, "z_offset_mm": 6.0, "sleeve_roll_deg": 10.0}
@@ -59,12 +59,7 @@ class InitialCondition:
 
     @classmethod
     def from_json(cls, text: str) -> "InitialCondition":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InvalidParameterError("json", f"malformed JSON at line {exc.lineno} column {exc.colno}: "
-                                        f"{exc.msg}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(parse_json(text))
 
 
 #: The paper's three initial conditions (Fig. 9), as reproduced in this cell.

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from sim.errors import InvalidParameterError
+from sim.json_text import parse_json
 
 #: Allowed ranges of each numeric field: (low, high, low_inclusive). Upper bounds are inclusive.
 FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
@@ -126,12 +127,7 @@ class LineType:
 
     @classmethod
     def from_json(cls, text: str) -> "LineType":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InvalidParameterError("json", f"malformed JSON at line {exc.lineno} column {exc.colno}: "
-                                        f"{exc.msg}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(parse_json(text))
 
     @classmethod
     def from_file(cls, path: str | Path) -> "LineType":
