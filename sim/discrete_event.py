@@ -45,6 +45,7 @@ from sim.protocol import CASE_SIGNS, N_CASES
 
 #: Wrench columns of the 5 features (Fx, Fy, Fz, Mx, Mz) — My is left out (paper Section 3.3).
 FEATURE_COLUMNS = (0, 1, 2, 3, 5)
+_FEATURE_INDEX = np.array(FEATURE_COLUMNS, dtype=np.intp)
 _FAIL_EVENTS = ("jammed", "escaped", "diverged")
 
 
@@ -252,6 +253,7 @@ class DiscreteEventController:
         self.decisions: list[Decision] = []
         self._offset = np.zeros(3)
         self._roll = 0.0
+        self._command = Command()
         self._steps = 0
         self._events = 0
         self._next_event_step = self.config.event_step(1)
@@ -265,6 +267,7 @@ class DiscreteEventController:
         self.decisions = []
         self._offset = np.array(observation.line_offset_m, dtype=float).copy()
         self._roll = float(observation.sleeve_roll_rad)
+        self._command = self._make_command()
         self._steps = 0
         self._events = 0
         self._next_event_step = self.config.event_step(1)
@@ -273,6 +276,10 @@ class DiscreteEventController:
 
     def command(self) -> Command:
         """The command currently held (x_d and roll from the last decision; the reference advances)."""
+        return self._command
+
+    def _make_command(self) -> Command:
+        # Built once per change of x_d or roll (a decision), not once per 1 kHz step.
         return Command(line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll,
                        advance=True)
 
@@ -296,7 +303,7 @@ class DiscreteEventController:
         if self.done:
             return self.command(), None
         time_s = float(observation.time_s)
-        self._window.push(np.asarray(observation.wrench, dtype=float)[list(FEATURE_COLUMNS)])
+        self._window.push(np.asarray(observation.wrench, dtype=float)[_FEATURE_INDEX])
         self._advance_state(observation, time_s)
         if self.done:
             return self.command(), None
@@ -316,10 +323,10 @@ class DiscreteEventController:
         if observation.event in _FAIL_EVENTS:
             self._transition(time_s, "failed", observation.event)
             return
-        force = float(np.linalg.norm(np.asarray(observation.wrench, dtype=float)[:3]))
-        if self.state == "approach" and (force >= self.config.contact_force_N
-                                         or observation.insertion_depth_m > 0.0):
-            self._transition(time_s, "contact", f"|F| = {force:.2f} N")
+        if self.state == "approach":
+            force = float(np.linalg.norm(np.asarray(observation.wrench, dtype=float)[:3]))
+            if force >= self.config.contact_force_N or observation.insertion_depth_m > 0.0:
+                self._transition(time_s, "contact", f"|F| = {force:.2f} N")
         if self.state == "contact" and observation.insertion_depth_m > 0.0:
             self._transition(time_s, "insert", f"depth {observation.insertion_depth_m * 1000:.1f} mm")
 
@@ -334,6 +341,7 @@ class DiscreteEventController:
             self._offset[2] = float(np.clip(self._offset[2] + dz, -limit, limit))
             roll_limit = math.radians(self.config.max_roll_deg)
             self._roll = float(np.clip(self._roll + droll, -roll_limit, roll_limit))
+            self._command = self._make_command()
         if label != self._last_label:
             self.timeline.append(TimelineEvent(time_s, "class", "free" if label is None else str(label)))
             self._last_label = label
