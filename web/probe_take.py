@@ -20,13 +20,12 @@ from typing import Protocol
 
 import numpy as np
 
+from sim.discrete_event import FEATURE_COLUMNS
 from sim.episode import Command
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol, sample_bounds, window_means
 from web.cell_runner import CellContext
 
-#: Wrench columns of the learning features Fx, Fy, Fz, Mx, Mz (My is not a feature).
-FEATURE_COLUMNS = (0, 1, 2, 3, 5)
 #: Time constant of the operator push approaching its target, s (a hand, not a step).
 PUSH_TIME_CONSTANT_S = 0.25
 #: A case is shown "flagged" when more than this share of its samples fails the label audit.

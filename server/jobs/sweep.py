@@ -91,15 +91,9 @@ def build_grid(model_ids: Sequence[str], lines: Sequence[Mapping[str, Any]],
 def insertion_task(*, model_npz: bytes, model_manifest: str, line: dict[str, Any],
                    condition: dict[str, Any], seed: int) -> dict[str, Any]:
     """Run one headless insertion in the worker and return its JSON summary (plus the seed)."""
-    from learning.model_file import load_model_bytes
-    from server.workflows.insertion import run_insertion
-    from sim.conditions import InitialCondition
-    from sim.line_type import LineType
+    from server.workflows.insertion import insertion_task as run_one
 
-    model, _manifest = load_model_bytes(model_npz, model_manifest)
-    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition),
-                           seed=int(seed), trace_every=0)
-    summary = result.summary()
+    summary = run_one(model_npz, model_manifest, line, condition, int(seed))
     summary["seed"] = int(seed)
     return summary
 

@@ -20,8 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from server.errors import Invalid
-from server.workflows.insertion import insertion_task
-from server.workflows.paper import NO_CORRECTION, jitter_condition
+from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition
 from server.workflows.parallel import run_tasks
 from sim.conditions import InitialCondition
 from sim.discrete_event import ControllerConfig, CorrectionTable

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.conditions import InitialCondition
+from sim.conditions import CONDITION_LIMITS, InitialCondition
 from sim.discrete_event import (ControllerConfig, CorrectionTable, Decision, DiscreteEventController,
                                 timeline_dicts)
 from sim.episode import Episode, Observation
@@ -61,6 +61,11 @@ class InsertionResult:
                 "sleeve_length_m": self.sleeve_length_m, "n_decisions": len(self.decisions),
                 "class_counts": {str(k): labels.count(k) for k in sorted(set(labels))},
                 "timeline": self.timeline}
+
+
+#: A table that corrects nothing: the controller still classifies (its timeline shows the classes), the sleeve
+#: stays at the condition's roll and x_d at 0 — the straight push that measures whether corrections are needed.
+NO_CORRECTION = CorrectionTable(rows=((0.0, 0.0, 0.0),) * 18)
 
 
 def default_max_time_s(line: LineType) -> float:
@@ -131,18 +136,37 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
 
 
 def insertion_task(model_npz: bytes, model_manifest: str, line: dict, condition: dict, seed: int,
-                   config: dict, table: dict, trace_every: int = 0) -> dict[str, Any]:
-    """Process-pool worker: rebuild model, line and condition from plain data and run one insertion.
+                   config: dict | None = None, table: dict | None = None, trace_every: int = 0) -> dict[str, Any]:
+    """Worker (process pool, Dask): rebuild model, line and condition from plain data and run one insertion.
 
+    ``config`` / ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None: defaults).
     Returns :meth:`InsertionResult.summary`, plus ``decisions`` and ``trace`` when ``trace_every`` > 0.
     """
     from learning.model_file import load_model_bytes
 
     model, _ = load_model_bytes(model_npz, model_manifest)
-    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=seed,
-                           config=ControllerConfig.from_dict(config), table=CorrectionTable.from_dict(table),
+    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=int(seed),
+                           config=None if config is None else ControllerConfig.from_dict(config),
+                           table=None if table is None else CorrectionTable.from_dict(table),
                            trace_every=trace_every)
     out = result.summary()
-    out["decisions"] = result.decisions if trace_every else []
-    out["trace"] = result.trace if trace_every else {}
+    if trace_every:
+        out["decisions"] = result.decisions
+        out["trace"] = result.trace
     return out
+
+
+def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float,
+                     roll_deg: float) -> InitialCondition:
+    """``condition`` moved by uniform noise (±``offset_mm`` in x and z, ±``roll_deg``), within the limits.
+
+    Seeds then vary the start pose around each condition, not only the sensor noise: a success rate over
+    seeds measures robustness near the condition rather than repeating one deterministic run.
+    """
+    def moved(value: float, spread: float, limit: float) -> float:
+        return float(np.clip(value + rng.uniform(-spread, spread), -limit, limit))
+
+    return InitialCondition(x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
+                            z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
+                            sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg,
+                                                  CONDITION_LIMITS["sleeve_roll_deg"]))

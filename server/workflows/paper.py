@@ -29,12 +29,12 @@ import numpy as np
 
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import insertion_task
+from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition
 from server.workflows.parallel import run_tasks
 from server.workflows.probe import record_probes
 from server.workflows.training import evaluate, train_model
 from sim.catalog import get_line
-from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS, InitialCondition
+from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.discrete_event import ControllerConfig, CorrectionTable
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
@@ -44,9 +44,6 @@ from sim.protocol import ProbeProtocol
 EXAMPLE_CASE = 7
 #: Success-rate targets of the issue: what "succeeds" means for a row; a "fails" row agrees below 50 %.
 SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
-#: The baseline rows keep the controller (it still classifies) but correct nothing: the sleeve is held at
-#: the condition's roll and x_d stays 0, so they measure whether corrections are needed at all.
-NO_CORRECTION = CorrectionTable(rows=((0.0, 0.0, 0.0),) * 18)
 #: How each model's correction table is built (``sim.discrete_event.CorrectionTable``): the plain restoring
 #: table, or the restoring rule in expectation over the model's validation confusion.
 TABLE_MODES = ("restoring", "posterior")
@@ -132,22 +129,6 @@ def _model_payload(model, directory: Path, name: str, metrics: dict) -> tuple[by
     path = save_model(model, directory / name, metrics={"accuracy": metrics.get("accuracy")})
     npz = Path(path)
     return npz.read_bytes(), npz.with_suffix(".json").read_text(encoding="utf-8")
-
-
-def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float,
-                     roll_deg: float) -> InitialCondition:
-    """``condition`` moved by uniform noise (±``offset_mm`` in x and z, ±``roll_deg``), within the limits.
-
-    Seeds then vary the start pose around each condition, not only the sensor noise: a success rate over
-    seeds measures robustness near the condition rather than repeating one deterministic run.
-    """
-    def moved(value: float, spread: float, limit: float) -> float:
-        return float(np.clip(value + rng.uniform(-spread, spread), -limit, limit))
-
-    return InitialCondition(x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
-                            z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
-                            sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg,
-                                                  CONDITION_LIMITS["sleeve_roll_deg"]))
 
 
 def _shown_model(experiment: str, model_name: str) -> str:

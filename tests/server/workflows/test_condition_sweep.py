@@ -15,8 +15,7 @@ from server.cli import main
 from server.errors import Invalid
 from server.workflows.condition_sweep import condition_grid, run_condition_sweep
 from server.workflows.figures import plot_sweep
-from server.workflows.insertion import run_insertion
-from server.workflows.paper import NO_CORRECTION
+from server.workflows.insertion import NO_CORRECTION, run_insertion
 from server.workflows.training import train_model
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
