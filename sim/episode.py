@@ -96,6 +96,9 @@ class Observation:
         line_offset_m: (3,) x_d actually applied (after limits), m.
         in_contact: whether the line touches the sleeve.
         event: None or one of ``inserted``, ``jammed``, ``escaped``, ``diverged`` (terminal).
+        entrance_distance_m: distance from the F/T sensor origin (the clamp) along the sensor's −y axis (the
+            clamped line's direction) to where it crosses the sleeve entrance plane, m — what the two arms' kinematics give; it turns the sensed moment into
+            the moment about the entrance (:mod:`sim.discrete_event`). NaN when unknown.
     """
 
     time_s: float
@@ -107,6 +110,7 @@ class Observation:
     line_offset_m: np.ndarray
     in_contact: bool
     event: str | None = None
+    entrance_distance_m: float = math.nan
 
 
 def _new_observation(**fields) -> Observation:
@@ -179,6 +183,7 @@ class Episode:
         self._tip_pair = d.flexvert_xpos.reshape(-1)[3 * cell.vert_adr:3 * cell.vert_adr + 6]
         self._sleeve_pos = d.site_xpos[cell.right_site]
         self._sleeve_mat = d.site_xmat[cell.right_site]
+        self._sensor_pos = d.site_xpos[cell.left_site]
         self._line_target = self.controller.target_pos[0]
         self._qpos, self._qacc = d.qpos, d.qacc
         self._line_speed = d.qvel[self._line_dofs]
@@ -357,7 +362,8 @@ class Episode:
 
     # ------------------------------------------------------------------ observation and events
     def _tip_in_sleeve(self) -> tuple[float, float, float]:
-        """Physical line end in the sleeve-entrance frame, m; also sets ``_cap_radial`` and ``_roll``.
+        """Physical line end in the sleeve-entrance frame, m; also sets ``_cap_radial``, ``_roll`` and
+        ``_entrance_distance`` (sensor to entrance plane along the sensor's −y axis, m).
 
         Plain floats: these 3-vectors cost less in Python than through a dozen small numpy calls.
         """
@@ -370,6 +376,12 @@ class Episode:
         scale = self._line.radius_m / max(math.sqrt(rx * rx + ry * ry + rz * rz), 1e-12)
         # The physical end lies one radius beyond the tip vertex along the last edge.
         px, py, pz = tx + rx * scale - ex, ty + ry * scale - ey, tz + rz * scale - ez
+        # Where the sensor's −y axis (along the clamped line) crosses the entrance plane (normal: the sleeve
+        # axis), so the moment moves along the sensor frame's own y axis: t = (s − e)·n / (y_s·n).
+        sx, sy, sz = self._sensor_pos.tolist()
+        s01, s11, s21 = self._sensor_frame[:, 1].tolist()
+        along = s01 * f01 + s11 * f11 + s21 * f21
+        self._entrance_distance = ((sx - ex) * f01 + (sy - ey) * f11 + (sz - ez) * f21) / along if along > 0.1 else math.nan
         # Centre of the end cap (the tip vertex): inside the bore it is within half the clearance of the axis.
         cx, cy, cz = tx - ex, ty - ey, tz - ez
         self._cap_radial = math.hypot(cx * f00 + cy * f10 + cz * f20, cx * f02 + cy * f12 + cz * f22)
@@ -388,7 +400,7 @@ class Episode:
         return _new_observation(time_s=self._time, wrench=wrench.copy(), tip_pos_m=np.array(tip),
                                 insertion_depth_m=depth, sleeve_length_m=self._line.sleeve_length_m,
                                 sleeve_roll_rad=self._roll, line_offset_m=self._reference.offset.copy(),
-                                in_contact=contact, event=event)
+                                in_contact=contact, event=event, entrance_distance_m=self._entrance_distance)
 
     def _check_events(self, tip: tuple[float, float, float], depth: float, contact: bool,
                       wrench: np.ndarray) -> str | None:

@@ -56,6 +56,30 @@ def test_observation_contract():
     assert np.abs(ep.line_vertices_m()).max() > 0.01
     # Vertex 0 is the tip end: within a line radius of the reported tip (sleeve entrance is at the origin).
     assert np.linalg.norm(ep.line_vertices_m()[0] - ep.data.site_xpos[ep.cell.right_site]) < 0.02
+    # The clamp is one clamp-to-tip length behind the tip, which starts at the entrance: the sensor-to-entrance
+    # distance along the line is that length less the depth (to the 0.1 mm the rolled plane adds).
+    assert obs.entrance_distance_m == pytest.approx(ep.cell.clamp_to_tip_m - obs.insertion_depth_m, abs=1e-4)
+
+
+@pytest.mark.parametrize("line", ["A", "B"])
+def test_moment_about_the_entrance_has_the_sign_of_the_sleeve_roll_before_a_jam(line):
+    # The premise of the controller's entrance-moment roll rule: pushed straight into a sleeve rolled ±4°, the
+    # strongest moment about the entrance (window means, tip in the bore and pressed sideways) turns with the roll.
+    window = 67
+    for roll_deg in (4.0, -4.0):
+        ep = Episode(get_line(line), InitialCondition(sleeve_roll_deg=roll_deg), seed=3)
+        obs, command, rows, moments = ep.reset(), ep.initial_command, [], []
+        while obs.event is None and obs.time_s < 8.0:
+            obs = ep.step(command)
+            rows.append(obs.wrench)
+            if len(rows) == window:
+                fx, _, fz, mx, _, _ = np.mean(rows, axis=0)
+                rows = []
+                if obs.insertion_depth_m > 0.004 and math.hypot(fx, fz) > 0.6:
+                    moments.append(mx + obs.entrance_distance_m * fz)
+        assert obs.event == "jammed" and moments
+        strongest = max(moments, key=abs)
+        assert math.copysign(1.0, strongest) == math.copysign(1.0, roll_deg) and abs(strongest) > 0.1, moments
 
 
 def test_zero_offset_straight_push_inserts():
