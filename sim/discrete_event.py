@@ -18,6 +18,31 @@ confusion: where the classifier mixes up the roll sign of a class (the roll is w
 wrench while the line is pushed in z) that class's roll step shrinks to the net evidence, instead of
 rolling the sleeve the wrong way at full speed.
 
+Roll source. The sign of the sleeve roll is not observable in the class (a sleeve rolled +φ and a line
+pushed +z press the tip against the same wall with the same wrench; measured on the probe data, see the
+README), so by default (``roll_source="entrance_moment"``) the roll step comes from the moment about the
+sleeve entrance instead of the class's Dφ. The sensed moment is about the clamp; moved to the entrance
+plane, ``e = Observation.entrance_distance_m`` ahead along the line (known from the arms' kinematics, as
+the paper assumes the tip position known), it is::
+
+    M_e = Mx + e · Fz        (window means, sensor frame; N·m)
+
+A contact at the entrance (a line offset in x or z meeting the mouth) has no moment about it; a line
+entering a rolled bore presses its tip against the wall the bore turns towards, at a lever that grows
+with depth, and in the two-point contact that precedes a jam the couple keeps that sign. So, once the tip
+is ``roll_min_depth_mm`` inside and ``|M_e|`` exceeds ``roll_moment_deadband_Nm``, the roll is turned
+against the moment in proportion to it::
+
+    Δroll = −clip(roll_gain_deg_per_Nm · M_e, ±roll_step_max_deg)
+
+while x_d still follows the class (the table's x and z columns). This roll step is not gated by the
+lateral-force deadband below: in the two-point contact the side forces cancel while the couple is
+clearest. And while ``|M_e|`` exceeds ``hold_moment_Nm`` (tip that deep) the reference holds — the line is
+not pushed on — so that the roll can relieve the couple before the wedge becomes a jam (a stiff line
+jams within ~0.1 s of the two-point contact at the insertion speed, faster than 15 Hz corrections).
+``roll_source="class"`` is the paper's literal rule: the table's roll column of the recognised class,
+and no hold.
+
 Before a window is classified, a lateral-force deadband applies: if the window's lateral force (norm of
 the mean Fx and Fz) is below ``deadband_force_N``, the line slides freely along the bore and nothing is
 corrected. The 18 classes have no "free" state: every class asks for a roll step, so without the
@@ -73,14 +98,19 @@ class CorrectionTable:
         object.__setattr__(self, "rows", rows)
 
     @classmethod
-    def restoring(cls, *, step_x_mm: float = 0.3, step_z_mm: float = 0.3,
+    def restoring(cls, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3,
                   step_roll_deg: float = 0.1) -> "CorrectionTable":
-        """The default table: move opposite to the recognised state (module docstring)."""
+        """The default table: move opposite to the recognised state (module docstring).
+
+        Default steps: x 0.5 mm (a 4 mm lateral offset has to be taken out while the tip crosses the mouth's
+        lead-in), z 0.3 mm (in a rolled bore larger z steps swing the tip from wall to wall), roll 0.1°
+        (the class rule only). Chosen on seeds 0–29 of the paper's conditions, checked on seeds 30–59.
+        """
         steps = np.array([step_x_mm, step_z_mm, step_roll_deg], dtype=float)
         return cls(rows=tuple(tuple(row) for row in (-CASE_SIGNS * steps).tolist()))
 
     @classmethod
-    def from_confusion(cls, confusion: np.ndarray, *, step_x_mm: float = 0.3, step_z_mm: float = 0.3,
+    def from_confusion(cls, confusion: np.ndarray, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3,
                        step_roll_deg: float = 0.1) -> "CorrectionTable":
         """The restoring correction in expectation over what the classifier confuses.
 
@@ -127,7 +157,14 @@ CONFIG_RANGES: dict[str, tuple[float, float]] = {
     "deadband_force_N": (0.0, 200.0),
     "max_offset_mm": (0.0, 20.0),
     "max_roll_deg": (0.0, 20.0),
+    "roll_gain_deg_per_Nm": (0.0, 100.0),
+    "roll_step_max_deg": (0.0, 5.0),
+    "roll_moment_deadband_Nm": (0.0, 10.0),
+    "roll_min_depth_mm": (0.0, 1000.0),
+    "hold_moment_Nm": (0.0, 10.0),
 }
+#: Where the roll step comes from (module docstring).
+ROLL_SOURCES = ("entrance_moment", "class")
 
 
 @dataclass(frozen=True)
@@ -142,6 +179,13 @@ class ControllerConfig:
         deadband_force_N: below this window lateral force sqrt(Fx² + Fz²) nothing is corrected, N.
         max_offset_mm: clamp of |x_d| per axis (x, z), mm.
         max_roll_deg: clamp of |commanded sleeve roll|, degrees.
+        roll_source: ``"entrance_moment"`` (roll from the moment about the sleeve entrance) or ``"class"``
+            (the correction table's roll column, the paper's rule); see the module docstring.
+        roll_gain_deg_per_Nm: roll step per unit moment about the entrance, degrees per N·m.
+        roll_step_max_deg: largest roll step of one event from the entrance moment, degrees.
+        roll_moment_deadband_Nm: below this |moment about the entrance| the roll is left alone, N·m.
+        roll_min_depth_mm: the entrance moment steers the roll only once the tip is this deep, mm.
+        hold_moment_Nm: the reference holds while |moment about the entrance| exceeds this, N·m (0: never).
     """
 
     rate_hz: float = 15.0
@@ -151,6 +195,12 @@ class ControllerConfig:
     deadband_force_N: float = 0.6
     max_offset_mm: float = 6.0
     max_roll_deg: float = 8.0
+    roll_source: str = "entrance_moment"
+    roll_gain_deg_per_Nm: float = 4.0
+    roll_step_max_deg: float = 0.45
+    roll_moment_deadband_Nm: float = 0.01
+    roll_min_depth_mm: float = 4.0
+    hold_moment_Nm: float = 0.03
 
     def __post_init__(self) -> None:
         for name, (low, high) in CONFIG_RANGES.items():
@@ -158,6 +208,9 @@ class ControllerConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
                 raise InvalidParameterError(name, f"{value!r} is out of range", allowed=f"[{low:g}, {high:g}]")
             object.__setattr__(self, name, float(value))
+        if self.roll_source not in ROLL_SOURCES:
+            raise InvalidParameterError("roll_source", f"{self.roll_source!r} is not a roll source",
+                                        allowed=", ".join(ROLL_SOURCES))
 
     @property
     def window_steps(self) -> int:
@@ -188,6 +241,7 @@ class Decision:
         time_s: episode time of the decision, s.
         label: contact class 1..18, or ``None`` inside the force deadband (no correction).
         features: (5,) window mean Fx, Fy, Fz [N], Mx, Mz [N·m] that was classified.
+        entrance_moment_Nm: moment about x at the sleeve entrance, ``Mx + e·Fz`` (N·m; NaN if ``e`` unknown).
         line_offset_m: (3,) x_d commanded from now on, paper frame, m.
         sleeve_roll_rad: sleeve roll commanded from now on, rad.
         state: the controller state after the decision.
@@ -196,6 +250,7 @@ class Decision:
     time_s: float
     label: int | None
     features: np.ndarray
+    entrance_moment_Nm: float
     line_offset_m: np.ndarray
     sleeve_roll_rad: float
     state: str
@@ -203,7 +258,8 @@ class Decision:
 
 @dataclass(frozen=True)
 class TimelineEvent:
-    """A state transition (``kind="state"``) or a change of the recognised class (``kind="class"``)."""
+    """A state transition (``kind="state"``), a change of the recognised class (``kind="class"``) or the
+    reference starting / ending a hold on the entrance moment (``kind="hold"``, detail ``on: …`` / ``off``)."""
 
     time_s: float
     kind: str
@@ -254,10 +310,12 @@ class DiscreteEventController:
         self._offset = np.zeros(3)
         self._roll = 0.0
         self._command = Command()
+        self._holding = False
         self._steps = 0
         self._events = 0
         self._next_event_step = self.config.event_step(1)
         self._last_label: int | None = None
+        self._observation: Observation | None = None
 
     def reset(self, observation: Observation) -> Command:
         """Start from the episode's first observation: hold its x_d and its measured sleeve roll."""
@@ -267,11 +325,13 @@ class DiscreteEventController:
         self.decisions = []
         self._offset = np.array(observation.line_offset_m, dtype=float).copy()
         self._roll = float(observation.sleeve_roll_rad)
+        self._holding = False
         self._command = self._make_command()
         self._steps = 0
         self._events = 0
         self._next_event_step = self.config.event_step(1)
         self._last_label = None
+        self._observation = observation
         return self.command()
 
     def command(self) -> Command:
@@ -281,7 +341,7 @@ class DiscreteEventController:
     def _make_command(self) -> Command:
         # Built once per change of x_d or roll (a decision), not once per 1 kHz step.
         return Command(line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll,
-                       advance=True)
+                       advance=not self._holding)
 
     @property
     def done(self) -> bool:
@@ -303,6 +363,7 @@ class DiscreteEventController:
         if self.done:
             return self.command(), None
         time_s = float(observation.time_s)
+        self._observation = observation
         self._window.push(np.asarray(observation.wrench, dtype=float)[_FEATURE_INDEX])
         self._advance_state(observation, time_s)
         if self.done:
@@ -332,23 +393,49 @@ class DiscreteEventController:
 
     def _decide(self, time_s: float) -> Decision:
         features = self._window.mean()
+        cfg, obs = self.config, self._observation
+        moment = float(features[3] + obs.entrance_distance_m * features[2])
         label: int | None = None
-        if math.hypot(features[0], features[2]) >= self.config.deadband_force_N:
+        droll = 0.0
+        if math.hypot(features[0], features[2]) >= cfg.deadband_force_N:
             label = self.classify(features)
             dx, dz, droll = self.table.increment(label)
-            limit = self.config.max_offset_mm / 1000.0
+            limit = cfg.max_offset_mm / 1000.0
             self._offset[0] = float(np.clip(self._offset[0] + dx, -limit, limit))
             self._offset[2] = float(np.clip(self._offset[2] + dz, -limit, limit))
-            roll_limit = math.radians(self.config.max_roll_deg)
+        holding = False
+        if cfg.roll_source == "entrance_moment":
+            # Not gated by the lateral-force deadband: in the two-point contact before a jam the side forces
+            # cancel (|Fx, Fz| well under the deadband) while the couple about the entrance is at its clearest.
+            droll = self._entrance_roll_step(moment, obs.insertion_depth_m)
+            holding = (cfg.hold_moment_Nm > 0.0 and obs.insertion_depth_m * 1000.0 >= cfg.roll_min_depth_mm
+                       and abs(moment) > cfg.hold_moment_Nm)
+        hold_changed = holding != self._holding
+        if hold_changed:
+            self._holding = holding
+            self.timeline.append(TimelineEvent(time_s, "hold", f"on: |M_e| = {abs(moment):.3f} N·m" if holding
+                                               else "off"))
+        if droll:
+            roll_limit = math.radians(cfg.max_roll_deg)
             self._roll = float(np.clip(self._roll + droll, -roll_limit, roll_limit))
+        if label is not None or droll or hold_changed:
             self._command = self._make_command()
         if label != self._last_label:
             self.timeline.append(TimelineEvent(time_s, "class", "free" if label is None else str(label)))
             self._last_label = label
-        decision = Decision(time_s=time_s, label=label, features=features, line_offset_m=self._offset.copy(),
-                            sleeve_roll_rad=self._roll, state=self.state)
+        decision = Decision(time_s=time_s, label=label, features=features, entrance_moment_Nm=moment,
+                            line_offset_m=self._offset.copy(), sleeve_roll_rad=self._roll, state=self.state)
         self.decisions.append(decision)
         return decision
+
+    def _entrance_roll_step(self, moment_Nm: float, depth_m: float) -> float:
+        """Roll increment (rad) against the moment about the sleeve entrance (module docstring); 0 when the
+        tip is not deep enough, the moment is inside its deadband or unknown (NaN)."""
+        cfg = self.config
+        if not (depth_m * 1000.0 >= cfg.roll_min_depth_mm and abs(moment_Nm) > cfg.roll_moment_deadband_Nm):
+            return 0.0
+        step_deg = min(max(cfg.roll_gain_deg_per_Nm * moment_Nm, -cfg.roll_step_max_deg), cfg.roll_step_max_deg)
+        return -math.radians(step_deg)
 
     def _transition(self, time_s: float, state: str, detail: str) -> None:
         self.state = state

@@ -28,18 +28,26 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
                    "validation confusion (default restoring)")
     p.add_argument("--rate-hz", type=float, default=15.0, help="discrete-event rate, Hz (default 15)")
     p.add_argument("--deadband-N", type=float, default=0.6, help="lateral-force deadband, N (default 0.6)")
-    p.add_argument("--step-x-mm", type=float, default=0.3, help="x/z offset step per event, mm (default 0.3)")
-    p.add_argument("--step-roll-deg", type=float, default=0.1, help="sleeve roll step per event, deg (default 0.1)")
+    p.add_argument("--step-x-mm", type=float, default=0.5, help="x offset step per event, mm (default 0.5)")
+    p.add_argument("--step-z-mm", type=float, default=0.3, help="z offset step per event, mm (default 0.3)")
+    p.add_argument("--step-roll-deg", type=float, default=0.1,
+                   help="sleeve roll step per event of the class rule, deg (default 0.1; --roll-source class)")
+    p.add_argument("--roll-source", choices=("entrance_moment", "class"), default="entrance_moment",
+                   help="where the sleeve roll step comes from: the moment about the sleeve entrance "
+                   "(default) or the recognised class's roll sign, the paper's literal rule")
+    p.add_argument("--roll-gain-deg-per-Nm", type=float, default=4.0,
+                   help="roll step per N·m of moment about the entrance, deg (default 4; entrance_moment)")
 
 
 def _controller(args: argparse.Namespace):
     from sim.discrete_event import ControllerConfig
 
-    return ControllerConfig(rate_hz=args.rate_hz, deadband_force_N=args.deadband_N)
+    return ControllerConfig(rate_hz=args.rate_hz, deadband_force_N=args.deadband_N, roll_source=args.roll_source,
+                            roll_gain_deg_per_Nm=args.roll_gain_deg_per_Nm)
 
 
 def _steps(args: argparse.Namespace) -> dict[str, float]:
-    return {"step_x_mm": args.step_x_mm, "step_z_mm": args.step_x_mm, "step_roll_deg": args.step_roll_deg}
+    return {"step_x_mm": args.step_x_mm, "step_z_mm": args.step_z_mm, "step_roll_deg": args.step_roll_deg}
 
 
 def _probe(args: argparse.Namespace) -> int:

@@ -20,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from server.errors import Invalid
-from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition
+from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition, straight_push_config
 from server.workflows.parallel import run_tasks
 from sim.conditions import InitialCondition
 from sim.discrete_event import ControllerConfig, CorrectionTable
@@ -119,7 +119,8 @@ def run_condition_sweep(model_npz: bytes, model_manifest: str, line: LineType,
                                                     roll_deg=jitter_deg)
                for s in range(seeds)] for ci, cond in enumerate(conditions)]
     tasks = [{"model_npz": model_npz, "model_manifest": model_manifest, "line": line.to_dict(),
-              "condition": starts[ci][s].to_dict(), "seed": 1000 + s, "config": config.to_dict(),
+              "condition": starts[ci][s].to_dict(), "seed": 1000 + s,
+              "config": (straight_push_config(config) if row == "none" else config).to_dict(),
               "table": (NO_CORRECTION if row == "none" else table).to_dict(), "trace_every": 0}
              for row in rows for ci in range(len(conditions)) for s in range(seeds)]
     results = iter(run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep"))

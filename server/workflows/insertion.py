@@ -7,6 +7,7 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -66,6 +67,12 @@ class InsertionResult:
 #: A table that corrects nothing: the controller still classifies (its timeline shows the classes), the sleeve
 #: stays at the condition's roll and x_d at 0 — the straight push that measures whether corrections are needed.
 NO_CORRECTION = CorrectionTable(rows=((0.0, 0.0, 0.0),) * 18)
+
+
+def straight_push_config(config: ControllerConfig) -> ControllerConfig:
+    """``config`` with the roll taken from the table, so that with :data:`NO_CORRECTION` nothing is corrected
+    (the default roll source, the moment about the entrance, does not read the table)."""
+    return dataclasses.replace(config, roll_source="class")
 
 
 def default_max_time_s(line: LineType) -> float:

@@ -7,8 +7,9 @@ Rows (each over ``seeds`` insertions per condition):
 * (iii) LVQ trained on A's probe + fuzzy virtual data for B, inserting B (paper Fig. 15: succeeds);
 * ablation: A's probe + A's probe rescaled to B's magnitude (no fuzzy inference), inserting B;
 * oracle: LVQ trained on B's own probe, inserting B;
-* baselines ``none-A`` / ``none-B``: the same controller with an all-zero correction table (a straight
-  push, the sleeve held at the condition's roll) — the paper's premise is that this fails.
+* baselines ``none-A`` / ``none-B``: the same controller with an all-zero correction table and the roll
+  taken from it (a straight push, the sleeve held at the condition's roll) — the paper's premise is that
+  this fails.
 
 Nothing depends on line names or condition numbers: A and B are any two LineTypes, the conditions any
 InitialConditions; every number is measured from the simulation and the learning. The paper's outcome
@@ -29,7 +30,7 @@ import numpy as np
 
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition
+from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition, straight_push_config
 from server.workflows.parallel import run_tasks
 from server.workflows.probe import record_probes
 from server.workflows.training import evaluate, train_model
@@ -48,7 +49,7 @@ SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
 #: table, or the restoring rule in expectation over the model's validation confusion.
 TABLE_MODES = ("restoring", "posterior")
 #: Correction per discrete event: line offset x, z (mm) and sleeve roll (degrees).
-DEFAULT_STEPS = {"step_x_mm": 0.3, "step_z_mm": 0.3, "step_roll_deg": 0.1}
+DEFAULT_STEPS = {"step_x_mm": 0.5, "step_z_mm": 0.3, "step_roll_deg": 0.1}
 #: Trace decimation for the figure runs (1 kHz → 100 Hz).
 FIGURE_TRACE_EVERY = 10
 
@@ -92,7 +93,13 @@ class PaperReport:
 
     def markdown(self) -> str:
         """A readable report: table, classifier accuracies, label audit, disagreements with the paper."""
-        parts = ["# Paper reproduction (simulation)", "", self.table_text(), "", "## Classifiers", "",
+        controller = self.settings.get("controller", {})
+        roll = {"entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
+                "class": "the recognised class's roll sign (the paper's literal rule)"}.get(controller.get("roll_source"))
+        parts = ["# Paper reproduction (simulation)", ""]
+        if roll:
+            parts += [f"Sleeve roll corrections from {roll}; the `none` rows correct nothing.", ""]
+        parts += [self.table_text(), "", "## Classifiers", "",
                  "| model | validation acc. | on probe A | on probe B | samples | flagged left out |",
                  "|---|---|---|---|---|---|"]
         for name, info in self.models.items():
@@ -235,13 +242,14 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
         starts = [[cond if s == 0 else jitter_condition(cond, np.random.default_rng([probe_seed, ci, s]),
                                                         offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
                    for s in range(seeds)] for ci, cond in enumerate(conds)]
+        straight_config = straight_push_config(config)
         for exp, _, model_name, line, _ in experiments:
             for ci in range(len(conds)):
                 for s in range(seeds):
                     npz, manifest = payloads[model_name]
                     tasks.append({"model_npz": npz, "model_manifest": manifest, "line": line.to_dict(),
                                   "condition": starts[ci][s].to_dict(), "seed": 1000 + s,
-                                  "config": config.to_dict(),
+                                  "config": (straight_config if exp.startswith("none") else config).to_dict(),
                                   "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
                                   "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0})
                     keys.append((exp, ci, s))

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from learning.classes import motion_of
 from learning.features import window_features
@@ -37,10 +39,13 @@ class FixedOne(Fixed):
         return self.label
 
 
-def obs(t, wrench=(3.0, 1.0, -2.0, 0.0, 0.0, 0.0), depth=0.01, event=None, roll=0.0):
+def obs(t, wrench=(3.0, 1.0, -2.0, 0.0, 0.0, 0.0), depth=0.01, event=None, roll=0.0, entrance=math.nan):
     return Observation(time_s=t, wrench=np.asarray(wrench, dtype=float), tip_pos_m=np.array([0.0, -depth, 0.0]),
                        insertion_depth_m=depth, sleeve_length_m=0.08, sleeve_roll_rad=roll,
-                       line_offset_m=np.zeros(3), in_contact=True, event=event)
+                       line_offset_m=np.zeros(3), in_contact=True, event=event, entrance_distance_m=entrance)
+
+#: The paper's literal roll rule (the class's roll sign through the table's roll column).
+CLASS_ROLL = {"roll_source": "class"}
 
 
 def run(controller, n_steps, **kw):
@@ -57,7 +62,8 @@ def test_fixed_class_gives_the_documented_restoring_correction(label):
     steps = dict(step_x_mm=0.3, step_z_mm=0.2, step_roll_deg=0.1)
     roll0 = math.radians(2.0)
     ctrl = DiscreteEventController(Fixed(label), table=CorrectionTable.restoring(**steps),
-                                   config=ControllerConfig(rate_hz=10.0, max_offset_mm=50.0 / 10, max_roll_deg=10))
+                                   config=ControllerConfig(rate_hz=10.0, max_offset_mm=50.0 / 10, max_roll_deg=10,
+                                                           **CLASS_ROLL))
     first = ctrl.reset(obs(0.0, roll=roll0))
     assert first.sleeve_roll_rad == pytest.approx(roll0)  # holds the measured roll, does not snap to 0
     decisions = run(ctrl, 1000, roll=roll0)
@@ -75,7 +81,7 @@ def test_fixed_class_gives_the_documented_restoring_correction(label):
 
 def test_corrections_are_clamped():
     ctrl = DiscreteEventController(Fixed(17), table=CorrectionTable.restoring(step_x_mm=1.0, step_z_mm=1.0),
-                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0))
+                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0, **CLASS_ROLL))
     ctrl.reset(obs(0.0))
     last = run(ctrl, 2000)[-1]
     np.testing.assert_allclose(last.line_offset_m, [-2e-3, 0.0, -2e-3])
@@ -86,7 +92,7 @@ def test_custom_table_row_is_applied_verbatim():
     rows = [(0.0, 0.0, 0.0)] * 18
     rows[4] = (0.5, -0.25, 0.75)  # class 5
     ctrl = DiscreteEventController(Fixed(5), table=CorrectionTable(rows=tuple(rows)),
-                                   config=ControllerConfig(rate_hz=15.0))
+                                   config=ControllerConfig(rate_hz=15.0, **CLASS_ROLL))
     ctrl.reset(obs(0.0))
     d = run(ctrl, 67)  # one window
     assert len(d) == 1
@@ -146,6 +152,12 @@ def test_rejects_objects_without_predict_and_bad_tables():
     with pytest.raises(InvalidParameterError) as err:
         ControllerConfig(rate_hz=0)
     assert err.value.field == "rate_hz"
+    with pytest.raises(InvalidParameterError) as err:
+        ControllerConfig(roll_source="guess")
+    assert err.value.field == "roll_source" and "entrance_moment" in str(err.value)
+    with pytest.raises(InvalidParameterError) as err:
+        ControllerConfig(roll_gain_deg_per_Nm=-1.0)
+    assert err.value.field == "roll_gain_deg_per_Nm"
 
 
 def test_confusion_table_weights_the_correction_by_the_posterior():
@@ -163,3 +175,60 @@ def test_confusion_table_weights_the_correction_by_the_posterior():
     np.testing.assert_allclose(CorrectionTable.from_confusion(never).rows[3], CorrectionTable.restoring().rows[3])
     with pytest.raises(InvalidParameterError):
         CorrectionTable.from_confusion(np.ones((3, 3)))
+
+
+def entrance_roll_decisions(label, wrench, *, depth=0.01, entrance=0.18, **config):
+    ctrl = DiscreteEventController(Fixed(label), table=CorrectionTable.restoring(step_x_mm=0.3, step_z_mm=0.3),
+                                   config=ControllerConfig(rate_hz=10.0, max_roll_deg=10.0, **config))
+    ctrl.reset(obs(0.0, wrench=wrench, depth=depth, entrance=entrance))
+    return run(ctrl, 300, wrench=wrench, depth=depth, entrance=entrance)
+
+
+@settings(max_examples=40, deadline=None)
+@given(fz=st.floats(-8.0, 8.0), mx=st.floats(-1.5, 1.5), entrance=st.floats(0.05, 0.3),
+       gain=st.floats(0.5, 20.0), cap=st.floats(0.05, 1.0))
+def test_entrance_moment_turns_the_roll_against_the_moment_about_the_entrance(fz, mx, entrance, gain, cap):
+    # Class 17 asks for x−, z− and roll −: x and z follow it, the roll follows the moment about the entrance.
+    wrench = (2.0, 0.5, fz, mx, 0.0, 0.0)
+    decisions = entrance_roll_decisions(17, wrench, entrance=entrance, roll_gain_deg_per_Nm=gain,
+                                        roll_step_max_deg=cap, roll_moment_deadband_Nm=0.01, hold_moment_Nm=0.0)
+    moment = mx + entrance * fz
+    step_deg = 0.0 if abs(moment) <= 0.01 else -float(np.clip(gain * moment, -cap, cap))
+    assert len(decisions) == 3
+    for k, d in enumerate(decisions, start=1):
+        assert d.entrance_moment_Nm == pytest.approx(moment, abs=1e-9)
+        assert d.sleeve_roll_rad == pytest.approx(math.radians(k * step_deg), abs=1e-9)
+        np.testing.assert_allclose(d.line_offset_m, [-k * 0.3e-3, 0.0, -k * 0.3e-3], atol=1e-12)
+
+
+def test_entrance_moment_leaves_the_roll_alone_at_the_mouth_inside_its_deadband_or_without_geometry():
+    pressed = (2.0, 0.5, -3.0, 0.0, 0.0, 0.0)  # tip pressed down 10 mm in: M_e = 0 + 0.18·(−3) = −0.54 N·m
+    assert entrance_roll_decisions(9, pressed)[-1].sleeve_roll_rad > 0.0
+    assert entrance_roll_decisions(9, pressed, depth=0.002)[-1].sleeve_roll_rad == 0.0  # not 4 mm in yet
+    assert entrance_roll_decisions(9, pressed, roll_moment_deadband_Nm=0.6)[-1].sleeve_roll_rad == 0.0
+    unknown = entrance_roll_decisions(9, pressed, entrance=math.nan)[-1]
+    assert unknown.sleeve_roll_rad == 0.0 and math.isnan(unknown.entrance_moment_Nm)
+    # The class rule on the same windows rolls by the class's roll sign (class 9: roll + → step −0.1°).
+    assert entrance_roll_decisions(9, pressed, **CLASS_ROLL)[-1].sleeve_roll_rad == pytest.approx(-math.radians(0.3))
+
+
+def test_entrance_moment_rolls_inside_the_lateral_deadband_and_holds_the_push_while_the_couple_lasts():
+    # Two-point contact before a jam: axial force, side forces cancelled (under the 0.6 N deadband), a couple.
+    couple = (0.1, 6.0, 0.2, 0.08, 0.0, 0.0)  # M_e = 0.08 + 0.18 · 0.2 = 0.116 N·m
+    ctrl = DiscreteEventController(Fixed(9), config=ControllerConfig(rate_hz=10.0, hold_moment_Nm=0.05))
+    ctrl.reset(obs(0.0, wrench=couple, entrance=0.18))
+    decisions = run(ctrl, 300, wrench=couple, entrance=0.18)
+    assert all(d.label is None for d in decisions)  # inside the deadband: no class, no x/z correction
+    assert decisions[-1].sleeve_roll_rad == pytest.approx(-3 * math.radians(0.45))  # 4°/N·m · 0.116 > 0.45° cap
+    assert not ctrl.command().advance and [e.kind for e in ctrl.timeline].count("hold") == 1
+    # The couple relieved: the push resumes.
+    free = (0.0, 0.2, 0.0, 0.0, 0.0, 0.0)
+    for i in range(301, 401):
+        ctrl.step(obs(i * 0.001, wrench=free, entrance=0.18))
+    assert ctrl.command().advance and ctrl.timeline[-1].kind == "hold" and ctrl.timeline[-1].detail == "off"
+    # The paper's class rule never holds and never rolls without a class.
+    literal = DiscreteEventController(Fixed(9), config=ControllerConfig(rate_hz=10.0, hold_moment_Nm=0.05,
+                                                                          **CLASS_ROLL))
+    literal.reset(obs(0.0, wrench=couple, entrance=0.18))
+    assert run(literal, 300, wrench=couple, entrance=0.18)[-1].sleeve_roll_rad == 0.0
+    assert literal.command().advance
