@@ -12,7 +12,9 @@ from hypothesis import strategies as st
 from learning.classes import motion_of
 from learning.features import window_features
 from sim.discrete_event import ControllerConfig, CorrectionTable, DiscreteEventController
-from sim.episode import Observation
+from sim.catalog import get_line
+from sim.conditions import InitialCondition
+from sim.episode import Episode, Observation
 from sim.errors import InvalidParameterError
 
 
@@ -232,3 +234,20 @@ def test_entrance_moment_rolls_inside_the_lateral_deadband_and_holds_the_push_wh
     literal.reset(obs(0.0, wrench=couple, entrance=0.18))
     assert run(literal, 300, wrench=couple, entrance=0.18)[-1].sleeve_roll_rad == 0.0
     assert literal.command().advance
+
+
+@pytest.mark.parametrize("roll_deg", [5.0, -5.0])
+def test_entrance_moment_undoes_either_roll_of_the_stiff_line_in_the_cell(roll_deg):
+    # One constant "centred" class (no x/z correction, roll sign +) for both signs of the sleeve roll: the
+    # stiff Type A line jams on a straight push at ±5° (test_episode), so inserting both ways means the roll
+    # came from the wrench, not from the class.
+    episode = Episode(get_line("A"), InitialCondition(sleeve_roll_deg=roll_deg), seed=0)
+    ctrl = DiscreteEventController(Fixed(9))
+    command = ctrl.reset(episode.reset())
+    observation = episode.step(command)
+    while not ctrl.done and observation.event is None and observation.time_s < 20.0:
+        command, _ = ctrl.step(observation)
+        observation = episode.step(command)
+    assert observation.event == "inserted", ctrl.timeline[-3:]
+    assert abs(math.degrees(observation.sleeve_roll_rad)) < 1.0
+    assert any(e.kind == "hold" for e in ctrl.timeline)
