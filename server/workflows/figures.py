@@ -1,8 +1,9 @@
 """PNG figures of the paper's analogues (matplotlib, Agg backend).
 
 * :func:`plot_probe_case` — Fig. 8: the feature samples of one probe case over time.
-* :func:`plot_insertions` — Fig. 11/12/15: per condition, tip depth vs sleeve end, forces, moments, the
-  LVQ class, and the offsets x_d (x, z) and sleeve roll over time.
+* :func:`plot_insertions` — Fig. 11/12/15: per condition, tip depth vs sleeve end (held pushes shaded),
+  forces, moments (with the moment about the sleeve entrance), the LVQ class, and the offsets x_d (x, z)
+  and sleeve roll over time.
 * :func:`plot_membership` — Fig. 14, through ``learning.fuzzy.plot_membership_functions``.
 * :func:`plot_confusion` — confusion matrices through ``learning.metrics.plot_confusion``.
 * :func:`plot_sweep` — beyond the paper: success rate over a grid of initial conditions.
@@ -72,6 +73,9 @@ def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: 
         ax.axhline(1000 * run["sleeve_length_m"], ls="--", color="k", label="sleeve end")
         ax.set_title(f"condition {name}: {run['event']}")
         ax.set_ylabel("depth [mm]")
+        if "holding" in tr:
+            ax.fill_between(t, 0, 1, where=np.asarray(tr["holding"]) > 0, transform=ax.get_xaxis_transform(),
+                            color="tab:orange", alpha=0.25, lw=0, label="push held")
         ax.legend(fontsize=7)
         w = np.asarray(tr["wrench"])
         for j, lab in ((0, "Fx"), (1, "Fy"), (2, "Fz")):
@@ -79,6 +83,11 @@ def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: 
         axes[1, col].set_ylabel("force [N]")
         for j, lab in ((3, "Mx"), (5, "Mz")):
             axes[2, col].plot(t, w[:, j], lw=0.8, label=lab)
+        moments = [w[:, 3], w[:, 5]]
+        if "entrance_moment_Nm" in tr:
+            moments.append(np.asarray(tr["entrance_moment_Nm"]))
+            axes[2, col].plot(t, moments[-1], lw=0.8, color="k", label="M_e (about the entrance)")
+        _robust_ylim(axes[2, col], np.concatenate(moments))
         axes[2, col].set_ylabel("moment [N·m]")
         lab = np.asarray(tr["label"])
         axes[3, col].step(t, np.where(lab > 0, lab, np.nan), where="post")
@@ -96,6 +105,19 @@ def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: 
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def _robust_ylim(ax, values: np.ndarray) -> None:
+    """Zoom on the bulk of ``values`` when a few-millisecond impact spike would flatten everything else
+    (the spike then runs off the axis, which the title says)."""
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    lo, hi = np.percentile(values, [0.2, 99.8])
+    span = max(hi - lo, 1e-9)
+    if values.min() < lo - 2 * span or values.max() > hi + 2 * span:
+        ax.set_ylim(lo - 0.3 * span, hi + 0.3 * span)
+        ax.set_title("(impact spikes clipped)", fontsize=7, loc="right")
 
 
 def plot_membership(dataset: Dataset, path: str | os.PathLike, *, label: int = 7) -> Path:

@@ -99,7 +99,8 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
     command = controller.reset(obs)
     budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
     pacer = RealtimePacer() if realtime else None
-    keys = ("time_s", "tip_pos_m", "insertion_depth_m", "wrench", "line_offset_m", "sleeve_roll_rad", "label")
+    keys = ("time_s", "tip_pos_m", "insertion_depth_m", "wrench", "line_offset_m", "sleeve_roll_rad", "label",
+            "entrance_moment_Nm", "holding")
     trace: dict[str, list] = {k: [] for k in keys} if trace_every > 0 else {}
     max_force = 0.0
     label = 0
@@ -116,8 +117,10 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
         if np.isfinite(force):
             max_force = max(max_force, force)
         if trace and step % trace_every == 0:
+            moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
             for key, value in zip(keys, (obs.time_s, obs.tip_pos_m, obs.insertion_depth_m, obs.wrench,
-                                         obs.line_offset_m, obs.sleeve_roll_rad, label)):
+                                         obs.line_offset_m, obs.sleeve_roll_rad, label, moment,
+                                         not command.advance)):
                 trace[key].append(np.array(value, dtype=float, copy=True))
         if on_tick is not None:
             on_tick(obs, decision)

@@ -91,6 +91,10 @@ def test_train_generate_insert(probe, tmp_path):
     assert all(d.label is None or 1 <= d.label <= 18 for d in decisions)
     n = len(result.trace["time_s"])
     assert result.trace["wrench"].shape == (n, 6) and result.trace["line_offset_m"].shape == (n, 3)
+    # The trace carries the moment about the sleeve entrance and whether the push was held (0/1).
+    moment = result.trace["entrance_moment_Nm"]
+    assert moment.shape == (n,) and np.all(np.isfinite(moment))
+    assert set(np.unique(result.trace["holding"])) <= {0.0, 1.0}
     assert result.max_force_N > 0
     json.dumps(result.summary())
 
