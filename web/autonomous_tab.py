@@ -211,7 +211,8 @@ class AutonomousTab:
         else:
             off = np.asarray(decision.line_offset_m) * 1e3
             chosen = (f"class **{describe_class(decision.label)}** → offset x {off[0]:+.2f} mm, z {off[2]:+.2f} mm, "
-                      f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state})")
+                      f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state}) · moment about the "
+                      f"entrance {decision.entrance_moment_Nm:+.3f} N·m")
         self.live.content = (f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
                              f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}")
 
