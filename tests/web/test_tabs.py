@@ -14,7 +14,8 @@ def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
     probe = studio.probe
     job = probe.start_take(15)
     probe.operator.set_axis("x", 1)
-    wait_for(lambda: probe.pending_review is not None or job.phase in ("incomplete", "failed"), timeout_s=60,
+    # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60,
              what="the take to finish")
     assert job.phase == "done", job.error
     case, recording_id, result = probe.pending_review
@@ -38,7 +39,8 @@ def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
 def test_discarded_take_is_deleted(studio, services):
     probe = studio.probe
     job = probe.start_take(3)
-    wait_for(lambda: probe.pending_review is not None or job.phase in ("incomplete", "failed"), timeout_s=60,
+    # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60,
              what="the take")
     assert job.phase == "done", job.error
     recording_id = probe.pending_review[1]
