@@ -188,16 +188,19 @@ class AutonomousTab:
             self.banner.content = f"### Run failed: {job.error}"
             return
         result = job.result
+        run_id = None
         try:
-            row = self.ctx.services.runs.store_live(self._model_id, job.line.to_dict(), job.condition.to_dict(),
-                                                    job.seed, result)
-            self.last_run_id, stored = row.id, f"stored as `{row.id}`"
+            run_id = self.ctx.services.runs.store_live(self._model_id, job.line.to_dict(), job.condition.to_dict(),
+                                                       job.seed, result).id
+            stored = f"stored as `{run_id}`"
         except Exception as exc:
             stored = f"not stored ({type(exc).__name__}: {exc})"
         outcome = "INSERTED" if result.success else f"FAILED — {result.event.upper()}"
         self.banner.content = (f"### Result: {outcome}\n{result.insertion_time_s:.2f} s, final depth "
                                f"{result.final_depth_m * 1e3:.1f} / {result.sleeve_length_m * 1e3:.0f} mm, max |F| "
                                f"{result.max_force_N:.1f} N, {len(result.decisions)} decisions — run {stored}")
+        if run_id is not None:
+            self.last_run_id = run_id  # published once the banner shows the result (other threads watch it)
 
     def on_frame(self, frame: CellFrame) -> None:
         job = self.job

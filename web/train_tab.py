@@ -192,15 +192,17 @@ class TrainTab:
             status.content = f"Job `{info.id}` **{state}**: {info.error or ''}"
             return
         bar.value = 100.0
+        # The new id is published last, once the status shows the result (other threads watch the id).
         if kind == "training":
-            self.model_id = info.result["model_id"]
-            model = self.ctx.services.models.get(self.model_id)
+            model_id = info.result["model_id"]
+            model = self.ctx.services.models.get(model_id)
             accuracy = model.metrics.get("accuracy", model.accuracy)
-            status.content = f"Model `{self.model_id}`: training accuracy **{float(accuracy):.1%}**"
+            status.content = f"Model `{model_id}`: training accuracy **{float(accuracy):.1%}**"
             if "confusion" in model.metrics:
                 self.confusion.content = confusion_html(np.asarray(model.metrics["confusion"]))
+            self.model_id = model_id
         else:
-            self.generated_dataset_id = info.result["dataset_id"]
-            status.content = (f"Virtual dataset `{self.generated_dataset_id}` "
-                              f"({info.result.get('n_samples', '?')} samples)")
+            dataset_id = info.result["dataset_id"]
+            status.content = f"Virtual dataset `{dataset_id}` ({info.result.get('n_samples', '?')} samples)"
+            self.generated_dataset_id = dataset_id
         self.refresh()
