@@ -7,8 +7,7 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -72,7 +71,7 @@ NO_CORRECTION = CorrectionTable(rows=((0.0, 0.0, 0.0),) * 18)
 def straight_push_config(config: ControllerConfig) -> ControllerConfig:
     """``config`` with the roll taken from the table, so that with :data:`NO_CORRECTION` nothing is corrected
     (the default roll source, the moment about the entrance, does not read the table)."""
-    return dataclasses.replace(config, roll_source="class")
+    return replace(config, roll_source="class")
 
 
 def default_max_time_s(line: LineType) -> float:
