@@ -97,8 +97,9 @@ class Observation:
         in_contact: whether the line touches the sleeve.
         event: None or one of ``inserted``, ``jammed``, ``escaped``, ``diverged`` (terminal).
         entrance_distance_m: distance from the F/T sensor origin (the clamp) along the sensor's −y axis (the
-            clamped line's direction) to where it crosses the sleeve entrance plane, m — what the two arms' kinematics give; it turns the sensed moment into
-            the moment about the entrance (:mod:`sim.discrete_event`). NaN when unknown.
+            clamped line's direction) to where it crosses the sleeve entrance plane, m — what the two arms'
+            kinematics give; it turns the sensed moment into the moment about the entrance
+            (:mod:`sim.discrete_event`). NaN when unknown.
     """
 
     time_s: float
@@ -184,6 +185,7 @@ class Episode:
         self._sleeve_pos = d.site_xpos[cell.right_site]
         self._sleeve_mat = d.site_xmat[cell.right_site]
         self._sensor_pos = d.site_xpos[cell.left_site]
+        self._sensor_y_axis = self._sensor_frame[:, 1]  # a view: the column is not re-sliced every step
         self._line_target = self.controller.target_pos[0]
         self._qpos, self._qacc = d.qpos, d.qacc
         self._line_speed = d.qvel[self._line_dofs]
@@ -379,9 +381,10 @@ class Episode:
         # Where the sensor's −y axis (along the clamped line) crosses the entrance plane (normal: the sleeve
         # axis), so the moment moves along the sensor frame's own y axis: t = (s − e)·n / (y_s·n).
         sx, sy, sz = self._sensor_pos.tolist()
-        s01, s11, s21 = self._sensor_frame[:, 1].tolist()
+        s01, s11, s21 = self._sensor_y_axis.tolist()
         along = s01 * f01 + s11 * f11 + s21 * f21
-        self._entrance_distance = ((sx - ex) * f01 + (sy - ey) * f11 + (sz - ez) * f21) / along if along > 0.1 else math.nan
+        offset = (sx - ex) * f01 + (sy - ey) * f11 + (sz - ez) * f21
+        self._entrance_distance = offset / along if along > 0.1 else math.nan
         # Centre of the end cap (the tip vertex): inside the bore it is within half the clearance of the axis.
         cx, cy, cz = tx - ex, ty - ey, tz - ez
         self._cap_radial = math.hypot(cx * f00 + cy * f10 + cz * f20, cx * f02 + cy * f12 + cz * f22)

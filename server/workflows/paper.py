@@ -50,6 +50,9 @@ SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
 TABLE_MODES = ("restoring", "posterior")
 #: Correction per discrete event: line offset x, z (mm) and sleeve roll (degrees).
 DEFAULT_STEPS = {"step_x_mm": 0.5, "step_z_mm": 0.3, "step_roll_deg": 0.1}
+#: How the report names each roll source of ``sim.discrete_event.ControllerConfig``.
+ROLL_RULES = {"entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
+              "class": "the recognised class's roll sign (the paper's literal rule)"}
 #: Trace decimation for the figure runs (1 kHz → 100 Hz).
 FIGURE_TRACE_EVERY = 10
 
@@ -93,9 +96,7 @@ class PaperReport:
 
     def markdown(self) -> str:
         """A readable report: table, classifier accuracies, label audit, disagreements with the paper."""
-        controller = self.settings.get("controller", {})
-        roll = {"entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
-                "class": "the recognised class's roll sign (the paper's literal rule)"}.get(controller.get("roll_source"))
+        roll = ROLL_RULES.get(self.settings.get("controller", {}).get("roll_source"))
         parts = ["# Paper reproduction (simulation)", ""]
         if roll:
             parts += [f"Sleeve roll corrections from {roll}; the `none` rows correct nothing.", ""]

@@ -83,7 +83,8 @@ def test_fixed_class_gives_the_documented_restoring_correction(label):
 
 def test_corrections_are_clamped():
     ctrl = DiscreteEventController(Fixed(17), table=CorrectionTable.restoring(step_x_mm=1.0, step_z_mm=1.0),
-                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0, **CLASS_ROLL))
+                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0,
+                                                           **CLASS_ROLL))
     ctrl.reset(obs(0.0))
     last = run(ctrl, 2000)[-1]
     np.testing.assert_allclose(last.line_offset_m, [-2e-3, 0.0, -2e-3])
