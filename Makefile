@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 # constraints.txt pins what CI tested, so a fresh machine resolves the same versions.
 PIP_INSTALL := $(BIN)/python -m pip install --disable-pip-version-check -q -c constraints.txt
 
-.PHONY: run test test-fast bench lock clean
+.PHONY: run test test-fast lint format typecheck bench lock clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,17 @@ test: $(VENV)/.stamp-test
 
 test-fast: $(VENV)/.stamp-test
 	$(BIN)/python -m pytest -n 2 --dist loadgroup -m "not slow and not e2e"
+
+lint: $(VENV)/.stamp-test
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(VENV)/.stamp-test
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+typecheck: $(VENV)/.stamp-test
+	$(BIN)/mypy
 
 bench: $(VENV)/.stamp-test
 	$(BIN)/python -m benchmarks.run_all

@@ -64,8 +64,9 @@ def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> di
 
     generate_virtual(X, y, scale=scale, rng=seed)  # warm-up: first-touch allocations
     rngs = iter(range(seed + 1, seed + 1 + repeats))
-    gen_median, gen_times = _median_time(lambda: generate_virtual(X, y, scale=scale, n_samples=5400,
-                                                                  rng=next(rngs)), repeats)
+    gen_median, gen_times = _median_time(
+        lambda: generate_virtual(X, y, scale=scale, n_samples=5400, rng=next(rngs)), repeats
+    )
     virtual_X, virtual_y = generate_virtual(X, y, scale=scale, n_samples=5400, rng=seed)
     counts = np.bincount(virtual_y, minlength=19)[1:]
 
@@ -106,8 +107,11 @@ def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> di
         "scale_A_to_B": scale,
         "source_accuracy": accuracy,
         "generation_5400_s": {"median": gen_median, "min": min(gen_times), "target_max": 0.2},
-        "virtual_class_counts": {"min": int(counts.min()), "max": int(counts.max()),
-                                 "missing": int(np.sum(counts == 0))},
+        "virtual_class_counts": {
+            "min": int(counts.min()),
+            "max": int(counts.max()),
+            "missing": int(np.sum(counts == 0)),
+        },
         "per_sample_s": {
             "ours_batch_5400": ours_batch,
             "ours_single_call": ours_single,
@@ -129,8 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_fuzzy", description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=7, help="timed repeats per measurement (median reported)")
     parser.add_argument("--cs-samples", type=int, default=200, help="samples run through skfuzzy's ControlSystem")
-    parser.add_argument("--dataset", type=Path, default=None,
-                        help=".npz with X (n, 5) and y (n,) instead of synthetic data")
+    parser.add_argument(
+        "--dataset", type=Path, default=None, help=".npz with X (n, 5) and y (n,) instead of synthetic data"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic data and the generator")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
     args = parser.parse_args(argv)
@@ -142,9 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(json.dumps(result, indent=2))
         gen, speed = result["generation_5400_s"], result["speedup"]
-        print(f"generation 5400: {gen['median'] * 1e3:.1f} ms median (target <= 200 ms); "
-              f"speed-up vs skfuzzy: {speed['batch_vs_skfuzzy']:.0f}x batch, "
-              f"{speed['single_call_vs_skfuzzy']:.0f}x single call (target >= 100x)", file=sys.stderr)
+        print(
+            f"generation 5400: {gen['median'] * 1e3:.1f} ms median (target <= 200 ms); "
+            f"speed-up vs skfuzzy: {speed['batch_vs_skfuzzy']:.0f}x batch, "
+            f"{speed['single_call_vs_skfuzzy']:.0f}x single call (target >= 100x)",
+            file=sys.stderr,
+        )
     return 0
 
 

@@ -75,11 +75,16 @@ def _load_glvq():
             return self.beta * math.exp(-self.beta * x) / (1 + math.exp(-self.beta * x)) ** 2
 
         def _optimize(self, x, y, random_state):
-            label_equals_prototype = y[np.newaxis].T == self.c_w_
+            label_equals_prototype = self.c_w_ == y[np.newaxis].T
             res = minimize(
-                fun=lambda vs: self._optfun(variables=vs, training_data=x, label_equals_prototype=label_equals_prototype),
+                fun=lambda vs: self._optfun(
+                    variables=vs, training_data=x, label_equals_prototype=label_equals_prototype
+                ),
                 jac=lambda vs: self._optgrad(
-                    variables=vs, training_data=x, label_equals_prototype=label_equals_prototype, random_state=random_state
+                    variables=vs,
+                    training_data=x,
+                    label_equals_prototype=label_equals_prototype,
+                    random_state=random_state,
                 ),
                 method="l-bfgs-b",
                 x0=self.w_.ravel(),
@@ -167,16 +172,34 @@ def _scenario(name: str, repeats: int, seed: int) -> dict:
     gap_points = 100.0 * (statistics.median(glvq_acc) - statistics.median(ours_acc))
     one_median = statistics.median(one_us)
     return {
-        "data": {"n_train": int(len(y_train)), "n_test": int(len(y_test)), "n_features": 5, "n_classes": N_CLASSES,
-                 **SCENARIOS[name]},
-        "ours_lvq1": {"fit_s": ours_s, "fit_median_s": fit_median, "accuracy": ours_acc,
-                      "accuracy_median": statistics.median(ours_acc),
-                      "predict_one_us": one_us, "predict_one_median_us": one_median,
-                      "predict_batch_median_us_per_sample": statistics.median(batch_us)},
-        "ours_lvq1_then_lvq21": {"lvq2_epochs": LVQ2_EPOCHS, "accuracy": tuned_acc,
-                                 "accuracy_median": statistics.median(tuned_acc)},
-        "sklearn_lvq_glvq": {"prototypes": int(counts.sum()), "fit_s": glvq_s, "fit_median_s": glvq_median,
-                             "accuracy": glvq_acc, "accuracy_median": statistics.median(glvq_acc)},
+        "data": {
+            "n_train": int(len(y_train)),
+            "n_test": int(len(y_test)),
+            "n_features": 5,
+            "n_classes": N_CLASSES,
+            **SCENARIOS[name],
+        },
+        "ours_lvq1": {
+            "fit_s": ours_s,
+            "fit_median_s": fit_median,
+            "accuracy": ours_acc,
+            "accuracy_median": statistics.median(ours_acc),
+            "predict_one_us": one_us,
+            "predict_one_median_us": one_median,
+            "predict_batch_median_us_per_sample": statistics.median(batch_us),
+        },
+        "ours_lvq1_then_lvq21": {
+            "lvq2_epochs": LVQ2_EPOCHS,
+            "accuracy": tuned_acc,
+            "accuracy_median": statistics.median(tuned_acc),
+        },
+        "sklearn_lvq_glvq": {
+            "prototypes": int(counts.sum()),
+            "fit_s": glvq_s,
+            "fit_median_s": glvq_median,
+            "accuracy": glvq_acc,
+            "accuracy_median": statistics.median(glvq_acc),
+        },
         "knn1_accuracy_ceiling": float(knn_acc),
         "speedup_vs_glvq": glvq_median / fit_median,
         "accuracy_gap_points": gap_points,
@@ -198,9 +221,19 @@ def run(repeats: int, seed: int) -> dict:
         "benchmark": "lvq",
         "seed": seed,
         "repeats": repeats,
-        "ours": {"n_prototypes": 30, "epochs": 100, "learning_rate": 0.01, "init": "class_samples",
-                 "warmup_fit_s": warmup_s, "compile_s": compile_s},
-        "glvq_patches": ["np.math -> math in phi/phi_prime", "minimize x0 flattened to 1-D", "deprecated disp option dropped"],
+        "ours": {
+            "n_prototypes": 30,
+            "epochs": 100,
+            "learning_rate": 0.01,
+            "init": "class_samples",
+            "warmup_fit_s": warmup_s,
+            "compile_s": compile_s,
+        },
+        "glvq_patches": [
+            "np.math -> math in phi/phi_prime",
+            "minimize x0 flattened to 1-D",
+            "deprecated disp option dropped",
+        ],
         "targets": TARGETS,
         "scenarios": {name: _scenario(name, repeats, seed) for name in SCENARIOS},
     }

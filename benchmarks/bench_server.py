@@ -66,11 +66,16 @@ class ServerProcess:
         self.log = data_dir.parent / "server.log"
         env = {**os.environ, "LIVELINE_DATA_DIR": str(data_dir)}
         for name in ("LIVELINE_DATABASE_URL", "LIVELINE_DASK_SCHEDULER"):
-            env.pop(name, None)          # embedded defaults: SQLite + lazy LocalCluster
+            env.pop(name, None)  # embedded defaults: SQLite + lazy LocalCluster
         with open(self.log, "w") as log:
-            self.proc = subprocess.Popen([str(LIVELINE), "serve", "--no-studio", "--port", str(self.port)],
-                                         stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT,
-                                         start_new_session=True)
+            self.proc = subprocess.Popen(
+                [str(LIVELINE), "serve", "--no-studio", "--port", str(self.port)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                cwd=ROOT,
+                start_new_session=True,
+            )
         self.client = httpx.Client(base_url=self.url, timeout=120)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
@@ -130,7 +135,7 @@ class ServerProcess:
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(10)
-        try:                             # LocalCluster workers that outlived a graceful stop
+        try:  # LocalCluster workers that outlived a graceful stop
             os.killpg(self.proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
@@ -144,13 +149,24 @@ def synthetic_dataset(path: Path, *, per_class: int, seed: int) -> dict[str, Any
     y = np.repeat(np.arange(1, 19), per_class)
     X = rng.normal(size=(y.size, 5)) + y[:, None] * 0.2
     Dataset.from_arrays(X, y, line="A", recording="bench", case=y, meta={"name": "bench"}).save(path)
-    return {"npz_base64": base64.b64encode(path.with_suffix(".npz").read_bytes()).decode(),
-            "manifest": json.loads(path.with_suffix(".json").read_text()), "name": path.name}
+    return {
+        "npz_base64": base64.b64encode(path.with_suffix(".npz").read_bytes()).decode(),
+        "manifest": json.loads(path.with_suffix(".json").read_text()),
+        "name": path.name,
+    }
 
 
 # ----------------------------------------------------------------------------------------- API latency
-async def _client_loop(client: httpx.AsyncClient, paths: list[str], n: int, think_s: float, offset: int,
-                       clients: int, out: list[float], errors: list[str]) -> None:
+async def _client_loop(
+    client: httpx.AsyncClient,
+    paths: list[str],
+    n: int,
+    think_s: float,
+    offset: int,
+    clients: int,
+    out: list[float],
+    errors: list[str],
+) -> None:
     # Polling clients are staggered evenly over one period, as independent browsers would be, instead
     # of all firing in the same millisecond every period.
     await asyncio.sleep(think_s * offset / clients)
@@ -165,31 +181,40 @@ async def _client_loop(client: httpx.AsyncClient, paths: list[str], n: int, thin
             await asyncio.sleep(think_s)
 
 
-async def _load(url: str, paths: list[str], *, clients: int, per_client: int, think_s: float
-                ) -> tuple[list[float], list[str], float]:
+async def _load(
+    url: str, paths: list[str], *, clients: int, per_client: int, think_s: float
+) -> tuple[list[float], list[str], float]:
     limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
     latencies: list[float] = []
     errors: list[str] = []
     async with httpx.AsyncClient(base_url=url, limits=limits, timeout=60) as client:
         start = time.perf_counter()
-        await asyncio.gather(*(_client_loop(client, paths, per_client, think_s, k, clients, latencies, errors)
-                               for k in range(clients)))
+        await asyncio.gather(
+            *(_client_loop(client, paths, per_client, think_s, k, clients, latencies, errors) for k in range(clients))
+        )
         wall = time.perf_counter() - start
     return latencies, errors, wall
 
 
-def bench_api_latency(server: ServerProcess, tmp: Path, *, repeats: int, clients: int,
-                      per_client: int) -> dict[str, Any]:
-    dataset = server.post("/api/datasets/upload", synthetic_dataset(tmp / "latency", per_class=2500, seed=1),
-                          201)
+def bench_api_latency(
+    server: ServerProcess, tmp: Path, *, repeats: int, clients: int, per_client: int
+) -> dict[str, Any]:
+    dataset = server.post("/api/datasets/upload", synthetic_dataset(tmp / "latency", per_class=2500, seed=1), 201)
     small = server.post("/api/datasets/upload", synthetic_dataset(tmp / "small", per_class=40, seed=2), 201)
-    quick = server.wait_job(server.post("/api/training-jobs", {"dataset_ids": [small["id"]], "epochs": 5},
-                                        202)["id"])
+    quick = server.wait_job(server.post("/api/training-jobs", {"dataset_ids": [small["id"]], "epochs": 5}, 202)["id"])
     model_id = quick["result"]["model_id"]
-    paths = ["/api/jobs?limit=20", f"/api/jobs/{quick['id']}", "/api/datasets?limit=20",
-             f"/api/datasets/{dataset['id']}", "/api/models?limit=20", f"/api/models/{model_id}",
-             "/api/line-types?limit=20", "/api/line-types/A", "/api/recordings?limit=20"]
-    for path in paths:                              # every endpoint answers before it is timed
+    paths = [
+        "/api/jobs?limit=20",
+        f"/api/jobs/{quick['id']}",
+        "/api/datasets?limit=20",
+        f"/api/datasets/{dataset['id']}",
+        "/api/models?limit=20",
+        f"/api/models/{model_id}",
+        "/api/line-types?limit=20",
+        "/api/line-types/A",
+        "/api/recordings?limit=20",
+    ]
+    for path in paths:  # every endpoint answers before it is timed
         response = server.client.get(path)
         if response.status_code != 200:
             raise RuntimeError(f"GET {path} -> {response.status_code}: {response.text[:300]}")
@@ -212,16 +237,28 @@ def bench_api_latency(server: ServerProcess, tmp: Path, *, repeats: int, clients
         runs = []
         for _ in range(repeats):
             job_id = ensure_training()
-            latencies, errors, wall = asyncio.run(_load(server.url, paths, clients=clients,
-                                                        per_client=per_client, think_s=think_s))
+            latencies, errors, wall = asyncio.run(
+                _load(server.url, paths, clients=clients, per_client=per_client, think_s=think_s)
+            )
             still = server.client.get(f"/api/jobs/{job_id}").json()["state"] == "running"
             ms = np.asarray(latencies) * 1000
-            runs.append({"p50_ms": float(np.percentile(ms, 50)), "p99_ms": float(np.percentile(ms, 99)),
-                         "max_ms": float(ms.max()), "requests": int(ms.size), "errors": len(errors),
-                         "throughput_rps": ms.size / wall, "training_running_throughout": still})
-        out[shape] = {"p50_ms": statistics.median(r["p50_ms"] for r in runs),
-                      "p99_ms": statistics.median(r["p99_ms"] for r in runs), "runs": runs,
-                      "target_p99_ms": 50.0}
+            runs.append(
+                {
+                    "p50_ms": float(np.percentile(ms, 50)),
+                    "p99_ms": float(np.percentile(ms, 99)),
+                    "max_ms": float(ms.max()),
+                    "requests": int(ms.size),
+                    "errors": len(errors),
+                    "throughput_rps": ms.size / wall,
+                    "training_running_throughout": still,
+                }
+            )
+        out[shape] = {
+            "p50_ms": statistics.median(r["p50_ms"] for r in runs),
+            "p99_ms": statistics.median(r["p99_ms"] for r in runs),
+            "runs": runs,
+            "target_p99_ms": 50.0,
+        }
         out[shape]["met"] = out[shape]["p99_ms"] <= 50.0
     server.client.post(f"/api/jobs/{training['job']}/cancel")
     return out
@@ -234,7 +271,8 @@ def _bench_model(tmp: Path) -> tuple[bytes, str]:
 
     rng = np.random.default_rng(0)
     model = LVQClassifier(n_prototypes=36, max_epochs=5, random_state=0).fit(
-        rng.standard_normal((360, 5)), np.repeat(np.arange(1, 19), 20))
+        rng.standard_normal((360, 5)), np.repeat(np.arange(1, 19), 20)
+    )
     save_model(model, tmp / "bench_model")
     return (tmp / "bench_model.npz").read_bytes(), (tmp / "bench_model.json").read_text()
 
@@ -259,13 +297,26 @@ def _timed_sweep(n_workers: int, files: tuple[bytes, str], seeds: list[int], tmp
         client = executor.client()
         client.wait_for_workers(n_workers, timeout=120)
         # Warm every worker (imports of mujoco/numba, first model build) outside the timing.
-        warm = [client.submit(insertion_task, model_npz=files[0], model_manifest=files[1], line=line,
-                              condition=condition, seed=10_000 + i, workers=[address], pure=False)
-                for i, address in enumerate(client.scheduler_info(n_workers=-1)["workers"])]
+        warm = [
+            client.submit(
+                insertion_task,
+                model_npz=files[0],
+                model_manifest=files[1],
+                line=line,
+                condition=condition,
+                seed=10_000 + i,
+                workers=[address],
+                pure=False,
+            )
+            for i, address in enumerate(client.scheduler_info(n_workers=-1)["workers"])
+        ]
         client.gather(warm)
         start = time.perf_counter()
-        info = jobs.wait(jobs.submit("sweep", {"model_ids": ["bench"], "lines": [line],
-                                               "conditions": [condition], "seeds": seeds}).id)
+        info = jobs.wait(
+            jobs.submit(
+                "sweep", {"model_ids": ["bench"], "lines": [line], "conditions": [condition], "seeds": seeds}
+            ).id
+        )
         elapsed = time.perf_counter() - start
         if info.state.value != "succeeded":
             raise RuntimeError(f"sweep failed: {info.error}")
@@ -284,11 +335,18 @@ def bench_sweep_throughput(tmp: Path, *, n_runs: int, repeats: int) -> dict[str,
             times[n_workers].append(_timed_sweep(n_workers, files, seeds, tmp))
     ratios = [t1 / t2 for t1, t2 in zip(times[1], times[2])]
     ratio = statistics.median(ratios)
-    return {"runs_per_sweep": n_runs, "repeats": repeats,
-            "seconds_1_worker": times[1], "seconds_2_workers": times[2],
-            "runs_per_s_1_worker": n_runs / statistics.median(times[1]),
-            "runs_per_s_2_workers": n_runs / statistics.median(times[2]),
-            "speedup_2_vs_1": ratio, "speedups": ratios, "target": 1.7, "met": ratio >= 1.7}
+    return {
+        "runs_per_sweep": n_runs,
+        "repeats": repeats,
+        "seconds_1_worker": times[1],
+        "seconds_2_workers": times[2],
+        "runs_per_s_1_worker": n_runs / statistics.median(times[1]),
+        "runs_per_s_2_workers": n_runs / statistics.median(times[2]),
+        "speedup_2_vs_1": ratio,
+        "speedups": ratios,
+        "target": 1.7,
+        "met": ratio >= 1.7,
+    }
 
 
 # ----------------------------------------------------------------------------------------- memory
@@ -307,7 +365,7 @@ class _Sampler:
                 self.peak, self.peak_processes = rss, self.server.n_processes()
             self._stop.wait(self.period_s)
 
-    def __enter__(self) -> "_Sampler":
+    def __enter__(self) -> _Sampler:
         self._thread.start()
         return self
 
@@ -321,8 +379,11 @@ def bench_memory(server: ServerProcess, tmp: Path, *, sweep_seeds: int, n_jobs: 
     train = {"dataset_ids": [small["id"]], "epochs": 5, "seed": 0}
     model_id = server.wait_job(server.post("/api/training-jobs", train, 202)["id"])["result"]["model_id"]
     with _Sampler(server) as sampler:
-        sweep = server.post("/api/sweeps", {"model_ids": [model_id], "lines": ["A"], "conditions": [1],
-                                            "seeds": list(range(sweep_seeds))}, 202)
+        sweep = server.post(
+            "/api/sweeps",
+            {"model_ids": [model_id], "lines": ["A"], "conditions": [1], "seeds": list(range(sweep_seeds))},
+            202,
+        )
         job = server.wait_job(sweep["job_id"], timeout_s=1200)
     if job["state"] != "succeeded":
         raise RuntimeError(f"sweep failed: {job['error']}")
@@ -338,15 +399,25 @@ def bench_memory(server: ServerProcess, tmp: Path, *, sweep_seeds: int, n_jobs: 
     ref_index = min(19, n_jobs - 1)
     growth = rss_mb[-1] - rss_mb[ref_index]
     allowed = max(25.0, 0.03 * rss_mb[ref_index])
-    slope = float(np.polyfit(np.arange(ref_index, n_jobs), rss_mb[ref_index:], 1)[0]) if n_jobs - ref_index > 1 \
-        else 0.0
+    slope = float(np.polyfit(np.arange(ref_index, n_jobs), rss_mb[ref_index:], 1)[0]) if n_jobs - ref_index > 1 else 0.0
     return {
-        "sweep": {"runs": sweep_seeds, "peak_rss_mb": sampler.peak / MB, "processes": sampler.peak_processes,
-                  "target_mb": 1536, "met": sampler.peak / MB <= 1536},
-        "consecutive_jobs": {"jobs": n_jobs, "rss_mb_after_job": [round(v, 1) for v in rss_mb[::10]]
-                             + [round(rss_mb[-1], 1)], "reference_job": ref_index + 1,
-                             "growth_mb": growth, "slope_mb_per_job": slope, "allowed_growth_mb": allowed,
-                             "rss_mb_by_process": by_process, "met": growth <= allowed},
+        "sweep": {
+            "runs": sweep_seeds,
+            "peak_rss_mb": sampler.peak / MB,
+            "processes": sampler.peak_processes,
+            "target_mb": 1536,
+            "met": sampler.peak / MB <= 1536,
+        },
+        "consecutive_jobs": {
+            "jobs": n_jobs,
+            "rss_mb_after_job": [round(v, 1) for v in rss_mb[::10]] + [round(rss_mb[-1], 1)],
+            "reference_job": ref_index + 1,
+            "growth_mb": growth,
+            "slope_mb_per_job": slope,
+            "allowed_growth_mb": allowed,
+            "rss_mb_by_process": by_process,
+            "met": growth <= allowed,
+        },
     }
 
 
@@ -367,16 +438,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=100, help="consecutive jobs for the memory-growth check")
     parser.add_argument("--clients", type=int, default=50, help="concurrent API clients")
     parser.add_argument("--requests", type=int, default=20, help="requests per client per repeat")
-    parser.add_argument("--only", choices=["api", "sweep", "memory"], action="append",
-                        help="run only these parts (repeatable)")
+    parser.add_argument(
+        "--only", choices=["api", "sweep", "memory"], action="append", help="run only these parts (repeatable)"
+    )
     parser.add_argument("--quick", action="store_true", help="small sizes for a smoke run")
     parser.add_argument("--json", action="store_true", help="accepted for run_all; the output is always JSON")
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.sweep_runs, args.jobs, args.requests = 1, 8, 20, 5
     parts = set(args.only or ["api", "sweep", "memory"])
-    report: dict[str, Any] = {"benchmark": "server", "cpu_count": os.cpu_count(),
-                              "load_avg_1m_start": os.getloadavg()[0], "sched_autogroup": _autogroup()}
+    report: dict[str, Any] = {
+        "benchmark": "server",
+        "cpu_count": os.cpu_count(),
+        "load_avg_1m_start": os.getloadavg()[0],
+        "sched_autogroup": _autogroup(),
+    }
     with tempfile.TemporaryDirectory(prefix="liveline-bench-") as tmp_name:
         tmp = Path(tmp_name)
         if "sweep" in parts:
@@ -385,11 +461,13 @@ def main(argv: list[str] | None = None) -> int:
             server = ServerProcess(tmp / "data")
             try:
                 if "api" in parts:
-                    report["api_latency"] = bench_api_latency(server, tmp, repeats=args.repeats,
-                                                              clients=args.clients, per_client=args.requests)
+                    report["api_latency"] = bench_api_latency(
+                        server, tmp, repeats=args.repeats, clients=args.clients, per_client=args.requests
+                    )
                 if "memory" in parts:
-                    report["memory"] = bench_memory(server, tmp, sweep_seeds=max(4, args.sweep_runs // 2),
-                                                    n_jobs=args.jobs)
+                    report["memory"] = bench_memory(
+                        server, tmp, sweep_seeds=max(4, args.sweep_runs // 2), n_jobs=args.jobs
+                    )
             finally:
                 server.stop()
     report["load_avg_1m_end"] = os.getloadavg()[0]

@@ -56,8 +56,9 @@ def _record(ep: Episode) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
 SLICE_STEPS = 250
 
 
-def _time_interleaved(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray,
-                      ctrls: np.ndarray) -> tuple[dict[str, float], int, str | None]:
+def _time_interleaved(
+    ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray
+) -> tuple[dict[str, float], int, str | None]:
     """One repeat: the episode and the bare replay, alternating every ``SLICE_STEPS`` steps.
 
     Returns wall-clock and CPU (thread) seconds of each side, the episode's step count and final event.
@@ -71,9 +72,9 @@ def _time_interleaved(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray,
     times = dict.fromkeys(("episode_wall", "episode_cpu", "bare_wall", "bare_cpu"), 0.0)
     steps = 0
     for k, start_row in enumerate(range(0, len(ctrls), SLICE_STEPS)):
-        rows = ctrls[start_row:start_row + SLICE_STEPS]
+        rows = ctrls[start_row : start_row + SLICE_STEPS]
         # Alternate which side goes first so neither always runs with the other's data in the cache.
-        for side in (("episode", "bare") if k % 2 == 0 else ("bare", "episode")):
+        for side in ("episode", "bare") if k % 2 == 0 else ("bare", "episode"):
             w0, c0 = wall(), cpu()
             if side == "episode":
                 for _ in range(len(rows)):

@@ -37,9 +37,17 @@ import psutil
 #: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
 VIEWPORT = (1024, 640)
 TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "memory_growth_mb_max": 50.0}
-CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                  "--disable-quic", "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def _wait(predicate, timeout_s: float, what: str) -> None:
@@ -101,8 +109,7 @@ def headless_rtf(take_s: float, case: int = 1) -> float:
         operator = OperatorInput(protocol.push_amplitude_mm / 1000)
         operator.set_axis("x", -1)
         operator.set_axis("z", -1)
-        job = ProbeTakeJob(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(),
-                           countdown_s=0.0)
+        job = ProbeTakeJob(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(), countdown_s=0.0)
         job.rate_factor = None
         runner.submit(job)
         _wait(lambda: job.phase == "recording", 60, "recording")
@@ -138,8 +145,12 @@ def measure_take(studio, case: int) -> dict[str, float]:
     _wait(lambda: job.phase != "recording", 600, "the end of the take")
     wall = time.perf_counter() - wall0
     cpu1, browser1 = _cpu_s()
-    result = {"realtime_factor": (stats.sim_time_s - sim0) / wall, "scene_hz": (stats.frames - frames0) / wall,
-              "studio_cpu_cores": (cpu1 - cpu0) / wall, "browser_cpu_cores": (browser1 - browser0) / wall}
+    result = {
+        "realtime_factor": (stats.sim_time_s - sim0) / wall,
+        "scene_hz": (stats.frames - frames0) / wall,
+        "studio_cpu_cores": (cpu1 - cpu0) / wall,
+        "browser_cpu_cores": (browser1 - browser0) / wall,
+    }
     _wait(lambda: probe.pending_review is not None or job.phase != "done", 60, "the review")
     probe.review("Discard")
     return result
@@ -162,10 +173,12 @@ def measure_latency(studio, page, presses: int) -> dict[str, float]:
         time.sleep(0.2)
     studio.ctx.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
-    return {"keypress_to_motion_ms_median": 1e3 * statistics.median(total),
-            "keypress_to_motion_ms_max": 1e3 * max(total),
-            "server_side_ms_median": 1e3 * statistics.median(server_side),
-            "frame_period_ms": 1e3 / studio.runner.frame_rate_hz}
+    return {
+        "keypress_to_motion_ms_median": 1e3 * statistics.median(total),
+        "keypress_to_motion_ms_max": 1e3 * max(total),
+        "server_side_ms_median": 1e3 * statistics.median(server_side),
+        "frame_period_ms": 1e3 / studio.runner.frame_rate_hz,
+    }
 
 
 def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
@@ -189,9 +202,15 @@ def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
         if rss_first is None:
             rss_first = rss
     rss_end = process.memory_info().rss / 2**20
-    return {"cycles": cycles, "soak_s": time.monotonic() - start, "rss_after_first_cycle_mb": rss_first,
-            "rss_end_mb": rss_end, "rss_max_mb": rss_max, "growth_mb": rss_end - rss_first,
-            "stored_runs": services.runs.list(limit=1).total}
+    return {
+        "cycles": cycles,
+        "soak_s": time.monotonic() - start,
+        "rss_after_first_cycle_mb": rss_first,
+        "rss_end_mb": rss_end,
+        "rss_max_mb": rss_max,
+        "growth_mb": rss_end - rss_first,
+        "stored_runs": services.runs.list(limit=1).total,
+    }
 
 
 def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict:
@@ -224,18 +243,33 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
     rtf = statistics.median(t["realtime_factor"] for t in takes)
     hz = statistics.median(t["scene_hz"] for t in takes)
     return {
-        "take_s": take_s, "repeats": repeats, "browsers": 1,
-        "recording": {"realtime_factor_median": rtf, "realtime_factor_min": min(t["realtime_factor"] for t in takes),
-                      "scene_hz_median": hz, "scene_hz_min": min(t["scene_hz"] for t in takes),
-                      "headless_realtime_factor_baseline": baseline, "studio_vs_headless": rtf / baseline,
-                      "studio_cpu_cores_median": statistics.median(t["studio_cpu_cores"] for t in takes),
-                      "browser_cpu_cores_median": statistics.median(t["browser_cpu_cores"] for t in takes)},
-        "machine": {"cpus": os.cpu_count(), "loadavg_1min_start": load_start, "loadavg_1min_end": os.getloadavg()[0],
-                    "viewport": list(VIEWPORT)},
-        "latency": latency, "memory": memory, "targets": TARGETS,
-        "meets": {"realtime_factor": min(t["realtime_factor"] for t in takes) >= TARGETS["realtime_factor_min"],
-                  "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
-                  "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"]},
+        "take_s": take_s,
+        "repeats": repeats,
+        "browsers": 1,
+        "recording": {
+            "realtime_factor_median": rtf,
+            "realtime_factor_min": min(t["realtime_factor"] for t in takes),
+            "scene_hz_median": hz,
+            "scene_hz_min": min(t["scene_hz"] for t in takes),
+            "headless_realtime_factor_baseline": baseline,
+            "studio_vs_headless": rtf / baseline,
+            "studio_cpu_cores_median": statistics.median(t["studio_cpu_cores"] for t in takes),
+            "browser_cpu_cores_median": statistics.median(t["browser_cpu_cores"] for t in takes),
+        },
+        "machine": {
+            "cpus": os.cpu_count(),
+            "loadavg_1min_start": load_start,
+            "loadavg_1min_end": os.getloadavg()[0],
+            "viewport": list(VIEWPORT),
+        },
+        "latency": latency,
+        "memory": memory,
+        "targets": TARGETS,
+        "meets": {
+            "realtime_factor": min(t["realtime_factor"] for t in takes) >= TARGETS["realtime_factor_min"],
+            "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
+            "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"],
+        },
     }
 
 

@@ -34,13 +34,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.only or BENCHMARKS:
         started = time.perf_counter()
         print(f"benchmark {name} ...", file=sys.stderr, flush=True)
-        proc = subprocess.run([sys.executable, "-m", f"benchmarks.bench_{name}", "--json"],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", f"benchmarks.bench_{name}", "--json"], capture_output=True, text=True
+        )
         elapsed = time.perf_counter() - started
         if proc.returncode != 0:
             failed.append(name)
-            print(f"benchmark {name} failed ({proc.returncode}) after {elapsed:.0f} s:\n{proc.stderr[-2000:]}",
-                  file=sys.stderr)
+            print(
+                f"benchmark {name} failed ({proc.returncode}) after {elapsed:.0f} s:\n{proc.stderr[-2000:]}",
+                file=sys.stderr,
+            )
             continue
         result = _parse_json(proc.stdout)
         (RESULTS_DIR / f"{name}.json").write_text(json.dumps(result, indent=2))

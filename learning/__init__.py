@@ -6,6 +6,7 @@ Pure core (numpy, scikit-learn base classes, numba); never imports ``sim``, ``se
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, Motion, class_of, motion_of, validate_labels
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError, LearningError
+from learning.features import FEATURE_NAMES, StreamingWindow, select_features, window_bounds, window_features
 from learning.fuzzy import (
     RATIO_NAMES,
     FuzzyRuleBase,
@@ -15,7 +16,6 @@ from learning.fuzzy import (
     plot_membership_functions,
     wrench_ratios,
 )
-from learning.features import FEATURE_NAMES, StreamingWindow, select_features, window_bounds, window_features
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, confusion_matrix, per_class_recall, plot_confusion
 from learning.model_file import load_model, load_model_bytes, save_model

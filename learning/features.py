@@ -77,9 +77,7 @@ def window_bounds(n_steps: int, *, stream_rate_hz: float = 1000.0, sample_rate_h
     return np.stack([edges[:-1], edges[1:]], axis=1)
 
 
-def window_features(
-    wrench: np.ndarray, *, stream_rate_hz: float = 1000.0, sample_rate_hz: float = 15.0
-) -> np.ndarray:
+def window_features(wrench: np.ndarray, *, stream_rate_hz: float = 1000.0, sample_rate_hz: float = 15.0) -> np.ndarray:
     """(n, 6) wrench stream -> (m, 5) window-mean feature samples (see the module docstring).
 
     Units are kept: N for forces, N·m for moments. Raises :class:`InvalidInputError` on a wrong shape or

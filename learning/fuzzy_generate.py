@@ -37,8 +37,12 @@ _REPAIR_ROUNDS = 4
 
 
 def _check_scale(scale: float) -> float:
-    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating)) \
-            or not np.isfinite(scale) or not scale > 0:
+    if (
+        isinstance(scale, bool)
+        or not isinstance(scale, (int, float, np.floating))
+        or not np.isfinite(scale)
+        or not scale > 0
+    ):
         raise InvalidInputError("scale", f"{scale!r} is not a positive force scale", allowed="> 0, finite")
     return float(scale)
 
@@ -71,10 +75,18 @@ class _Regions:
         return X
 
 
-def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400, rng,
-                     rule_base: FuzzyRuleBase | None = None, jitter: float = JITTER,
-                     contact_fraction: float | None = None,
-                     require_all_classes: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def generate_virtual(
+    source_X,
+    source_y,
+    *,
+    scale: float,
+    n_samples: int = 5400,
+    rng,
+    rule_base: FuzzyRuleBase | None = None,
+    jitter: float = JITTER,
+    contact_fraction: float | None = None,
+    require_all_classes: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
     """Virtual features X (n_samples, 5) [N, N·m] and fuzzy labels y (n_samples,) for a target line.
 
     Args:
@@ -92,8 +104,9 @@ def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400,
     rb = rule_base if rule_base is not None else FuzzyRuleBase.from_measurements(X, source_y)
     y = validate_labels(source_y, field="source_y")
     if y.shape != (X.shape[0],):
-        raise InvalidInputError("source_y", f"shape {y.shape} does not match {X.shape[0]} samples",
-                                allowed="one label per row of source_X")
+        raise InvalidInputError(
+            "source_y", f"shape {y.shape} does not match {X.shape[0]} samples", allowed="one label per row of source_X"
+        )
     scale = _check_scale(scale)
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < N_CLASSES:
         raise InvalidInputError("n_samples", f"{n_samples!r} cannot cover every class", allowed=">= 18 integers")
@@ -104,23 +117,36 @@ def generate_virtual(source_X, source_y, *, scale: float, n_samples: int = 5400,
 
     per_class = np.full(N_CLASSES, n_samples // N_CLASSES)
     per_class[: n_samples % N_CLASSES] += 1
-    virtual = np.concatenate([regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng)
-                              for k, n in zip(CLASSES, per_class)])
+    virtual = np.concatenate(
+        [regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng) for k, n in zip(CLASSES, per_class)]
+    )
     labels = rb.infer(virtual).classes
     for k in CLASSES:
         if not np.any(labels == k):
-            expressed = _repair(k, virtual, labels, regions, n_wanted=int(per_class[k - 1]), jitter=jitter,
-                                scale=scale, rng=rng)
+            expressed = _repair(
+                k, virtual, labels, regions, n_wanted=int(per_class[k - 1]), jitter=jitter, scale=scale, rng=rng
+            )
             if not expressed and require_all_classes:
-                raise LearningError(f"class {k}: the fuzzy rule base infers none of class {k}'s measured "
-                                    f"directions as class {k}; its ratios are not distinguishable from "
-                                    f"another class's")
+                raise LearningError(
+                    f"class {k}: the fuzzy rule base infers none of class {k}'s measured "
+                    f"directions as class {k}; its ratios are not distinguishable from "
+                    f"another class's"
+                )
     order = rng.permutation(n_samples)
     return virtual[order], labels[order]
 
 
-def _repair(k: int, virtual: np.ndarray, labels: np.ndarray, regions: _Regions, *, n_wanted: int,
-            jitter: float, scale: float, rng: np.random.Generator) -> bool:
+def _repair(
+    k: int,
+    virtual: np.ndarray,
+    labels: np.ndarray,
+    regions: _Regions,
+    *,
+    n_wanted: int,
+    jitter: float,
+    scale: float,
+    rng: np.random.Generator,
+) -> bool:
     """Put class-k samples into ``virtual``/``labels`` in place (module docstring); False if none is inferred as k."""
     rounds = [(n_wanted, jitter / 2**i) for i in range(1, _REPAIR_ROUNDS)] + [(None, 0.0)]
     for n, j in rounds:

@@ -10,8 +10,7 @@ import numpy as np
 from learning.classes import motion_of
 from learning.errors import InvalidInputError
 from learning.fuzzy_ratios import RATIO_NAMES, as_features, wrench_ratios
-from learning.fuzzy_rules import (INPUT_UNIVERSE, OUTPUT_NAMES, OUTPUT_TERMS, OUTPUT_UNIVERSE, FuzzyRuleBase,
-                                  rule_label)
+from learning.fuzzy_rules import INPUT_UNIVERSE, OUTPUT_NAMES, OUTPUT_TERMS, OUTPUT_UNIVERSE, FuzzyRuleBase, rule_label
 
 _TERM_NAMES = {-1: "−", 0: "0", 1: "+"}
 
@@ -68,21 +67,26 @@ def plot_membership_functions(rule_base: FuzzyRuleBase, path, *, label: int = 7,
             ax.text(sign, 1.02, _TERM_NAMES[sign], ha="center", fontsize=9)
         consequent = weight * terms[name][OUTPUT_TERMS[name].index(motion[j])]
         ax.fill_between(OUTPUT_UNIVERSE, consequent, color="C0", alpha=0.35, label=f"w·μ (rule {k})")
-        ax.plot(OUTPUT_UNIVERSE, rule_base.aggregate(firing, name)[0], color="k", lw=1.5,
-                label="max aggregate")
+        ax.plot(OUTPUT_UNIVERSE, rule_base.aggregate(firing, name)[0], color="k", lw=1.5, label="max aggregate")
         ax.axvline(result.outputs[0, j], color="C3", lw=1.5, label=f"centroid {result.outputs[0, j]:+.2f}")
         ax.set_title(f"output {name}", fontsize=9)
         ax.set_xlim(OUTPUT_UNIVERSE[0], OUTPUT_UNIVERSE[-1])
         ax.set_ylim(0, 1.1)
         ax.legend(loc="upper left", fontsize=7)
     axes[1][0].set_ylabel("membership")
-    for ax in axes[1][len(OUTPUT_NAMES):]:
+    for ax in axes[1][len(OUTPUT_NAMES) :]:
         ax.axis("off")
-    axes[1][3].text(0.0, 0.8, f"rule {k}: {motion.describe()}\n"
-                    f"firing strength w = {weight:.3f} (product of the grades)\n"
-                    f"inferred class {int(result.classes[0])}: {motion_of(int(result.classes[0])).describe()}\n"
-                    "Larsen: AND = product, implication = product,\naggregation = max, centroid",
-                    transform=axes[1][3].transAxes, va="top", fontsize=9)
+    axes[1][3].text(
+        0.0,
+        0.8,
+        f"rule {k}: {motion.describe()}\n"
+        f"firing strength w = {weight:.3f} (product of the grades)\n"
+        f"inferred class {int(result.classes[0])}: {motion_of(int(result.classes[0])).describe()}\n"
+        "Larsen: AND = product, implication = product,\naggregation = max, centroid",
+        transform=axes[1][3].transAxes,
+        va="top",
+        fontsize=9,
+    )
     fig.suptitle(f"Fuzzy rule {k} (Fig. 14 analogue)")
     out = Path(path)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")

@@ -41,8 +41,9 @@ def as_features(X, *, field: str = "X") -> np.ndarray:
     if arr.ndim == 1 and arr.shape[0] == N_FEATURES:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != N_FEATURES:
-        raise InvalidInputError(field, f"shape {arr.shape} is not a feature matrix",
-                                allowed="(n, 5) columns Fx_N, Fy_N, Fz_N, Mx_Nm, Mz_Nm")
+        raise InvalidInputError(
+            field, f"shape {arr.shape} is not a feature matrix", allowed="(n, 5) columns Fx_N, Fy_N, Fz_N, Mx_Nm, Mz_Nm"
+        )
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(field, "contains NaN or infinite values", allowed="finite numbers")
     return arr

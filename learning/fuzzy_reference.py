@@ -19,8 +19,14 @@ from skfuzzy import control as ctrl
 
 from learning.classes import CLASSES, motion_of
 from learning.fuzzy_ratios import RATIO_NAMES
-from learning.fuzzy_rules import (INPUT_UNIVERSE, OUTPUT_NAMES, OUTPUT_TERMS, OUTPUT_UNIVERSE,
-                                  FuzzyRuleBase, signs_to_classes)
+from learning.fuzzy_rules import (
+    INPUT_UNIVERSE,
+    OUTPUT_NAMES,
+    OUTPUT_TERMS,
+    OUTPUT_UNIVERSE,
+    FuzzyRuleBase,
+    signs_to_classes,
+)
 
 _TERM_LABELS = {-1: "minus", 0: "zero", 1: "plus"}
 #: Antecedent variable names usable as skfuzzy labels (the ratio names contain '/' and '·').
@@ -51,8 +57,7 @@ def control_system(rule_base: FuzzyRuleBase) -> ctrl.ControlSystem:
     inputs = [ctrl.Antecedent(INPUT_UNIVERSE, label) for label in INPUT_LABELS]
     for k in CLASSES:
         for i, antecedent in enumerate(inputs):
-            antecedent[f"c{k}"] = fuzz.gaussmf(INPUT_UNIVERSE, rule_base.centers[k - 1, i],
-                                               rule_base.spreads[k - 1, i])
+            antecedent[f"c{k}"] = fuzz.gaussmf(INPUT_UNIVERSE, rule_base.centers[k - 1, i], rule_base.spreads[k - 1, i])
     terms = rule_base.output_mfs()
     outputs = {}
     for name in OUTPUT_NAMES:

@@ -34,8 +34,14 @@ import skfuzzy as fuzz
 
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, class_of, validate_labels
 from learning.errors import InvalidInputError
-from learning.fuzzy_ratios import (RATIO_NAMES, as_features, characteristic_length, contact_mask,
-                                   wrench_norm, wrench_ratios)
+from learning.fuzzy_ratios import (
+    RATIO_NAMES,
+    as_features,
+    characteristic_length,
+    contact_mask,
+    wrench_norm,
+    wrench_ratios,
+)
 
 #: Names of the crisp outputs, in :attr:`FuzzyOutput.outputs` column order.
 OUTPUT_NAMES: tuple[str, ...] = ("x", "z", "roll")
@@ -88,8 +94,10 @@ def centroid_weights(universe: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def output_term_mfs(universe: np.ndarray = OUTPUT_UNIVERSE) -> dict[str, np.ndarray]:
     """Consequent MFs per output: (n_terms, n_universe) triangles, rows in :data:`OUTPUT_TERMS` order."""
-    return {name: np.stack([fuzz.trimf(universe, [s - 1.0, float(s), s + 1.0]) for s in signs])
-            for name, signs in OUTPUT_TERMS.items()}
+    return {
+        name: np.stack([fuzz.trimf(universe, [s - 1.0, float(s), s + 1.0]) for s in signs])
+        for name, signs in OUTPUT_TERMS.items()
+    }
 
 
 def rule_label(label) -> int:
@@ -110,9 +118,9 @@ def signs_to_classes(outputs: np.ndarray) -> np.ndarray:
 class FuzzyOutput(NamedTuple):
     """Result of :meth:`FuzzyRuleBase.infer` for n samples."""
 
-    outputs: np.ndarray   #: (n, 3) crisp x, z, roll (dimensionless, in [−1, 1])
-    classes: np.ndarray   #: (n,) int64 classes 1..18
-    firing: np.ndarray    #: (n, 18) rule firing strengths divided by the strongest (max is 1)
+    outputs: np.ndarray  #: (n, 3) crisp x, z, roll (dimensionless, in [−1, 1])
+    classes: np.ndarray  #: (n,) int64 classes 1..18
+    firing: np.ndarray  #: (n, 18) rule firing strengths divided by the strongest (max is 1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,8 +144,9 @@ class FuzzyRuleBase:
         for name in ("centers", "spreads"):
             arr = np.array(getattr(self, name), dtype=np.float64)
             if arr.shape != shape or not np.all(np.isfinite(arr)):
-                raise InvalidInputError(name, f"shape {arr.shape} or values are invalid",
-                                        allowed=f"finite array of shape {shape}")
+                raise InvalidInputError(
+                    name, f"shape {arr.shape} or values are invalid", allowed=f"finite array of shape {shape}"
+                )
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         if not np.all(self.spreads > 0):
@@ -162,8 +171,15 @@ class FuzzyRuleBase:
         object.__setattr__(self, "_supports", supports)
 
     @classmethod
-    def from_measurements(cls, X, y, *, length_m: float | None = None, spread_floor: float = SPREAD_FLOOR,
-                          contact_fraction: float = CONTACT_FRACTION) -> "FuzzyRuleBase":
+    def from_measurements(
+        cls,
+        X,
+        y,
+        *,
+        length_m: float | None = None,
+        spread_floor: float = SPREAD_FLOOR,
+        contact_fraction: float = CONTACT_FRACTION,
+    ) -> FuzzyRuleBase:
         """Design the membership functions from measured features ``X`` (n, 5) with labels ``y`` (n,).
 
         Every class 1..18 needs at least :data:`MIN_SAMPLES_PER_CLASS` samples. ``length_m`` defaults
@@ -174,8 +190,9 @@ class FuzzyRuleBase:
         X = as_features(X)
         y = validate_labels(y)
         if y.shape[0] != X.shape[0]:
-            raise InvalidInputError("y", f"has {y.shape[0]} labels for {X.shape[0]} samples",
-                                    allowed="one label per row of X")
+            raise InvalidInputError(
+                "y", f"has {y.shape[0]} labels for {X.shape[0]} samples", allowed="one label per row of X"
+            )
         if not (np.isfinite(spread_floor) and spread_floor > 0):
             raise InvalidInputError("spread_floor", f"{spread_floor!r} is not positive", allowed="> 0")
         if not (np.isfinite(contact_fraction) and 0 <= contact_fraction < 1):
@@ -189,8 +206,11 @@ class FuzzyRuleBase:
         for k in CLASSES:
             members = np.flatnonzero(y == k)
             if members.size < MIN_SAMPLES_PER_CLASS:
-                raise InvalidInputError("y", f"class {k} has {members.size} samples",
-                                        allowed=f">= {MIN_SAMPLES_PER_CLASS} samples of every class 1..18")
+                raise InvalidInputError(
+                    "y",
+                    f"class {k} has {members.size} samples",
+                    allowed=f">= {MIN_SAMPLES_PER_CLASS} samples of every class 1..18",
+                )
             contact = members[contact_mask(norms[members], fraction=contact_fraction)]
             used = contact if contact.size >= MIN_SAMPLES_PER_CLASS else members
             r = ratios[used]
@@ -210,16 +230,17 @@ class FuzzyRuleBase:
         """Larsen product-max inference on ratio rows (n, 5) (see :data:`RATIO_NAMES`)."""
         r = np.asarray(ratios, dtype=np.float64)
         if r.ndim != 2 or r.shape[1] != len(RATIO_NAMES) or not np.all(np.isfinite(r)):
-            raise InvalidInputError("ratios", f"shape {r.shape} or values are invalid",
-                                    allowed="finite (n, 5) ratio rows")
+            raise InvalidInputError(
+                "ratios", f"shape {r.shape} or values are invalid", allowed="finite (n, 5) ratio rows"
+            )
         firing = self.firing_strengths(r)
         outputs = np.empty((r.shape[0], len(OUTPUT_NAMES)))
         weights = np.stack(self._centroid, axis=1)
         for start in range(0, r.shape[0], _CHUNK):
-            block = firing[start:start + _CHUNK]
+            block = firing[start : start + _CHUNK]
             for j, name in enumerate(OUTPUT_NAMES):
                 moment, area = (self.aggregate(block, name) @ weights).T
-                outputs[start:start + _CHUNK, j] = moment / area
+                outputs[start : start + _CHUNK, j] = moment / area
         return FuzzyOutput(outputs=outputs, classes=signs_to_classes(outputs), firing=firing)
 
     def log_firing_strengths(self, ratios: np.ndarray) -> np.ndarray:
@@ -243,17 +264,20 @@ class FuzzyRuleBase:
         result = np.zeros((firing.shape[0], OUTPUT_UNIVERSE.size))
         # Each triangle is zero outside its support, where it cannot raise the max.
         for t, (support, mf) in enumerate(self._supports[output]):
-            np.maximum(result[:, support], activation[:, t:t + 1] * mf, out=result[:, support])
+            np.maximum(result[:, support], activation[:, t : t + 1] * mf, out=result[:, support])
         return result
 
     # ---- membership functions as skfuzzy arrays --------------------------------------------------
     def input_mfs(self, label: int) -> np.ndarray:
         """Antecedent MFs of rule ``label`` sampled on :data:`INPUT_UNIVERSE`: (5, n_universe)."""
         k = rule_label(label)
-        return np.stack([fuzz.gaussmf(INPUT_UNIVERSE, self.centers[k - 1, i], self.spreads[k - 1, i])
-                         for i in range(len(RATIO_NAMES))])
+        return np.stack(
+            [
+                fuzz.gaussmf(INPUT_UNIVERSE, self.centers[k - 1, i], self.spreads[k - 1, i])
+                for i in range(len(RATIO_NAMES))
+            ]
+        )
 
     def output_mfs(self) -> dict[str, np.ndarray]:
         """Consequent term MFs per output sampled on :data:`OUTPUT_UNIVERSE` (copies)."""
         return {name: mfs.copy() for name, mfs in self._terms.items()}
-

@@ -25,7 +25,8 @@ from a short calibration recording of the target and absorbs all of these.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -44,8 +45,9 @@ CALIBRATION_QUANTILES = (0.5, 0.75, 0.9)
 
 def _positive(line: Mapping[str, Any], role: str, key: str) -> float:
     if not isinstance(line, Mapping):
-        raise InvalidInputError(role, f"must be a line-type mapping, got {type(line).__name__}",
-                                allowed="LineType.to_dict()")
+        raise InvalidInputError(
+            role, f"must be a line-type mapping, got {type(line).__name__}", allowed="LineType.to_dict()"
+        )
     if key not in line:
         raise InvalidInputError(f"{role}.{key}", "is missing", allowed="LineType.to_dict() keys")
     value = line[key]
@@ -60,8 +62,12 @@ def force_scale(source: Mapping[str, Any], target: Mapping[str, Any], *, offset_
     ``source`` and ``target`` are line-type mappings (``LineType.to_dict()``); only
     ``bending_stiffness_Nm2`` and ``clearance_mm`` enter.
     """
-    if isinstance(offset_mm, bool) or not isinstance(offset_mm, (int, float)) \
-            or not math.isfinite(offset_mm) or offset_mm <= 0:
+    if (
+        isinstance(offset_mm, bool)
+        or not isinstance(offset_mm, (int, float))
+        or not math.isfinite(offset_mm)
+        or offset_mm <= 0
+    ):
         raise InvalidInputError("offset_mm", f"{offset_mm!r} is not a positive push", allowed="> 0 mm")
     ei_s = _positive(source, "source", "bending_stiffness_Nm2")
     ei_t = _positive(target, "target", "bending_stiffness_Nm2")
@@ -71,8 +77,9 @@ def force_scale(source: Mapping[str, Any], target: Mapping[str, Any], *, offset_
     return (ei_t / ei_s) * (deflection_t / deflection_s)
 
 
-def calibrate_scale(source_X, calibration_X, *, source_y=None, calibration_y=None,
-                    length_m: float | None = None) -> float:
+def calibrate_scale(
+    source_X, calibration_X, *, source_y=None, calibration_y=None, length_m: float | None = None
+) -> float:
     """Measured force scale target/source from one short calibration recording of the target line.
 
     Magnitudes are the length-weighted wrench norms W = |(F, M/L)| (L fitted from ``source_X`` unless
@@ -93,23 +100,35 @@ def calibrate_scale(source_X, calibration_X, *, source_y=None, calibration_y=Non
     keep_src = contact_mask(w_src, fraction=CONTACT_FRACTION)
     keep_cal = contact_mask(w_cal, fraction=CONTACT_FRACTION)
     if keep_src.sum() < MIN_SAMPLES_PER_CLASS:
-        raise InvalidInputError("source_X", "has too few samples with a nonzero wrench",
-                                allowed=f">= {MIN_SAMPLES_PER_CLASS} loaded samples")
+        raise InvalidInputError(
+            "source_X",
+            "has too few samples with a nonzero wrench",
+            allowed=f">= {MIN_SAMPLES_PER_CLASS} loaded samples",
+        )
     if keep_cal.sum() < MIN_SAMPLES_PER_CLASS:
-        raise InvalidInputError("calibration_X", "has too few samples with a nonzero wrench",
-                                allowed=f">= {MIN_SAMPLES_PER_CLASS} loaded samples")
+        raise InvalidInputError(
+            "calibration_X",
+            "has too few samples with a nonzero wrench",
+            allowed=f">= {MIN_SAMPLES_PER_CLASS} loaded samples",
+        )
     if source_y is not None:
         y_src = validate_labels(source_y, field="source_y")
         if y_src.shape[0] != src.shape[0]:
-            raise InvalidInputError("source_y", f"has {y_src.shape[0]} labels for {src.shape[0]} samples",
-                                    allowed="one label per row of source_X")
+            raise InvalidInputError(
+                "source_y",
+                f"has {y_src.shape[0]} labels for {src.shape[0]} samples",
+                allowed="one label per row of source_X",
+            )
         if calibration_y is None:
             y_cal = FuzzyRuleBase.from_measurements(src, y_src, length_m=length).infer(cal).classes
         else:
             y_cal = validate_labels(calibration_y, field="calibration_y")
             if y_cal.shape[0] != cal.shape[0]:
-                raise InvalidInputError("calibration_y", f"has {y_cal.shape[0]} labels for {cal.shape[0]} "
-                                        "samples", allowed="one label per row of calibration_X")
+                raise InvalidInputError(
+                    "calibration_y",
+                    f"has {y_cal.shape[0]} labels for {cal.shape[0]} samples",
+                    allowed="one label per row of calibration_X",
+                )
         ratios, weights = [], []
         for k in CLASSES:
             a, b = w_src[y_src == k], w_cal[y_cal == k]

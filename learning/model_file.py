@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -94,7 +94,7 @@ def save_model(
     manifest = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "code_version": code_version(),
         "estimator": "LVQClassifier",
         "parameters": _parameters_for_file(model),

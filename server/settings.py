@@ -68,5 +68,5 @@ def normalize_database_url(url: str) -> str:
     """Route plain ``postgresql://`` URLs to the psycopg 3 driver (SQLAlchemy defaults to psycopg2)."""
     for prefix in ("postgresql://", "postgres://"):
         if url.startswith(prefix):
-            return "postgresql+psycopg://" + url[len(prefix):]
+            return "postgresql+psycopg://" + url[len(prefix) :]
     return url

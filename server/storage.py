@@ -76,8 +76,14 @@ class ArtifactStore:
         return path
 
     def _register(self, session: Session, kind: str, artifact_id: str, relpath: str, final: Path) -> Artifact:
-        artifact = Artifact(id=artifact_id, kind=kind, relpath=relpath, media_type=MEDIA_TYPES[final.suffix],
-                            size_bytes=final.stat().st_size, sha256=sha256_file(final))
+        artifact = Artifact(
+            id=artifact_id,
+            kind=kind,
+            relpath=relpath,
+            media_type=MEDIA_TYPES[final.suffix],
+            size_bytes=final.stat().st_size,
+            sha256=sha256_file(final),
+        )
         session.add(artifact)
         session.flush()
         return artifact

@@ -23,7 +23,22 @@ from sim.line_type import LineType
 from sim.pacing import RealtimePacer
 
 __all__ = [
-    "EVENTS", "PAPER_CONDITIONS", "CellConfig", "Command", "Episode", "FTSensorConfig", "ImpedanceGains",
-    "InitialCondition", "InvalidParameterError", "LineType", "Observation", "RealtimePacer", "SimError",
-    "build_cell", "builtin_lines", "get_condition", "get_line", "young_modulus_pa",
+    "EVENTS",
+    "PAPER_CONDITIONS",
+    "CellConfig",
+    "Command",
+    "Episode",
+    "FTSensorConfig",
+    "ImpedanceGains",
+    "InitialCondition",
+    "InvalidParameterError",
+    "LineType",
+    "Observation",
+    "RealtimePacer",
+    "SimError",
+    "build_cell",
+    "builtin_lines",
+    "get_condition",
+    "get_line",
+    "young_modulus_pa",
 ]

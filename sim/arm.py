@@ -72,9 +72,14 @@ def _capsule_inertia(mass: float, length: float, radius: float) -> str:
     return f"{axial:.6g} {transverse:.6g} {transverse:.6g}"
 
 
-def arm_mjcf(prefix: str, base_pos: tuple[float, float, float], base_yaw_rad: float,
-             gripper_children: str, geometry: ArmGeometry = ArmGeometry(),
-             rgba: str = "0.85 0.55 0.15 1") -> str:
+def arm_mjcf(
+    prefix: str,
+    base_pos: tuple[float, float, float],
+    base_yaw_rad: float,
+    gripper_children: str,
+    geometry: ArmGeometry = ArmGeometry(),
+    rgba: str = "0.85 0.55 0.15 1",
+) -> str:
     """The MJCF ``<body>`` tree of one arm (needs ``<compiler angle="radian"/>``), ``gripper_children`` in the gripper.
 
     ``base_pos`` is the base position in the world (m), ``base_yaw_rad`` turns the arm's forward +x about
@@ -84,11 +89,19 @@ def arm_mjcf(prefix: str, base_pos: tuple[float, float, float], base_yaw_rad: fl
     half = base_yaw_rad / 2.0
     quat = f"{math.cos(half):.9g} 0 0 {math.sin(half):.9g}"
     r = g.link_radius_m
-    parts = [f'<body name="{prefix}base" pos="{base_pos[0]:.9g} {base_pos[1]:.9g} {base_pos[2]:.9g}" quat="{quat}">',
-             f'<geom type="cylinder" size="0.12 0.04" pos="0 0 0.04" rgba="0.3 0.3 0.3 1" '
-             f'contype="0" conaffinity="0" group="1" mass="0"/>']
-    offsets = [(0.0, 0.0, 0.08), (0.0, 0.0, g.lengths_m[0]), (g.lengths_m[1], 0.0, 0.0),
-               (g.lengths_m[2], 0.0, 0.0), (g.lengths_m[3], 0.0, 0.0), (g.lengths_m[4], 0.0, 0.0)]
+    parts = [
+        f'<body name="{prefix}base" pos="{base_pos[0]:.9g} {base_pos[1]:.9g} {base_pos[2]:.9g}" quat="{quat}">',
+        '<geom type="cylinder" size="0.12 0.04" pos="0 0 0.04" rgba="0.3 0.3 0.3 1" '
+        'contype="0" conaffinity="0" group="1" mass="0"/>',
+    ]
+    offsets = [
+        (0.0, 0.0, 0.08),
+        (0.0, 0.0, g.lengths_m[0]),
+        (g.lengths_m[1], 0.0, 0.0),
+        (g.lengths_m[2], 0.0, 0.0),
+        (g.lengths_m[3], 0.0, 0.0),
+        (g.lengths_m[4], 0.0, 0.0),
+    ]
     for i, name in enumerate(JOINT_NAMES):
         length = g.lengths_m[i]
         tip = f"0 0 {length:.9g}" if i == 0 else f"{length:.9g} 0 0"
@@ -99,19 +112,26 @@ def arm_mjcf(prefix: str, base_pos: tuple[float, float, float], base_yaw_rad: fl
         ox, oy, oz = offsets[i]
         parts.append(f'<body name="{prefix}link{i + 1}" pos="{ox:.9g} {oy:.9g} {oz:.9g}" gravcomp="1">')
         parts.append(f'<inertial pos="{com}" mass="{g.masses_kg[i]:.9g}" diaginertia="{inertia}"/>')
-        parts.append(f'<joint name="{prefix}{name}" type="hinge" axis="{JOINT_AXES[i]}" '
-                     f'damping="{g.joint_damping_Nms[i]:.9g}" armature="{g.armature_kgm2[i]:.9g}" '
-                     f'frictionloss="{g.friction_loss_Nm[i]:.9g}" actuatorgravcomp="true" '
-                     f'range="-3.05 3.05" limited="true"/>')
-        parts.append(f'<geom type="capsule" fromto="0 0 0 {tip}" size="{r * (1.0 - 0.12 * i):.6g}" '
-                     f'rgba="{rgba}" contype="0" conaffinity="0" group="1" mass="0"/>')
+        parts.append(
+            f'<joint name="{prefix}{name}" type="hinge" axis="{JOINT_AXES[i]}" '
+            f'damping="{g.joint_damping_Nms[i]:.9g}" armature="{g.armature_kgm2[i]:.9g}" '
+            f'frictionloss="{g.friction_loss_Nm[i]:.9g}" actuatorgravcomp="true" '
+            f'range="-3.05 3.05" limited="true"/>'
+        )
+        parts.append(
+            f'<geom type="capsule" fromto="0 0 0 {tip}" size="{r * (1.0 - 0.12 * i):.6g}" '
+            f'rgba="{rgba}" contype="0" conaffinity="0" group="1" mass="0"/>'
+        )
     flange = g.lengths_m[5]
     # Gripper frame: -y along the tool x axis (approach), z shared with the flange frame.
-    parts.append(f'<body name="{prefix}gripper" pos="{flange:.9g} 0 0" quat="0.707106781 0 0 0.707106781" '
-                 f'gravcomp="1">')
+    parts.append(
+        f'<body name="{prefix}gripper" pos="{flange:.9g} 0 0" quat="0.707106781 0 0 0.707106781" gravcomp="1">'
+    )
     parts.append(f'<inertial pos="0 -0.03 0" mass="{g.gripper_mass_kg:.9g}" diaginertia="0.004 0.003 0.004"/>')
-    parts.append(f'<geom type="box" size="0.04 0.03 0.03" pos="0 -0.01 0" rgba="0.25 0.25 0.3 1" '
-                 f'contype="0" conaffinity="0" group="1" mass="0"/>')
+    parts.append(
+        '<geom type="box" size="0.04 0.03 0.03" pos="0 -0.01 0" rgba="0.25 0.25 0.3 1" '
+        'contype="0" conaffinity="0" group="1" mass="0"/>'
+    )
     parts.append(f'<site name="{prefix}ft" pos="0 0 0" size="0.01"/>')
     parts.append(gripper_children)
     parts.append("</body>")
@@ -137,9 +157,18 @@ def arm_qpos_addresses(model: mujoco.MjModel, prefix: str) -> np.ndarray:
     return np.array([model.jnt_qposadr[model.joint(f"{prefix}{n}").id] for n in JOINT_NAMES])
 
 
-def solve_ik(model: mujoco.MjModel, data: mujoco.MjData, site: str, prefix: str,
-             target_pos: np.ndarray, target_quat: np.ndarray, guess: np.ndarray,
-             *, tolerance_m: float = 1e-7, iterations: int = 200) -> np.ndarray:
+def solve_ik(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    site: str,
+    prefix: str,
+    target_pos: np.ndarray,
+    target_quat: np.ndarray,
+    guess: np.ndarray,
+    *,
+    tolerance_m: float = 1e-7,
+    iterations: int = 200,
+) -> np.ndarray:
     """Joint angles (rad, (6,)) that put ``site`` at ``target_pos`` (m) with ``target_quat`` (world).
 
     Damped least squares on the site's 6-D pose error. Writes the solution into ``data.qpos``. Raises
@@ -167,5 +196,7 @@ def solve_ik(model: mujoco.MjModel, data: mujoco.MjData, site: str, prefix: str,
         jac = np.vstack([jacp[:, dadr], jacr[:, dadr]])
         step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), err)
         data.qpos[qadr] += step
-    raise SimError(f"inverse kinematics of {site} did not converge (pose error {np.linalg.norm(err):.2e}); "
-                   "the cell layout is outside the arm's reach")
+    raise SimError(
+        f"inverse kinematics of {site} did not converge (pose error {np.linalg.norm(err):.2e}); "
+        "the cell layout is outside the arm's reach"
+    )

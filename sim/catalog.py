@@ -36,5 +36,6 @@ def get_line(spec: str | Path) -> LineType:
     path = Path(spec)
     if path.suffix.lower() == ".json" and path.exists():
         return LineType.from_file(path)
-    raise InvalidParameterError("line", f"{str(spec)!r} is neither a built-in line nor a JSON file",
-                                allowed=", ".join(catalog))
+    raise InvalidParameterError(
+        "line", f"{str(spec)!r} is neither a built-in line nor a JSON file", allowed=", ".join(catalog)
+    )

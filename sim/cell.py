@@ -107,10 +107,22 @@ class CellConfig:
     insert_tolerance_m: float = 0.001
 
     def __post_init__(self) -> None:
-        for name in ("timestep_s", "line_outside_length_m", "insertion_speed_m_s", "encoder_resolution_rad",
-                     "settle_s", "max_offset_rate_m_s", "max_roll_rate_rad_s", "force_limit_N",
-                     "force_smoothing_s", "stall_time_s", "stall_progress_m", "escape_margin_m",
-                     "diverge_speed_m_s", "insert_tolerance_m"):
+        for name in (
+            "timestep_s",
+            "line_outside_length_m",
+            "insertion_speed_m_s",
+            "encoder_resolution_rad",
+            "settle_s",
+            "max_offset_rate_m_s",
+            "max_roll_rate_rad_s",
+            "force_limit_N",
+            "force_smoothing_s",
+            "stall_time_s",
+            "stall_progress_m",
+            "escape_margin_m",
+            "diverge_speed_m_s",
+            "insert_tolerance_m",
+        ):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not value > 0:  # NaN fails too; inf is allowed
                 raise InvalidParameterError(name, f"{value!r} must be a positive number", allowed="(0, inf]")
@@ -119,11 +131,13 @@ class CellConfig:
             if not isinstance(value, (int, float)) or not 0 <= value < math.inf:
                 raise InvalidParameterError(name, f"{value!r} must be a finite number >= 0", allowed="[0, inf)")
         if self.timestep_s > 0.002:
-            raise InvalidParameterError("timestep_s", f"{self.timestep_s} s is too coarse for the servo valves",
-                                        allowed="(0, 0.002]")
+            raise InvalidParameterError(
+                "timestep_s", f"{self.timestep_s} s is too coarse for the servo valves", allowed="(0, 0.002]"
+            )
         if not isinstance(self.max_line_vertices, int) or self.max_line_vertices < 4:
-            raise InvalidParameterError("max_line_vertices", f"{self.max_line_vertices!r} is too few",
-                                        allowed="integers >= 4")
+            raise InvalidParameterError(
+                "max_line_vertices", f"{self.max_line_vertices!r} is too few", allowed="integers >= 4"
+            )
 
 
 @dataclass
@@ -134,20 +148,20 @@ class Cell:
     line: LineType
     condition: InitialCondition
     disc: LineDiscretisation
-    qpos_init: np.ndarray          # (nq,) joint angles after IK
-    left_qadr: np.ndarray          # (6,) qpos addresses of the line arm
-    left_dadr: np.ndarray          # (6,) dof addresses of the line arm
+    qpos_init: np.ndarray  # (nq,) joint angles after IK
+    left_qadr: np.ndarray  # (6,) qpos addresses of the line arm
+    left_dadr: np.ndarray  # (6,) dof addresses of the line arm
     right_qadr: np.ndarray
     right_dadr: np.ndarray
-    left_act: np.ndarray           # (6,) actuator ids
+    left_act: np.ndarray  # (6,) actuator ids
     right_act: np.ndarray
-    left_site: int                 # clamp / F/T site id
-    right_site: int                # sleeve entrance site id
+    left_site: int  # clamp / F/T site id
+    right_site: int  # sleeve entrance site id
     sleeve_body: int
     flex_id: int
-    vert_adr: int                  # first vertex index of the line in flexvert_xpos
-    clamp_to_tip_m: float          # distance from the clamp point to the physical line end along the rod
-    left_target_pos: np.ndarray    # (3,) initial clamp position, world
+    vert_adr: int  # first vertex index of the line in flexvert_xpos
+    clamp_to_tip_m: float  # distance from the clamp point to the physical line end along the rod
+    left_target_pos: np.ndarray  # (3,) initial clamp position, world
     right_target_quat: np.ndarray  # (4,) initial sleeve orientation, world
 
 
@@ -166,8 +180,10 @@ def cell_mjcf(line: LineType, disc: LineDiscretisation, config: CellConfig, clam
     clamp_y_m = float(clamp_pos[1])
     geometry = ArmGeometry()
     sleeve_y = -(SLEEVE_HOLDER_GAP_M + line.sleeve_length_m)
-    sleeve_body = (f'<body name="right/sleeve" pos="0 {sleeve_y:.9g} 0" quat="0 0 0 1" gravcomp="1">'
-                   f'{sleeve_geoms_mjcf(line)}</body>')
+    sleeve_body = (
+        f'<body name="right/sleeve" pos="0 {sleeve_y:.9g} 0" quat="0 0 0 1" gravcomp="1">'
+        f"{sleeve_geoms_mjcf(line)}</body>"
+    )
     left_base = (0.0, clamp_y_m + ARM_REACH_M, BASE_HEIGHT_M)
     right_base = (0.0, sleeve_y - ARM_REACH_M, BASE_HEIGHT_M)
     left = arm_mjcf("left/", left_base, -math.pi / 2, "", geometry, rgba="0.85 0.55 0.15 1")
@@ -213,13 +229,23 @@ def build_cell(line: LineType, condition: InitialCondition, config: CellConfig |
     solve_ik(model, data, "left/ft", "left/", left_target, np.array([1.0, 0.0, 0.0, 0.0]), IK_GUESS)
     flex_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, "line")
     return Cell(
-        model=model, line=line, condition=condition, disc=disc, qpos_init=data.qpos.copy(),
-        left_qadr=arm_qpos_addresses(model, "left/"), left_dadr=arm_dof_addresses(model, "left/"),
-        right_qadr=arm_qpos_addresses(model, "right/"), right_dadr=arm_dof_addresses(model, "right/"),
+        model=model,
+        line=line,
+        condition=condition,
+        disc=disc,
+        qpos_init=data.qpos.copy(),
+        left_qadr=arm_qpos_addresses(model, "left/"),
+        left_dadr=arm_dof_addresses(model, "left/"),
+        right_qadr=arm_qpos_addresses(model, "right/"),
+        right_dadr=arm_dof_addresses(model, "right/"),
         left_act=np.array([model.actuator(f"left/j{i}_valve").id for i in range(1, 7)]),
         right_act=np.array([model.actuator(f"right/j{i}_valve").id for i in range(1, 7)]),
-        left_site=model.site("left/ft").id, right_site=model.site("right/tcp").id,
+        left_site=model.site("left/ft").id,
+        right_site=model.site("right/tcp").id,
         sleeve_body=model.body("right/sleeve").id,
-        flex_id=flex_id, vert_adr=int(model.flex_vertadr[flex_id]), clamp_to_tip_m=clamp_to_tip,
-        left_target_pos=left_target, right_target_quat=right_quat,
+        flex_id=flex_id,
+        vert_adr=int(model.flex_vertadr[flex_id]),
+        clamp_to_tip_m=clamp_to_tip,
+        left_target_pos=left_target,
+        right_target_quat=right_quat,
     )

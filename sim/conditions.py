@@ -9,9 +9,10 @@ combined one; any other condition can be given as JSON ``{"x_offset_mm", "z_offs
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from sim.errors import InvalidParameterError
 from sim.json_text import parse_json
@@ -38,8 +39,9 @@ class InitialCondition:
         for field, limit in CONDITION_LIMITS.items():
             value = getattr(self, field)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InvalidParameterError(field, f"must be a number, got {type(value).__name__}",
-                                            allowed=f"[-{limit:g}, {limit:g}]")
+                raise InvalidParameterError(
+                    field, f"must be a number, got {type(value).__name__}", allowed=f"[-{limit:g}, {limit:g}]"
+                )
             if not math.isfinite(value) or abs(value) > limit:
                 raise InvalidParameterError(field, f"{value} is out of range", allowed=f"[-{limit:g}, {limit:g}]")
             object.__setattr__(self, field, float(value))
@@ -48,7 +50,7 @@ class InitialCondition:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "InitialCondition":
+    def from_dict(cls, data: Mapping[str, Any]) -> InitialCondition:
         if not isinstance(data, Mapping):
             raise InvalidParameterError("condition", f"must be a JSON object, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
@@ -58,7 +60,7 @@ class InitialCondition:
         return cls(**{k: data[k] for k in names if k in data})
 
     @classmethod
-    def from_json(cls, text: str) -> "InitialCondition":
+    def from_json(cls, text: str) -> InitialCondition:
         return cls.from_dict(parse_json(text))
 
 
@@ -79,8 +81,9 @@ def get_condition(spec: int | str | Path) -> InitialCondition:
         return PAPER_CONDITIONS[number]
     path = Path(spec)
     if not path.exists():
-        raise InvalidParameterError("condition", f"{str(spec)!r} is neither 1, 2, 3 nor a JSON file",
-                                    allowed="1, 2, 3 or a .json file")
+        raise InvalidParameterError(
+            "condition", f"{str(spec)!r} is neither 1, 2, 3 nor a JSON file", allowed="1, 2, 3 or a .json file"
+        )
     try:
         return InitialCondition.from_json(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:

@@ -59,13 +59,14 @@ State machine (timeline entries record every transition and every change of clas
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping, Protocol, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
-from sim.errors import InvalidParameterError
 from sim.episode import Command, Observation
+from sim.errors import InvalidParameterError
 from sim.protocol import CASE_SIGNS, N_CASES
 
 #: Wrench columns of the 5 features (Fx, Fy, Fz, Mx, Mz) — My is left out (paper Section 3.3).
@@ -90,16 +91,19 @@ class CorrectionTable:
     def __post_init__(self) -> None:
         rows = tuple(tuple(float(v) for v in row) for row in self.rows)
         if len(rows) != N_CASES or any(len(r) != 3 for r in rows):
-            raise InvalidParameterError("rows", f"need {N_CASES} rows of (dx_mm, dz_mm, droll_deg)",
-                                        allowed="18 × 3 finite numbers")
+            raise InvalidParameterError(
+                "rows", f"need {N_CASES} rows of (dx_mm, dz_mm, droll_deg)", allowed="18 × 3 finite numbers"
+            )
         if not all(math.isfinite(v) and abs(v) <= 5.0 for r in rows for v in r):
-            raise InvalidParameterError("rows", "an increment is not finite or exceeds 5 mm / 5° per event",
-                                        allowed="finite, |value| <= 5")
+            raise InvalidParameterError(
+                "rows", "an increment is not finite or exceeds 5 mm / 5° per event", allowed="finite, |value| <= 5"
+            )
         object.__setattr__(self, "rows", rows)
 
     @classmethod
-    def restoring(cls, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3,
-                  step_roll_deg: float = 0.1) -> "CorrectionTable":
+    def restoring(
+        cls, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3, step_roll_deg: float = 0.1
+    ) -> CorrectionTable:
         """The default table: move opposite to the recognised state (module docstring).
 
         Default steps: x 0.5 mm (a 4 mm lateral offset has to be taken out while the tip crosses the mouth's
@@ -110,8 +114,9 @@ class CorrectionTable:
         return cls(rows=tuple(tuple(row) for row in (-CASE_SIGNS * steps).tolist()))
 
     @classmethod
-    def from_confusion(cls, confusion: np.ndarray, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3,
-                       step_roll_deg: float = 0.1) -> "CorrectionTable":
+    def from_confusion(
+        cls, confusion: np.ndarray, *, step_x_mm: float = 0.5, step_z_mm: float = 0.3, step_roll_deg: float = 0.1
+    ) -> CorrectionTable:
         """The restoring correction in expectation over what the classifier confuses.
 
         ``confusion`` is an (18, 18) count matrix, rows = true class, columns = predicted (a validation
@@ -122,8 +127,11 @@ class CorrectionTable:
         """
         counts = np.asarray(confusion, dtype=float)
         if counts.shape != (N_CASES, N_CASES) or not np.all(np.isfinite(counts)) or np.any(counts < 0):
-            raise InvalidParameterError("confusion", f"needs an (18, 18) matrix of counts, got {counts.shape}",
-                                        allowed="finite counts >= 0, rows = true class")
+            raise InvalidParameterError(
+                "confusion",
+                f"needs an (18, 18) matrix of counts, got {counts.shape}",
+                allowed="finite counts >= 0, rows = true class",
+            )
         steps = np.array([step_x_mm, step_z_mm, step_roll_deg], dtype=float)
         signs = CASE_SIGNS.astype(float)
         totals = counts.sum(axis=0)
@@ -141,10 +149,13 @@ class CorrectionTable:
         return {"rows": [list(r) for r in self.rows]}
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "CorrectionTable":
+    def from_dict(cls, data: Mapping[str, Any]) -> CorrectionTable:
         if not isinstance(data, Mapping) or set(data) != {"rows"}:
-            raise InvalidParameterError("correction_table", "must be an object with exactly the key 'rows'",
-                                        allowed='{"rows": 18 × [dx_mm, dz_mm, droll_deg]}')
+            raise InvalidParameterError(
+                "correction_table",
+                "must be an object with exactly the key 'rows'",
+                allowed='{"rows": 18 × [dx_mm, dz_mm, droll_deg]}',
+            )
         return cls(rows=tuple(tuple(r) for r in data["rows"]))
 
 
@@ -209,8 +220,9 @@ class ControllerConfig:
                 raise InvalidParameterError(name, f"{value!r} is out of range", allowed=f"[{low:g}, {high:g}]")
             object.__setattr__(self, name, float(value))
         if self.roll_source not in ROLL_SOURCES:
-            raise InvalidParameterError("roll_source", f"{self.roll_source!r} is not a roll source",
-                                        allowed=", ".join(ROLL_SOURCES))
+            raise InvalidParameterError(
+                "roll_source", f"{self.roll_source!r} is not a roll source", allowed=", ".join(ROLL_SOURCES)
+            )
 
     @property
     def window_steps(self) -> int:
@@ -225,7 +237,7 @@ class ControllerConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "ControllerConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> ControllerConfig:
         names = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - names)
         if unknown:
@@ -294,11 +306,15 @@ class DiscreteEventController:
     ``command, decision = controller.step(observation)`` and send ``command`` to ``Episode.step``.
     """
 
-    def __init__(self, classifier: Classifier, *, table: CorrectionTable | None = None,
-                 config: ControllerConfig | None = None) -> None:
+    def __init__(
+        self, classifier: Classifier, *, table: CorrectionTable | None = None, config: ControllerConfig | None = None
+    ) -> None:
         if not hasattr(classifier, "predict"):
-            raise InvalidParameterError("classifier", f"{type(classifier).__name__} has no predict(X)",
-                                        allowed="any object with predict(X) -> labels")
+            raise InvalidParameterError(
+                "classifier",
+                f"{type(classifier).__name__} has no predict(X)",
+                allowed="any object with predict(X) -> labels",
+            )
         self.classifier = classifier
         self.table = table or CorrectionTable.restoring()
         self.config = config or ControllerConfig()
@@ -340,8 +356,9 @@ class DiscreteEventController:
 
     def _make_command(self) -> Command:
         # Built once per change of x_d or roll (a decision), not once per 1 kHz step.
-        return Command(line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll,
-                       advance=not self._holding)
+        return Command(
+            line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll, advance=not self._holding
+        )
 
     @property
     def done(self) -> bool:
@@ -408,13 +425,17 @@ class DiscreteEventController:
             # Not gated by the lateral-force deadband: in the two-point contact before a jam the side forces
             # cancel (|Fx, Fz| well under the deadband) while the couple about the entrance is at its clearest.
             droll = self._entrance_roll_step(moment, obs.insertion_depth_m)
-            holding = (cfg.hold_moment_Nm > 0.0 and obs.insertion_depth_m * 1000.0 >= cfg.roll_min_depth_mm
-                       and abs(moment) > cfg.hold_moment_Nm)
+            holding = (
+                cfg.hold_moment_Nm > 0.0
+                and obs.insertion_depth_m * 1000.0 >= cfg.roll_min_depth_mm
+                and abs(moment) > cfg.hold_moment_Nm
+            )
         hold_changed = holding != self._holding
         if hold_changed:
             self._holding = holding
-            self.timeline.append(TimelineEvent(time_s, "hold", f"on: |M_e| = {abs(moment):.3f} N·m" if holding
-                                               else "off"))
+            self.timeline.append(
+                TimelineEvent(time_s, "hold", f"on: |M_e| = {abs(moment):.3f} N·m" if holding else "off")
+            )
         if droll:
             roll_limit = math.radians(cfg.max_roll_deg)
             self._roll = float(np.clip(self._roll + droll, -roll_limit, roll_limit))
@@ -423,8 +444,15 @@ class DiscreteEventController:
         if label != self._last_label:
             self.timeline.append(TimelineEvent(time_s, "class", "free" if label is None else str(label)))
             self._last_label = label
-        decision = Decision(time_s=time_s, label=label, features=features, entrance_moment_Nm=moment,
-                            line_offset_m=self._offset.copy(), sleeve_roll_rad=self._roll, state=self.state)
+        decision = Decision(
+            time_s=time_s,
+            label=label,
+            features=features,
+            entrance_moment_Nm=moment,
+            line_offset_m=self._offset.copy(),
+            sleeve_roll_rad=self._roll,
+            state=self.state,
+        )
         self.decisions.append(decision)
         return decision
 

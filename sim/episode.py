@@ -70,14 +70,17 @@ class Command:
         try:
             x, y, z = (float(v) for v in self.line_offset_m)
         except (TypeError, ValueError):
-            raise InvalidParameterError("line_offset_m", f"{self.line_offset_m!r} is not three numbers",
-                                        allowed="(x, y, z) in m") from None
+            raise InvalidParameterError(
+                "line_offset_m", f"{self.line_offset_m!r} is not three numbers", allowed="(x, y, z) in m"
+            ) from None
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            raise InvalidParameterError("line_offset_m", f"{self.line_offset_m!r} is not finite",
-                                        allowed="finite (x, y, z) in m")
+            raise InvalidParameterError(
+                "line_offset_m", f"{self.line_offset_m!r} is not finite", allowed="finite (x, y, z) in m"
+            )
         if not isinstance(self.sleeve_roll_rad, (int, float)) or not math.isfinite(self.sleeve_roll_rad):
-            raise InvalidParameterError("sleeve_roll_rad", f"{self.sleeve_roll_rad!r} is not a finite number",
-                                        allowed="finite rad")
+            raise InvalidParameterError(
+                "sleeve_roll_rad", f"{self.sleeve_roll_rad!r} is not a finite number", allowed="finite rad"
+            )
 
 
 @dataclass(frozen=True)
@@ -132,7 +135,7 @@ class _Settled:
 
     data: mujoco.MjData
     controller: dict
-    sensor_inputs: np.ndarray   # (settle steps + 1, 6) true wrenches the sensor saw
+    sensor_inputs: np.ndarray  # (settle steps + 1, 6) true wrenches the sensor saw
     tare_from: int
     steps: int
 
@@ -140,8 +143,9 @@ class _Settled:
 class Episode:
     """A resettable insertion episode (see module docstring). ``seed`` drives the sensor noise."""
 
-    def __init__(self, line: LineType, condition: InitialCondition, *, seed: int = 0,
-                 config: CellConfig | None = None) -> None:
+    def __init__(
+        self, line: LineType, condition: InitialCondition, *, seed: int = 0, config: CellConfig | None = None
+    ) -> None:
         self.config = config or CellConfig()
         self.timestep_s = self.config.timestep_s
         self._line = line
@@ -162,13 +166,21 @@ class Episode:
         self.model = cell.model
         self.data = mujoco.MjData(cell.model)
         limits = np.tile(torque_limits_Nm(), 2)
-        arms = (ArmBinding(cell.left_site, int(cell.left_qadr[0]), int(cell.left_dadr[0]), int(cell.left_act[0])),
-                ArmBinding(cell.right_site, int(cell.right_qadr[0]), int(cell.right_dadr[0]),
-                           int(cell.right_act[0])))
-        self.controller = ImpedanceController(cell.model, arms, (cfg.left_gains, cfg.right_gains), limits,
-                                              cfg.encoder_resolution_rad)
-        self._reference = ReferenceTrajectory(cfg.timestep_s, cfg.insertion_speed_m_s, cfg.max_offset_m,
-                                              cfg.max_offset_rate_m_s, cfg.max_roll_rad, cfg.max_roll_rate_rad_s)
+        arms = (
+            ArmBinding(cell.left_site, int(cell.left_qadr[0]), int(cell.left_dadr[0]), int(cell.left_act[0])),
+            ArmBinding(cell.right_site, int(cell.right_qadr[0]), int(cell.right_dadr[0]), int(cell.right_act[0])),
+        )
+        self.controller = ImpedanceController(
+            cell.model, arms, (cfg.left_gains, cfg.right_gains), limits, cfg.encoder_resolution_rad
+        )
+        self._reference = ReferenceTrajectory(
+            cfg.timestep_s,
+            cfg.insertion_speed_m_s,
+            cfg.max_offset_m,
+            cfg.max_offset_rate_m_s,
+            cfg.max_roll_rad,
+            cfg.max_roll_rate_rad_s,
+        )
         self._sensor = FTSensor(cfg.sensor, cfg.timestep_s, np.random.default_rng(self._seed))
         n = cell.disc.n_vertices
         self._verts = slice(cell.vert_adr, cell.vert_adr + n)
@@ -181,7 +193,7 @@ class Episode:
         self._clamp1 = d.xpos[cell.model.body(f"line_{n - 2}").id]
         self._sensor_frame = d.site_xmat[cell.left_site].reshape(3, 3)
         # Tip vertex and its neighbour as one flat (6,) view: one ``tolist`` reads both.
-        self._tip_pair = d.flexvert_xpos.reshape(-1)[3 * cell.vert_adr:3 * cell.vert_adr + 6]
+        self._tip_pair = d.flexvert_xpos.reshape(-1)[3 * cell.vert_adr : 3 * cell.vert_adr + 6]
         self._sleeve_pos = d.site_xpos[cell.right_site]
         self._sleeve_mat = d.site_xmat[cell.right_site]
         self._sensor_pos = d.site_xpos[cell.left_site]
@@ -201,8 +213,9 @@ class Episode:
         self._instability_baseline = 0
         self._settled: _Settled | None = None
 
-    def reset(self, line: LineType | None = None, condition: InitialCondition | None = None,
-              seed: int | None = None) -> Observation:
+    def reset(
+        self, line: LineType | None = None, condition: InitialCondition | None = None, seed: int | None = None
+    ) -> Observation:
         """Start a new episode; returns its first observation (time 0, tip at the entrance, sensor tared).
 
         A different ``line`` or ``condition`` rebuilds the model (new :attr:`model` / :attr:`data` objects)
@@ -277,8 +290,13 @@ class Episode:
         if self.last_event is None:
             # The physics and the controllers do not depend on the seed (noise is in the sensor only), so a
             # later reset can start from this settled state and only replay the sensor over the same inputs.
-            self._settled = _Settled(data=copy.copy(self.data), controller=self.controller.snapshot(),
-                                     sensor_inputs=np.array(inputs), tare_from=tare_from, steps=self._steps)
+            self._settled = _Settled(
+                data=copy.copy(self.data),
+                controller=self.controller.snapshot(),
+                sensor_inputs=np.array(inputs),
+                tare_from=tare_from,
+                steps=self._steps,
+            )
 
     def _restore_settled(self) -> None:
         settled, sensor = self._settled, self._sensor
@@ -311,8 +329,9 @@ class Episode:
 
     def _read_true_wrench(self) -> np.ndarray:
         """Wrench the line transmits to the clamp, sensor frame (6,) (see :mod:`sim.ft_sensor`)."""
-        return clamp_wrench(self.data, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true,
-                            self._wrench_world)
+        return clamp_wrench(
+            self.data, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true, self._wrench_world
+        )
 
     def _advance_physics(self, command: Command) -> None:
         m, d, ref, ctl = self.model, self.data, self._reference, self.controller
@@ -330,16 +349,20 @@ class Episode:
         except mujoco.FatalError:
             self._finish("diverged")
             return
-        self._sensor.update(clamp_wrench(d, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame,
-                                         self._true, self._wrench_world))
+        self._sensor.update(
+            clamp_wrench(
+                d, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true, self._wrench_world
+            )
+        )
         self._time += self.timestep_s
         self._steps += 1
         # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero. A dot
         # product with ones is finite exactly when the sum is (NaN/Inf propagate) and is cheaper than sum().
-        if (d.time <= time_before or not math.isfinite(self._qacc.dot(self._ones_nv))
-                or not math.isfinite(self._qpos.dot(self._ones_nq))):
-            self._finish("diverged")
-        elif self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline:
+        if (
+            d.time <= time_before
+            or not math.isfinite(self._qacc.dot(self._ones_nv))
+            or not math.isfinite(self._qpos.dot(self._ones_nq))
+        ) or self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline:
             self._finish("diverged")
 
     def _instability_count(self) -> int:
@@ -400,13 +423,22 @@ class Episode:
             event = self._check_events(tip, depth, contact, wrench)
             if event is not None:
                 self._finish(event)
-        return _new_observation(time_s=self._time, wrench=wrench.copy(), tip_pos_m=np.array(tip),
-                                insertion_depth_m=depth, sleeve_length_m=self._line.sleeve_length_m,
-                                sleeve_roll_rad=self._roll, line_offset_m=self._reference.offset.copy(),
-                                in_contact=contact, event=event, entrance_distance_m=self._entrance_distance)
+        return _new_observation(
+            time_s=self._time,
+            wrench=wrench.copy(),
+            tip_pos_m=np.array(tip),
+            insertion_depth_m=depth,
+            sleeve_length_m=self._line.sleeve_length_m,
+            sleeve_roll_rad=self._roll,
+            line_offset_m=self._reference.offset.copy(),
+            in_contact=contact,
+            event=event,
+            entrance_distance_m=self._entrance_distance,
+        )
 
-    def _check_events(self, tip: tuple[float, float, float], depth: float, contact: bool,
-                      wrench: np.ndarray) -> str | None:
+    def _check_events(
+        self, tip: tuple[float, float, float], depth: float, contact: bool, wrench: np.ndarray
+    ) -> str | None:
         cfg = self.config
         in_bore = self._cap_radial < self._bore_radial_limit
         if depth >= self._line.sleeve_length_m - cfg.insert_tolerance_m and in_bore:

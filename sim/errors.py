@@ -25,4 +25,3 @@ class InvalidParameterError(SimError, ValueError):
         if allowed:
             text += f" (allowed: {allowed})"
         super().__init__(text)
-

@@ -70,14 +70,22 @@ def clamp_constraint_rows(model: mujoco.MjModel, data: mujoco.MjData, names: tup
     rows = []
     for name in names:
         eq = model.equality(name).id
-        hit = np.flatnonzero((data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-                             & (data.efc_id[:data.nefc] == eq))
+        hit = np.flatnonzero(
+            (data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id[: data.nefc] == eq)
+        )
         rows.append(hit[:3])
     return np.array(rows)
 
 
-def clamp_wrench(data: mujoco.MjData, rows: np.ndarray, point0: np.ndarray, point1: np.ndarray,
-                 frame: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+def clamp_wrench(
+    data: mujoco.MjData,
+    rows: np.ndarray,
+    point0: np.ndarray,
+    point1: np.ndarray,
+    frame: np.ndarray,
+    out: np.ndarray,
+    scratch: np.ndarray,
+) -> np.ndarray:
     """Wrench (6,) the line exerts on the gripper at the clamp, about clamp point 0, in ``frame``.
 
     ``rows`` (2, 3) are the efc rows of the two clamp connects (world-frame forces on the line vertex), or
@@ -92,8 +100,14 @@ def clamp_wrench(data: mujoco.MjData, rows: np.ndarray, point0: np.ndarray, poin
     x1, y1, z1 = point1.tolist()
     rx, ry, rz = x1 - x0, y1 - y0, z1 - z0
     world = scratch  # world-frame force and moment, rotated into the sensor frame below
-    world[:] = (-(f0x + f1x), -(f0y + f1y), -(f0z + f1z),
-                -(ry * f1z - rz * f1y), -(rz * f1x - rx * f1z), -(rx * f1y - ry * f1x))
+    world[:] = (
+        -(f0x + f1x),
+        -(f0y + f1y),
+        -(f0z + f1z),
+        -(ry * f1z - rz * f1y),
+        -(rz * f1x - rx * f1z),
+        -(rx * f1y - ry * f1x),
+    )
     world.reshape(2, 3).dot(frame, out.reshape(2, 3))
     return out
 

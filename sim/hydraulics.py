@@ -64,27 +64,30 @@ def _bore(diameter_m: float) -> float:
 #: Actuators of joints 1..6 of each arm (base yaw, shoulder, elbow, forearm roll, wrist pitch, tool roll).
 #: Cylinders of 40/50/40 mm bore on 80/80/70 mm cranks, vanes of 20/10/10 cm³/rad.
 ARM_ACTUATORS: tuple[JointActuator, ...] = (
-    JointActuator("cylinder", area_m2=_bore(0.040), moment_arm_m=0.080),   # ≈ 1005 N·m
-    JointActuator("cylinder", area_m2=_bore(0.050), moment_arm_m=0.080),   # ≈ 1571 N·m
-    JointActuator("cylinder", area_m2=_bore(0.040), moment_arm_m=0.070),   # ≈ 880 N·m
-    JointActuator("vane", displacement_m3_rad=2.0e-5),                     # 200 N·m
-    JointActuator("vane", displacement_m3_rad=1.0e-5),                     # 100 N·m
-    JointActuator("vane", displacement_m3_rad=1.0e-5),                     # 100 N·m
+    JointActuator("cylinder", area_m2=_bore(0.040), moment_arm_m=0.080),  # ≈ 1005 N·m
+    JointActuator("cylinder", area_m2=_bore(0.050), moment_arm_m=0.080),  # ≈ 1571 N·m
+    JointActuator("cylinder", area_m2=_bore(0.040), moment_arm_m=0.070),  # ≈ 880 N·m
+    JointActuator("vane", displacement_m3_rad=2.0e-5),  # 200 N·m
+    JointActuator("vane", displacement_m3_rad=1.0e-5),  # 100 N·m
+    JointActuator("vane", displacement_m3_rad=1.0e-5),  # 100 N·m
 )
 
 
-def torque_limits_Nm(actuators: tuple[JointActuator, ...] = ARM_ACTUATORS,
-                     supply_pressure_pa: float = SUPPLY_PRESSURE_PA) -> np.ndarray:
+def torque_limits_Nm(
+    actuators: tuple[JointActuator, ...] = ARM_ACTUATORS, supply_pressure_pa: float = SUPPLY_PRESSURE_PA
+) -> np.ndarray:
     """Torque limit of each joint, N·m, shape (len(actuators),)."""
     return np.array([a.torque_limit_Nm(supply_pressure_pa) for a in actuators])
 
 
 def actuator_mjcf(prefix: str, joint: str, torque_limit_Nm: float, time_constant_s: float) -> str:
     """MJCF ``<general>`` actuator: valve lag (``filterexact``), command in [-1, 1], torque ``u·τ_max``."""
-    return (f'<general name="{prefix}{joint}_valve" joint="{prefix}{joint}" dyntype="filterexact" '
-            f'dynprm="{time_constant_s:.9g}" gaintype="fixed" gainprm="{torque_limit_Nm:.9g}" '
-            f'biastype="none" ctrllimited="true" ctrlrange="-1 1" forcelimited="true" '
-            f'forcerange="{-torque_limit_Nm:.9g} {torque_limit_Nm:.9g}"/>')
+    return (
+        f'<general name="{prefix}{joint}_valve" joint="{prefix}{joint}" dyntype="filterexact" '
+        f'dynprm="{time_constant_s:.9g}" gaintype="fixed" gainprm="{torque_limit_Nm:.9g}" '
+        f'biastype="none" ctrllimited="true" ctrlrange="-1 1" forcelimited="true" '
+        f'forcerange="{-torque_limit_Nm:.9g} {torque_limit_Nm:.9g}"/>'
+    )
 
 
 def quantize_command(u: np.ndarray, out: np.ndarray, bits: int = DA_BITS) -> np.ndarray:

@@ -75,14 +75,22 @@ class ImpedanceController:
     builds them so). ``torque_limit`` ((6·n_arms,), N·m) scales torques to valve commands.
     """
 
-    def __init__(self, model: mujoco.MjModel, arms: tuple[ArmBinding, ...], gains: tuple[ImpedanceGains, ...],
-                 torque_limit: np.ndarray, encoder_resolution_rad: float) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        arms: tuple[ArmBinding, ...],
+        gains: tuple[ImpedanceGains, ...],
+        torque_limit: np.ndarray,
+        encoder_resolution_rad: float,
+    ) -> None:
         n = 6 * len(arms)
         q0, d0, a0 = arms[0].qpos, arms[0].dof, arms[0].act
         for k, arm in enumerate(arms):
             if (arm.qpos, arm.dof, arm.act) != (q0 + 6 * k, d0 + 6 * k, a0 + 6 * k):
-                raise SimError("impedance control needs the arms' joints in one contiguous block "
-                               "(qpos, dofs and actuators in arm order)")
+                raise SimError(
+                    "impedance control needs the arms' joints in one contiguous block "
+                    "(qpos, dofs and actuators in arm order)"
+                )
         self.model = model
         self.arms = arms
         self.gains = gains
@@ -93,8 +101,9 @@ class ImpedanceController:
         self.resolution = encoder_resolution_rad
         self._inv_limit = 1.0 / np.asarray(torque_limit, dtype=float)
         dt = model.opt.timestep
-        self._alpha = np.concatenate([np.full(6, 1.0 - math.exp(-2.0 * math.pi * g.velocity_cutoff_hz * dt))
-                                      for g in gains])
+        self._alpha = np.concatenate(
+            [np.full(6, 1.0 - math.exp(-2.0 * math.pi * g.velocity_cutoff_hz * dt)) for g in gains]
+        )
         self._inv_dt = 1.0 / dt
         self.apparent_mass = np.ones(n)
         self.damping = np.zeros(n)
@@ -111,7 +120,7 @@ class ImpedanceController:
         self.feedforward = np.zeros(n)
         self.target_pos = np.zeros((len(arms), 3))
         self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(arms), 1))
-        self.q_meas = np.zeros(n)      # last encoder reading; the next step differentiates against it
+        self.q_meas = np.zeros(n)  # last encoder reading; the next step differentiates against it
         self._q_new = np.zeros(n)
         self._dq = np.zeros(n)
         self._qdot = self._stack[:, 1]
@@ -153,7 +162,7 @@ class ImpedanceController:
             dofs = self._dofs[k]
             jac = np.vstack([self._jacp[:, dofs], self._jacr[:, dofs]])
             lam_inv = jac @ m_inv[dofs, dofs] @ jac.T
-            self.apparent_mass[6 * k:6 * k + 6] = 1.0 / np.diag(lam_inv)
+            self.apparent_mass[6 * k : 6 * k + 6] = 1.0 / np.diag(lam_inv)
         ratio = np.concatenate([np.full(6, g.damping_ratio) for g in self.gains])
         self.damping[:] = 2.0 * ratio * np.sqrt(self.stiffness * self.apparent_mass)
         # K and D enter the step through these weights (see ``_jac_terms``).
@@ -186,10 +195,23 @@ class ImpedanceController:
             # computed; otherwise it is recovered from the site's rotation matrix every step.
             aligned = bool(np.all(self.model.site_quat[arm.site] == (1.0, 0.0, 0.0, 0.0)))
             body_quat = data.xquat[self.model.site_bodyid[arm.site]] if aligned else None
-            self._per_arm.append((arm.site, data.site_xpos[arm.site], data.site_xmat[arm.site], body_quat,
-                                  data.site_xmat[arm.site].reshape(3, 3), self.target_pos[k], self.target_quat[k],
-                                  site_jac[:3], site_jac[3:], self._jac[r:r + 6, r:r + 6],
-                                  site_jac[:, self._dofs[k]], self._err[r:r + 3], self._err[r + 3:r + 6]))
+            self._per_arm.append(
+                (
+                    arm.site,
+                    data.site_xpos[arm.site],
+                    data.site_xmat[arm.site],
+                    body_quat,
+                    data.site_xmat[arm.site].reshape(3, 3),
+                    self.target_pos[k],
+                    self.target_quat[k],
+                    site_jac[:3],
+                    site_jac[3:],
+                    self._jac[r : r + 6, r : r + 6],
+                    site_jac[:, self._dofs[k]],
+                    self._err[r : r + 3],
+                    self._err[r + 3 : r + 6],
+                )
+            )
 
     def step(self, data: mujoco.MjData) -> None:
         """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
@@ -209,8 +231,21 @@ class ImpedanceController:
         # The reading becomes the previous one by swapping buffers rather than copying.
         self.q_meas, self._q_new = q_meas, q_prev
         model, quat, rot = self.model, self._quat, self._rot
-        for (site, xpos, xmat, body_quat, frame, target_pos, target_quat, jp, jr, jac_block, jac_src, e_pos,
-             e_rot) in self._per_arm:
+        for (
+            site,
+            xpos,
+            xmat,
+            body_quat,
+            frame,
+            target_pos,
+            target_quat,
+            jp,
+            jr,
+            jac_block,
+            jac_src,
+            e_pos,
+            e_rot,
+        ) in self._per_arm:
             mujoco.mj_jacSite(model, data, jp, jr, site)
             jac_block[...] = jac_src
             np.subtract(target_pos, xpos, e_pos)

@@ -13,5 +13,6 @@ def parse_json(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InvalidParameterError("json", f"malformed JSON at line {exc.lineno} column {exc.colno}: "
-                                    f"{exc.msg}") from None
+        raise InvalidParameterError(
+            "json", f"malformed JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None

@@ -93,7 +93,8 @@ def discretise(line: LineType, length_m: float, max_vertices: int) -> LineDiscre
             "outer_diameter_mm",
             f"{line.outer_diameter_mm:g} mm is too thick to discretise a {length_m * 1000:.0f} mm rod into "
             f"{MIN_EDGES} edges longer than the diameter (vertex budget {max_vertices})",
-            allowed=f"<= {need_mm:.1f} mm for this length, or a longer sleeve")
+            allowed=f"<= {need_mm:.1f} mm for this length, or a longer sleeve",
+        )
     return LineDiscretisation(length_m=length_m, n_vertices=edges + 1, spacing_m=length_m / edges)
 
 
@@ -107,8 +108,15 @@ def equality_solref(timestep_s: float) -> str:
 EQUALITY_SOLIMP = "0.9999 0.9999 0.001"
 
 
-def flexcomp_mjcf(line: LineType, disc: LineDiscretisation, clamp_pos: tuple[float, float, float], *,
-                  damping_s: float, timestep_s: float, rgba: str = "0.1 0.1 0.1 1") -> str:
+def flexcomp_mjcf(
+    line: LineType,
+    disc: LineDiscretisation,
+    clamp_pos: tuple[float, float, float],
+    *,
+    damping_s: float,
+    timestep_s: float,
+    rgba: str = "0.1 0.1 0.1 1",
+) -> str:
     """MJCF ``<flexcomp>`` of the line in the world body: along −y from ``clamp_pos`` (m, world) to the tip."""
     n, s = disc.n_vertices, disc.spacing_m
     mass = line.linear_density_kg_m * disc.length_m
@@ -125,7 +133,7 @@ def flexcomp_mjcf(line: LineType, disc: LineDiscretisation, clamp_pos: tuple[flo
         f'<elasticity young="{young:.9g}" poisson="{POISSON}" shear="{shear:.9g}" damping="{damping_s:.9g}"/>'
         f'<contact condim="3" friction="{line.friction:.9g} 0.005 0.0001" selfcollide="none" '
         f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" solref="{CONTACT_SOLREF}" solimp="{CONTACT_SOLIMP}"/>'
-        f'</flexcomp>'
+        f"</flexcomp>"
     )
 
 
@@ -135,8 +143,11 @@ def clamp_mjcf(disc: LineDiscretisation, gripper: str, timestep_s: float) -> str
     MuJoCo computes the gripper-side anchors from ``qpos0``; :func:`set_clamp_anchors` corrects them.
     """
     n = disc.n_vertices
-    return "".join(f'<connect name="line_clamp{k}" body1="line_{n - 1 - k}" body2="{gripper}" anchor="0 0 0" '
-                   f'solref="{equality_solref(timestep_s)}" solimp="{EQUALITY_SOLIMP}"/>' for k in (0, 1))
+    return "".join(
+        f'<connect name="line_clamp{k}" body1="line_{n - 1 - k}" body2="{gripper}" anchor="0 0 0" '
+        f'solref="{equality_solref(timestep_s)}" solimp="{EQUALITY_SOLIMP}"/>'
+        for k in (0, 1)
+    )
 
 
 def set_clamp_anchors(model, disc: LineDiscretisation) -> None:

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from sim.errors import InvalidParameterError
 from sim.json_text import parse_json
@@ -63,13 +64,17 @@ class LineType:
         if not isinstance(self.name, str) or not self.name.strip():
             raise InvalidParameterError("name", "must be a non-empty string", allowed="1..64 characters")
         if len(self.name) > MAX_NAME_LENGTH or not self.name.isprintable():
-            raise InvalidParameterError("name", f"{self.name!r} is too long or not printable",
-                                        allowed=f"1..{MAX_NAME_LENGTH} printable characters")
+            raise InvalidParameterError(
+                "name",
+                f"{self.name!r} is too long or not printable",
+                allowed=f"1..{MAX_NAME_LENGTH} printable characters",
+            )
         for field, (low, high, inclusive) in FIELD_RANGES.items():
             value = getattr(self, field)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InvalidParameterError(field, f"must be a number, got {type(value).__name__}",
-                                            allowed=_describe(field))
+                raise InvalidParameterError(
+                    field, f"must be a number, got {type(value).__name__}", allowed=_describe(field)
+                )
             if not math.isfinite(value):
                 raise InvalidParameterError(field, f"must be finite, got {value}", allowed=_describe(field))
             below = value < low if inclusive else value <= low
@@ -84,8 +89,10 @@ class LineType:
             )
         if self.clearance_mm >= self.outer_diameter_mm / 2:
             raise InvalidParameterError(
-                "clearance_mm", f"{self.clearance_mm:g} mm is not a sleeve fit for a "
-                f"{self.outer_diameter_mm:g} mm line", allowed=f"(0, {self.outer_diameter_mm / 2:g}) mm")
+                "clearance_mm",
+                f"{self.clearance_mm:g} mm is not a sleeve fit for a {self.outer_diameter_mm:g} mm line",
+                allowed=f"(0, {self.outer_diameter_mm / 2:g}) mm",
+            )
 
     # Derived SI quantities used by the physics.
     @property
@@ -111,7 +118,7 @@ class LineType:
         return json.dumps(self.to_dict(), indent=2)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "LineType":
+    def from_dict(cls, data: Mapping[str, Any]) -> LineType:
         """Build from a mapping with exactly the dataclass keys; errors name the offending key."""
         if not isinstance(data, Mapping):
             raise InvalidParameterError("line", f"must be a JSON object, got {type(data).__name__}")
@@ -121,16 +128,15 @@ class LineType:
             raise InvalidParameterError(missing[0], "is missing", allowed=f"keys {', '.join(expected)}")
         unknown = sorted(set(data) - set(expected))
         if unknown:
-            raise InvalidParameterError(unknown[0], "is not a line-type field",
-                                        allowed=f"keys {', '.join(expected)}")
+            raise InvalidParameterError(unknown[0], "is not a line-type field", allowed=f"keys {', '.join(expected)}")
         return cls(**{k: data[k] for k in expected})
 
     @classmethod
-    def from_json(cls, text: str) -> "LineType":
+    def from_json(cls, text: str) -> LineType:
         return cls.from_dict(parse_json(text))
 
     @classmethod
-    def from_file(cls, path: str | Path) -> "LineType":
+    def from_file(cls, path: str | Path) -> LineType:
         try:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:

@@ -21,8 +21,9 @@ class RealtimePacer:
 
     def __init__(self, rate_factor: float = 1.0, *, max_lag_s: float = 0.25) -> None:
         if not (rate_factor > 0.0) or rate_factor != rate_factor or rate_factor == float("inf"):
-            raise InvalidParameterError("rate_factor", f"{rate_factor} must be a positive finite number",
-                                        allowed="(0, inf)")
+            raise InvalidParameterError(
+                "rate_factor", f"{rate_factor} must be a positive finite number", allowed="(0, inf)"
+            )
         self.rate_factor = float(rate_factor)
         self.max_lag_s = float(max_lag_s)
         self._wall0: float | None = None

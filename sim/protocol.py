@@ -30,8 +30,9 @@ is right: during the ramp the contact is not yet in the labelled state.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -47,8 +48,9 @@ _TERMINAL_EVENTS = ("inserted", "jammed", "escaped", "diverged")
 def case_number(dx: int, dz: int, dphi: int) -> int:
     """Case 1..18 of the motion signs (module table); ``dx, dz ∈ {−1, 0, 1}``, ``dphi ∈ {1, −1}``."""
     if dx not in _SIGNS_XZ or dz not in _SIGNS_XZ or dphi not in _SIGNS_PHI:
-        raise InvalidParameterError("case", f"signs ({dx}, {dz}, {dphi}) are not a case",
-                                    allowed="dx, dz in -1, 0, 1 and dphi in 1, -1")
+        raise InvalidParameterError(
+            "case", f"signs ({dx}, {dz}, {dphi}) are not a case", allowed="dx, dz in -1, 0, 1 and dphi in 1, -1"
+        )
     return 1 + 6 * _SIGNS_XZ.index(dx) + 2 * _SIGNS_XZ.index(dz) + _SIGNS_PHI.index(dphi)
 
 
@@ -166,20 +168,28 @@ class ProbeProtocol:
         for field, (low, high) in PROTOCOL_RANGES.items():
             value = getattr(self, field)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InvalidParameterError(field, f"must be a finite number, got {value!r}",
-                                            allowed=f"[{low:g}, {high:g}]")
+                raise InvalidParameterError(
+                    field, f"must be a finite number, got {value!r}", allowed=f"[{low:g}, {high:g}]"
+                )
             if not low <= value <= high:
                 raise InvalidParameterError(field, f"{value:g} is out of range", allowed=f"[{low:g}, {high:g}]")
             object.__setattr__(self, field, float(value))
         if self.jitter_high_hz < self.jitter_low_hz:
-            raise InvalidParameterError("jitter_high_hz", "is below jitter_low_hz",
-                                        allowed=f">= {self.jitter_low_hz:g}")
+            raise InvalidParameterError(
+                "jitter_high_hz", "is below jitter_low_hz", allowed=f">= {self.jitter_low_hz:g}"
+            )
         if self.stream_rate_hz < 2 * self.sample_rate_hz:
-            raise InvalidParameterError("sample_rate_hz", "needs at least two stream steps per sample",
-                                        allowed=f"<= {self.stream_rate_hz / 2:g}")
+            raise InvalidParameterError(
+                "sample_rate_hz",
+                "needs at least two stream steps per sample",
+                allowed=f"<= {self.stream_rate_hz / 2:g}",
+            )
         if self.hold_jitter_mm >= self.audit_fraction * self.push_amplitude_mm and self.hold_jitter_mm > 0:
-            raise InvalidParameterError("hold_jitter_mm", "would make the held axis look pushed to the audit",
-                                        allowed=f"< {self.audit_fraction * self.push_amplitude_mm:g} mm")
+            raise InvalidParameterError(
+                "hold_jitter_mm",
+                "would make the held axis look pushed to the audit",
+                allowed=f"< {self.audit_fraction * self.push_amplitude_mm:g} mm",
+            )
 
     # ---- derived counts -------------------------------------------------------------------------------
     @property
@@ -201,10 +211,15 @@ class ProbeProtocol:
     def case(self, number: int) -> ProbeCase:
         """The plain-data description of case ``number`` (1..18)."""
         dx, dz, dphi = case_signs(number)
-        return ProbeCase(number=int(number), dx=dx, dz=dz, dphi=dphi,
-                         sleeve_roll_deg=dphi * self.sleeve_roll_deg,
-                         push_mm=(dx * self.push_amplitude_mm, dz * self.push_amplitude_mm),
-                         text=instruction(number))
+        return ProbeCase(
+            number=int(number),
+            dx=dx,
+            dz=dz,
+            dphi=dphi,
+            sleeve_roll_deg=dphi * self.sleeve_roll_deg,
+            push_mm=(dx * self.push_amplitude_mm, dz * self.push_amplitude_mm),
+            text=instruction(number),
+        )
 
     def cases(self) -> tuple[ProbeCase, ...]:
         return tuple(self.case(k) for k in range(1, N_CASES + 1))
@@ -212,17 +227,24 @@ class ProbeProtocol:
     def take_condition(self, number: int) -> InitialCondition:
         """Initial condition of every take of a case: tip at the entrance, sleeve at ``dphi·φ0``."""
         dx, dz, dphi = case_signs(number)
-        return InitialCondition(x_offset_mm=dx * self.start_offset_mm, z_offset_mm=dz * self.start_offset_mm,
-                                sleeve_roll_deg=dphi * self.sleeve_roll_deg)
+        return InitialCondition(
+            x_offset_mm=dx * self.start_offset_mm,
+            z_offset_mm=dz * self.start_offset_mm,
+            sleeve_roll_deg=dphi * self.sleeve_roll_deg,
+        )
 
-    def take_should_end(self, *, take_time_s: float, insertion_depth_m: float, sleeve_length_m: float,
-                        event: str | None) -> bool:
+    def take_should_end(
+        self, *, take_time_s: float, insertion_depth_m: float, sleeve_length_m: float, event: str | None
+    ) -> bool:
         """Whether the current take ends (and the line is re-seated at the entrance)."""
-        return (event in _TERMINAL_EVENTS or take_time_s >= self.max_take_s
-                or insertion_depth_m >= self.reseat_depth_fraction * sleeve_length_m)
+        return (
+            event in _TERMINAL_EVENTS
+            or take_time_s >= self.max_take_s
+            or insertion_depth_m >= self.reseat_depth_fraction * sleeve_length_m
+        )
 
     # ---- audit -----------------------------------------------------------------------------------------
-    def audit(self, number: int, motion_mm: np.ndarray, roll_deg: np.ndarray) -> "AuditResult":
+    def audit(self, number: int, motion_mm: np.ndarray, roll_deg: np.ndarray) -> AuditResult:
         """Flag samples whose commanded motion contradicts case ``number``.
 
         Args:
@@ -232,8 +254,9 @@ class ProbeProtocol:
         motion = np.asarray(motion_mm, dtype=float).reshape(-1, 2)
         roll = np.asarray(roll_deg, dtype=float).reshape(-1)
         if roll.shape[0] != motion.shape[0]:
-            raise InvalidParameterError("roll_deg", f"has {roll.shape[0]} rows for {motion.shape[0]} samples",
-                                        allowed="one row per sample")
+            raise InvalidParameterError(
+                "roll_deg", f"has {roll.shape[0]} rows for {motion.shape[0]} samples", allowed="one row per sample"
+            )
         dx, dz, dphi = case_signs(number)
         threshold = self.audit_fraction * self.push_amplitude_mm
         reasons: list[str] = [""] * motion.shape[0]
@@ -241,8 +264,11 @@ class ProbeProtocol:
         for axis, (name, sign) in enumerate((("x", dx), ("z", dz))):
             value = motion[:, axis]
             bad = (np.abs(value) >= threshold) if sign == 0 else (sign * value < threshold)
-            want = f"hold {name} (|mean| < {threshold:.2f} mm)" if sign == 0 else \
-                f"push {'+' if sign > 0 else '−'}{name} (>= {threshold:.2f} mm)"
+            want = (
+                f"hold {name} (|mean| < {threshold:.2f} mm)"
+                if sign == 0
+                else f"push {'+' if sign > 0 else '−'}{name} (>= {threshold:.2f} mm)"
+            )
             for i in np.flatnonzero(bad):
                 reasons[i] += f"{name}: commanded {value[i]:+.2f} mm, case wants {want}; "
             flags |= bad
@@ -257,7 +283,7 @@ class ProbeProtocol:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "ProbeProtocol":
+    def from_dict(cls, data: Mapping[str, Any]) -> ProbeProtocol:
         names = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(names))
         if unknown:
@@ -336,7 +362,7 @@ class ScriptedOperator:
     def offset_mm(self, take_time_s: float) -> np.ndarray:
         """Commanded line-centre offset (x, z) at ``take_time_s`` into the take, mm."""
         tau = min(max(take_time_s / self.protocol.ramp_s, 0.0), 1.0)
-        ramp = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+        ramp = tau**3 * (10 - 15 * tau + 6 * tau**2)
         jitter = self._jit_mm * np.sin(2 * np.pi * self._freq_hz * take_time_s + self._phase).sum(axis=1)
         return self._amp_mm * ramp + jitter * ramp
 
@@ -349,5 +375,6 @@ class ScriptedOperator:
         from sim.episode import Command  # the cell module is heavy; import when stepping
 
         x_mm, z_mm = self.offset_mm(take_time_s)
-        return Command(line_offset_m=(x_mm / 1000.0, 0.0, z_mm / 1000.0),
-                       sleeve_roll_rad=self.sleeve_roll_rad(), advance=True)
+        return Command(
+            line_offset_m=(x_mm / 1000.0, 0.0, z_mm / 1000.0), sleeve_roll_rad=self.sleeve_roll_rad(), advance=True
+        )

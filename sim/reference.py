@@ -20,8 +20,15 @@ import numpy as np
 class ReferenceTrajectory:
     """Stateful reference of both arms, advanced once per control period ``timestep_s``."""
 
-    def __init__(self, timestep_s: float, speed_m_s: float, max_offset_m: float, max_offset_rate_m_s: float,
-                 max_roll_rad: float, max_roll_rate_rad_s: float) -> None:
+    def __init__(
+        self,
+        timestep_s: float,
+        speed_m_s: float,
+        max_offset_m: float,
+        max_offset_rate_m_s: float,
+        max_roll_rad: float,
+        max_roll_rate_rad_s: float,
+    ) -> None:
         self.timestep_s = timestep_s
         self.speed_m_s = speed_m_s
         self.max_offset_m = max_offset_m

@@ -30,14 +30,23 @@ def _fmt(v: np.ndarray) -> str:
     return " ".join(f"{x:.9g}" for x in v)
 
 
-def _stave(name: str, centre: np.ndarray, x_axis: np.ndarray, y_axis: np.ndarray,
-           half: tuple[float, float, float], friction: float, rgba: str) -> str:
-    return (f'<geom name="{name}" type="box" size="{half[0]:.9g} {half[1]:.9g} {half[2]:.9g}" '
-            f'pos="{_fmt(centre)}" xyaxes="{_fmt(x_axis)} {_fmt(y_axis)}" friction="{friction:.9g} 0.005 0.0001" '
-            f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" condim="3" solref="{CONTACT_SOLREF}" '
-            f'solimp="{CONTACT_SOLIMP}" '
-            f'rgba="{rgba}" '
-            f'mass="0"/>')
+def _stave(
+    name: str,
+    centre: np.ndarray,
+    x_axis: np.ndarray,
+    y_axis: np.ndarray,
+    half: tuple[float, float, float],
+    friction: float,
+    rgba: str,
+) -> str:
+    return (
+        f'<geom name="{name}" type="box" size="{half[0]:.9g} {half[1]:.9g} {half[2]:.9g}" '
+        f'pos="{_fmt(centre)}" xyaxes="{_fmt(x_axis)} {_fmt(y_axis)}" friction="{friction:.9g} 0.005 0.0001" '
+        f'contype="{CONTACT_BIT}" conaffinity="{CONTACT_BIT}" condim="3" solref="{CONTACT_SOLREF}" '
+        f'solimp="{CONTACT_SOLIMP}" '
+        f'rgba="{rgba}" '
+        f'mass="0"/>'
+    )
 
 
 def sleeve_geoms_mjcf(line: LineType, prefix: str = "right/", rgba: str = "0.75 0.75 0.8 0.55") -> str:
@@ -47,24 +56,44 @@ def sleeve_geoms_mjcf(line: LineType, prefix: str = "right/", rgba: str = "0.75 
     t = WALL_THICKNESS_M
     bore_len = length - CHAMFER_DEPTH_M
     y_axis = np.array([0.0, 1.0, 0.0])
-    out = [f'<inertial pos="0 {-length / 2:.9g} 0" mass="{SLEEVE_MASS_KG}" diaginertia="4e-4 1e-4 4e-4"/>',
-           f'<site name="{prefix}tcp" pos="0 0 0" size="0.004" rgba="0 1 0 1"/>',
-           f'<site name="{prefix}sleeve_end" pos="0 {-length:.9g} 0" size="0.004" rgba="1 0 0 1"/>']
+    out = [
+        f'<inertial pos="0 {-length / 2:.9g} 0" mass="{SLEEVE_MASS_KG}" diaginertia="4e-4 1e-4 4e-4"/>',
+        f'<site name="{prefix}tcp" pos="0 0 0" size="0.004" rgba="0 1 0 1"/>',
+        f'<site name="{prefix}sleeve_end" pos="0 {-length:.9g} 0" size="0.004" rgba="1 0 0 1"/>',
+    ]
     for i in range(N_STAVES):
         theta = 2.0 * math.pi * i / N_STAVES
         radial = np.array([math.cos(theta), 0.0, math.sin(theta)])
         tangential = np.array([-math.sin(theta), 0.0, math.cos(theta)])
         half_w = (r_in + t) * math.tan(math.pi / N_STAVES) * 1.02
         centre = radial * (r_in + t / 2.0) + y_axis * (-CHAMFER_DEPTH_M - bore_len / 2.0)
-        out.append(_stave(f"{prefix}sleeve_bore{i}", centre, tangential, y_axis, (half_w, bore_len / 2.0, t / 2.0),
-                          line.friction, rgba))
+        out.append(
+            _stave(
+                f"{prefix}sleeve_bore{i}",
+                centre,
+                tangential,
+                y_axis,
+                (half_w, bore_len / 2.0, t / 2.0),
+                line.friction,
+                rgba,
+            )
+        )
         # Chamfer stave: inner face from (r_in, -depth) to (r_in + c, 0) in (radial, y).
-        along = (CHAMFER_RADIAL_M * radial + CHAMFER_DEPTH_M * y_axis)
+        along = CHAMFER_RADIAL_M * radial + CHAMFER_DEPTH_M * y_axis
         face_len = float(np.linalg.norm(along))
         along /= face_len
         outward = (CHAMFER_DEPTH_M * radial - CHAMFER_RADIAL_M * y_axis) / face_len
         face_mid = radial * (r_in + CHAMFER_RADIAL_M / 2.0) + y_axis * (-CHAMFER_DEPTH_M / 2.0)
         half_wc = (r_in + CHAMFER_RADIAL_M + t) * math.tan(math.pi / N_STAVES) * 1.02
-        out.append(_stave(f"{prefix}sleeve_mouth{i}", face_mid + outward * (t / 2.0), tangential, along,
-                          (half_wc, face_len / 2.0 + 0.0005, t / 2.0), line.friction, rgba))
+        out.append(
+            _stave(
+                f"{prefix}sleeve_mouth{i}",
+                face_mid + outward * (t / 2.0),
+                tangential,
+                along,
+                (half_wc, face_len / 2.0 + 0.0005, t / 2.0),
+                line.friction,
+                rgba,
+            )
+        )
     return "\n".join(out)

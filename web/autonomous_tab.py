@@ -11,7 +11,8 @@ trace and scrubs it with a timeline slider (plots, tip marker and force arrow in
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import viser
@@ -25,13 +26,17 @@ from sim.line_type import LineType
 from sim.protocol import instruction
 from web.cell_runner import CellContext
 from web.context import StudioContext
-from web.probe_take import FEATURE_COLUMNS
 from web.probe_tab import LivePlot, force_plot_series
+from web.probe_take import FEATURE_COLUMNS
 from web.scene import ARROW_M_PER_N, CellFrame
 
 #: Speed choices: label → rate factor (None = as fast as possible).
-SPEEDS: dict[str, float | None] = {"real time": 1.0, "2× real time": 2.0, "5× real time": 5.0,
-                                   "as fast as possible": None}
+SPEEDS: dict[str, float | None] = {
+    "real time": 1.0,
+    "2× real time": 2.0,
+    "5× real time": 5.0,
+    "as fast as possible": None,
+}
 #: Trace decimation of stored live runs (every 10th 1 kHz step → 100 Hz).
 TRACE_EVERY = 10
 
@@ -46,9 +51,17 @@ class InsertionJob:
 
     name = "autonomous"
 
-    def __init__(self, model: Any, line: LineType, condition: InitialCondition, *, seed: int,
-                 rate_factor: float | None, on_done: Callable[["InsertionJob"], None],
-                 max_time_s: float | None = None) -> None:
+    def __init__(
+        self,
+        model: Any,
+        line: LineType,
+        condition: InitialCondition,
+        *,
+        seed: int,
+        rate_factor: float | None,
+        on_done: Callable[[InsertionJob], None],
+        max_time_s: float | None = None,
+    ) -> None:
         self.model, self.line, self.condition, self.seed = model, line, condition, int(seed)
         self.max_time_s = max_time_s
         self.rate_factor = rate_factor
@@ -71,9 +84,17 @@ class InsertionJob:
             ctx.tick(observation)
 
         try:
-            self.result = run_insertion(self.model, self.line, self.condition, seed=self.seed, on_tick=on_tick,
-                                        stop=ctx.should_stop, episode=ctx.episode, trace_every=TRACE_EVERY,
-                                        max_time_s=self.max_time_s)
+            self.result = run_insertion(
+                self.model,
+                self.line,
+                self.condition,
+                seed=self.seed,
+                on_tick=on_tick,
+                stop=ctx.should_stop,
+                episode=ctx.episode,
+                trace_every=TRACE_EVERY,
+                max_time_s=self.max_time_s,
+            )
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
@@ -105,32 +126,64 @@ class AutonomousTab:
             self.stop_button = gui.add_button("Stop run", color="red", visible=False)
             self.banner = gui.add_markdown("")
             self.live = gui.add_markdown("")
-            self.force_plot = LivePlot(gui.add_uplot(
-                data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="F/T",
-                height=180, scales={"x": viser.uplot.Scale(time=False)}))
-            self.depth_plot = LivePlot(gui.add_uplot(
-                data=tuple(np.zeros(2) for _ in range(3)),
-                series=(viser.uplot.Series(label="t [s]"),
+            self.force_plot = LivePlot(
+                gui.add_uplot(
+                    data=tuple(np.zeros(2) for _ in range(6)),
+                    series=force_plot_series(),
+                    title="F/T",
+                    height=180,
+                    scales={"x": viser.uplot.Scale(time=False)},
+                )
+            )
+            self.depth_plot = LivePlot(
+                gui.add_uplot(
+                    data=tuple(np.zeros(2) for _ in range(3)),
+                    series=(
+                        viser.uplot.Series(label="t [s]"),
                         viser.uplot.Series(label="tip depth [mm]", stroke="#1f77b4", width=1.5),
-                        viser.uplot.Series(label="sleeve end [mm]", stroke="#444", width=1, dash=[4, 4])),
-                title="Depth vs sleeve end", height=150, scales={"x": viser.uplot.Scale(time=False)}), columns=3)
+                        viser.uplot.Series(label="sleeve end [mm]", stroke="#444", width=1, dash=[4, 4]),
+                    ),
+                    title="Depth vs sleeve end",
+                    height=150,
+                    scales={"x": viser.uplot.Scale(time=False)},
+                ),
+                columns=3,
+            )
             with gui.add_folder("Replay", expand_by_default=False):
                 self.replay_dropdown = gui.add_dropdown("Stored run or recording", ["(none)"])
                 self.replay_load = gui.add_button("Load for replay")
-                self.scrubber = gui.add_slider("Timeline [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0,
-                                               disabled=True)
+                self.scrubber = gui.add_slider(
+                    "Timeline [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0, disabled=True
+                )
                 self.replay_text = gui.add_markdown("")
                 self.replay_plot = gui.add_uplot(
-                    data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="Replay F/T",
-                    height=160, scales={"x": viser.uplot.Scale(time=False)})
+                    data=tuple(np.zeros(2) for _ in range(6)),
+                    series=force_plot_series(),
+                    title="Replay F/T",
+                    height=160,
+                    scales={"x": viser.uplot.Scale(time=False)},
+                )
         self._tip = ctx.server.scene.add_icosphere("/replay/tip", radius=0.004, color=(250, 200, 0), visible=False)
-        self._arrow = ctx.server.scene.add_arrows("/replay/force", np.zeros((1, 2, 3)), (250, 120, 0),
-                                                  shaft_radius=0.002, head_radius=0.005, head_length=0.01,
-                                                  visible=False)
-        ctx.operator_only(self.model_dropdown, self.line_dropdown, self.condition_dropdown, self.custom,
-                          self.speed_dropdown, self.seed)
-        self.condition_dropdown.on_update(lambda _e: setattr(self.custom, "visible",
-                                                             self.condition_dropdown.value == "custom"))
+        self._arrow = ctx.server.scene.add_arrows(
+            "/replay/force",
+            np.zeros((1, 2, 3)),
+            (250, 120, 0),
+            shaft_radius=0.002,
+            head_radius=0.005,
+            head_length=0.01,
+            visible=False,
+        )
+        ctx.operator_only(
+            self.model_dropdown,
+            self.line_dropdown,
+            self.condition_dropdown,
+            self.custom,
+            self.speed_dropdown,
+            self.seed,
+        )
+        self.condition_dropdown.on_update(
+            lambda _e: setattr(self.custom, "visible", self.condition_dropdown.value == "custom")
+        )
         self.refresh_button.on_click(lambda _e: self.refresh())
         self.run_button.on_click(ctx.guarded(lambda _e: self.start_run()))
         self.stop_button.on_click(ctx.guarded(lambda _e: self.ctx.back_to_idle()))
@@ -171,9 +224,15 @@ class AutonomousTab:
         model = self.ctx.services.models.load(model_id)
         line = self.ctx.services.line_types.resolve(self.line_dropdown.value)
         self._model_id = model_id
-        job = InsertionJob(model, line, self.condition(), seed=int(self.seed.value),
-                           rate_factor=SPEEDS[self.speed_dropdown.value], on_done=self._run_done,
-                           max_time_s=max_time_s if max_time_s is not None else self.max_time_s)
+        job = InsertionJob(
+            model,
+            line,
+            self.condition(),
+            seed=int(self.seed.value),
+            rate_factor=SPEEDS[self.speed_dropdown.value],
+            on_done=self._run_done,
+            max_time_s=max_time_s if max_time_s is not None else self.max_time_s,
+        )
         self.job = job
         self.force_plot.clear()
         self.depth_plot.clear()
@@ -190,15 +249,18 @@ class AutonomousTab:
         result = job.result
         run_id = None
         try:
-            run_id = self.ctx.services.runs.store_live(self._model_id, job.line.to_dict(), job.condition.to_dict(),
-                                                       job.seed, result).id
+            run_id = self.ctx.services.runs.store_live(
+                self._model_id, job.line.to_dict(), job.condition.to_dict(), job.seed, result
+            ).id
             stored = f"stored as `{run_id}`"
         except Exception as exc:
             stored = f"not stored ({type(exc).__name__}: {exc})"
         outcome = "INSERTED" if result.success else f"FAILED — {result.event.upper()}"
-        self.banner.content = (f"### Result: {outcome}\n{result.insertion_time_s:.2f} s, final depth "
-                               f"{result.final_depth_m * 1e3:.1f} / {result.sleeve_length_m * 1e3:.0f} mm, max |F| "
-                               f"{result.max_force_N:.1f} N, {len(result.decisions)} decisions — run {stored}")
+        self.banner.content = (
+            f"### Result: {outcome}\n{result.insertion_time_s:.2f} s, final depth "
+            f"{result.final_depth_m * 1e3:.1f} / {result.sleeve_length_m * 1e3:.0f} mm, max |F| "
+            f"{result.max_force_N:.1f} N, {len(result.decisions)} decisions — run {stored}"
+        )
         if run_id is not None:
             self.last_run_id = run_id  # published once the banner shows the result (other threads watch it)
 
@@ -213,11 +275,15 @@ class AutonomousTab:
             chosen = "waiting for the first discrete event"
         else:
             off = np.asarray(decision.line_offset_m) * 1e3
-            chosen = (f"class **{describe_class(decision.label)}** → offset x {off[0]:+.2f} mm, z {off[2]:+.2f} mm, "
-                      f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state}) · moment about the "
-                      f"entrance {decision.entrance_moment_Nm:+.3f} N·m")
-        self.live.content = (f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
-                             f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}")
+            chosen = (
+                f"class **{describe_class(decision.label)}** → offset x {off[0]:+.2f} mm, z {off[2]:+.2f} mm, "
+                f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state}) · moment about the "
+                f"entrance {decision.entrance_moment_Nm:+.3f} N·m"
+            )
+        self.live.content = (
+            f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
+            f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}"
+        )
 
     # ---- replay ----------------------------------------------------------------------------------
     def _load_replay_clicked(self, client: viser.ClientHandle | None) -> None:
@@ -237,9 +303,13 @@ class AutonomousTab:
             raise ValueError("pick a stored run or recording")
         time_s = np.asarray(trace["time_s"], dtype=float)
         wrench = np.asarray(trace["wrench"], dtype=float)
-        self._replay = {"time_s": time_s, "wrench": wrench, "tip_pos_m": np.asarray(trace["tip_pos_m"], float),
-                        "depth": np.asarray(trace.get("insertion_depth_m", np.full(len(time_s), np.nan)), float),
-                        "label": np.asarray(trace.get("label", np.zeros(len(time_s))), float)}
+        self._replay = {
+            "time_s": time_s,
+            "wrench": wrench,
+            "tip_pos_m": np.asarray(trace["tip_pos_m"], float),
+            "depth": np.asarray(trace.get("insertion_depth_m", np.full(len(time_s), np.nan)), float),
+            "label": np.asarray(trace.get("label", np.zeros(len(time_s))), float),
+        }
         step = max(1, len(time_s) // 2000)
         self.replay_plot.data = (time_s[::step],) + tuple(wrench[::step, i].copy() for i in FEATURE_COLUMNS)
         self.scrubber.min, self.scrubber.max = float(time_s[0]), float(time_s[-1])
@@ -260,8 +330,10 @@ class AutonomousTab:
         self._arrow.points = np.stack([tip, tip + wrench[:3] * ARROW_M_PER_N])[None].astype(np.float32)
         label = int(trace["label"][i])
         depth = trace["depth"][i]
-        self.replay_text.content = (f"t = {trace['time_s'][i]:.3f} s · F = ({wrench[0]:+.1f}, {wrench[1]:+.1f}, "
-                                    f"{wrench[2]:+.1f}) N · tip ({tip[0] * 1e3:+.1f}, {tip[1] * 1e3:+.1f}, "
-                                    f"{tip[2] * 1e3:+.1f}) mm"
-                                    + (f" · depth {depth * 1e3:.1f} mm" if np.isfinite(depth) else "")
-                                    + (f" · class {describe_class(label)}" if label > 0 else ""))
+        self.replay_text.content = (
+            f"t = {trace['time_s'][i]:.3f} s · F = ({wrench[0]:+.1f}, {wrench[1]:+.1f}, "
+            f"{wrench[2]:+.1f}) N · tip ({tip[0] * 1e3:+.1f}, {tip[1] * 1e3:+.1f}, "
+            f"{tip[2] * 1e3:+.1f}) mm"
+            + (f" · depth {depth * 1e3:.1f} mm" if np.isfinite(depth) else "")
+            + (f" · class {describe_class(label)}" if label > 0 else "")
+        )

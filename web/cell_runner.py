@@ -14,8 +14,9 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -40,7 +41,7 @@ class CellJob(Protocol):
 
     name: str
 
-    def run(self, ctx: "CellContext") -> None: ...
+    def run(self, ctx: CellContext) -> None: ...
 
 
 @dataclass
@@ -60,7 +61,7 @@ class RunnerStats:
 class CellContext:
     """What a job sees of the runner: the episode, ``tick`` after each step, and a stop flag."""
 
-    def __init__(self, runner: "CellRunner", *, rate_factor: float | None) -> None:
+    def __init__(self, runner: CellRunner, *, rate_factor: float | None) -> None:
         self._runner = runner
         self._pacer = RealtimePacer(rate_factor) if rate_factor is not None else None
         self._job_time_s = 0.0
@@ -108,10 +109,15 @@ class CellContext:
 
     def _capture(self, observation: Observation) -> CellFrame:
         episode = self._runner.episode
-        return CellFrame.capture(episode.data, episode.line_vertices_m(), observation.wrench,
-                                 insertion_depth_m=observation.insertion_depth_m,
-                                 sleeve_length_m=observation.sleeve_length_m,
-                                 contact_label=self.contact_label, time_s=self._job_time_s)
+        return CellFrame.capture(
+            episode.data,
+            episode.line_vertices_m(),
+            observation.wrench,
+            insertion_depth_m=observation.insertion_depth_m,
+            sleeve_length_m=observation.sleeve_length_m,
+            contact_label=self.contact_label,
+            time_s=self._job_time_s,
+        )
 
 
 class IdleJob:
@@ -123,8 +129,14 @@ class IdleJob:
 
     name = "idle"
 
-    def __init__(self, observation: Observation | None = None, *, line: LineType | None = None,
-                 condition: InitialCondition | None = None, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        observation: Observation | None = None,
+        *,
+        line: LineType | None = None,
+        condition: InitialCondition | None = None,
+        seed: int | None = None,
+    ) -> None:
         self._observation = observation
         self._reset = (line, condition, seed) if (line is not None or condition is not None) else None
 
@@ -260,5 +272,8 @@ class CellRunner:
 
 def hold_command(observation: Observation) -> Command:
     """A command that keeps what ``observation`` shows applied, without advancing."""
-    return Command(line_offset_m=tuple(float(v) for v in np.asarray(observation.line_offset_m)),
-                   sleeve_roll_rad=float(observation.sleeve_roll_rad), advance=False)
+    return Command(
+        line_offset_m=tuple(float(v) for v in np.asarray(observation.line_offset_m)),
+        sleeve_roll_rad=float(observation.sleeve_roll_rad),
+        advance=False,
+    )

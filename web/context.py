@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import viser
 
@@ -73,4 +74,3 @@ class StudioContext:
                 self.notify(event.client, "Error", f"{type(exc).__name__}: {exc}", color="red")
 
         return callback
-

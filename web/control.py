@@ -10,7 +10,7 @@ watcher's click only produces a "view only" notification.
 from __future__ import annotations
 
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 import viser
 
@@ -90,8 +90,12 @@ class ControlPanel:
         if client is not None and self._lock.is_holder(client.client_id):
             return True
         if client is not None:
-            client.add_notification("View only", "Take control first: another operator or nobody holds it.",
-                                    auto_close_seconds=3.0, color="yellow")
+            client.add_notification(
+                "View only",
+                "Take control first: another operator or nobody holds it.",
+                auto_close_seconds=3.0,
+                color="yellow",
+            )
         return False
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
@@ -114,8 +118,12 @@ class ControlPanel:
         if self._lock.is_holder(client.client_id):
             self._lock.release(client.client_id)
         elif not self._lock.take(client.client_id):
-            client.add_notification("Control is taken", f"Client {self._lock.holder} operates the cell.",
-                                    auto_close_seconds=3.0, color="yellow")
+            client.add_notification(
+                "Control is taken",
+                f"Client {self._lock.holder} operates the cell.",
+                auto_close_seconds=3.0,
+                color="yellow",
+            )
 
     def refresh(self) -> None:
         with self._widgets_lock:

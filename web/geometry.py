@@ -31,8 +31,9 @@ def _revolve(rings: list[tuple[float, float]], segments: int = _SEGMENTS) -> tup
     return verts.astype(np.float32), np.concatenate(faces).astype(np.uint32)
 
 
-def _capped(verts: np.ndarray, faces: np.ndarray, z_bottom: float, z_top: float,
-            segments: int = _SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
+def _capped(
+    verts: np.ndarray, faces: np.ndarray, z_bottom: float, z_top: float, segments: int = _SEGMENTS
+) -> tuple[np.ndarray, np.ndarray]:
     """Close the first and last ring of a revolved surface with centre fans."""
     n = len(verts)
     centres = np.array([[0.0, 0.0, z_bottom], [0.0, 0.0, z_top]], dtype=np.float32)
@@ -45,8 +46,23 @@ def _capped(verts: np.ndarray, faces: np.ndarray, z_bottom: float, z_top: float,
 
 def box_mesh(half_extents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float32)
-    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.uint32)
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ],
+        dtype=np.uint32,
+    )
     return corners * np.asarray(half_extents, dtype=np.float32), faces
 
 
@@ -89,8 +105,7 @@ def geom_mesh(model: mujoco.MjModel, geom_id: int) -> tuple[np.ndarray, np.ndarr
         mesh_id = int(model.geom_dataid[geom_id])
         v0, nv = int(model.mesh_vertadr[mesh_id]), int(model.mesh_vertnum[mesh_id])
         f0, nf = int(model.mesh_faceadr[mesh_id]), int(model.mesh_facenum[mesh_id])
-        return (model.mesh_vert[v0:v0 + nv].astype(np.float32),
-                model.mesh_face[f0:f0 + nf].astype(np.uint32))
+        return (model.mesh_vert[v0 : v0 + nv].astype(np.float32), model.mesh_face[f0 : f0 + nf].astype(np.uint32))
     return None
 
 

@@ -7,7 +7,8 @@ the API mounts it at ``/``. Every value from the database is HTML-escaped.
 from __future__ import annotations
 
 import html
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 #: Items listed per resource.
 RECENT = 5
@@ -28,11 +29,11 @@ def _table(title: str, rows: Iterable[tuple[str, ...]], headers: tuple[str, ...]
     for row in rows:
         item_id, *rest = row
         cells = "".join(f"<td>{html.escape(str(v))}</td>" for v in rest)
-        body.append(f"<tr><td><a href='{link_prefix}/{html.escape(item_id)}'>{html.escape(item_id)}</a></td>"
-                    f"{cells}</tr>")
+        body.append(
+            f"<tr><td><a href='{link_prefix}/{html.escape(item_id)}'>{html.escape(item_id)}</a></td>{cells}</tr>"
+        )
     head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
-    content = (f"<table><tr>{head}</tr>{''.join(body)}</table>" if body
-               else "<p class='empty'>none yet</p>")
+    content = f"<table><tr>{head}</tr>{''.join(body)}</table>" if body else "<p class='empty'>none yet</p>"
     return f"<section><h2>{html.escape(title)}</h2>{content}</section>"
 
 
@@ -55,12 +56,24 @@ def render_landing(services: Any, *, studio_url: str | None = None) -> str:
         "data · LVQ contact states · discrete-event insertion</p>",
         f"<p><a class='button' href='{html.escape(studio)}'>Open the studio</a>"
         "<a class='button' href='/docs'>API docs</a><a class='button' href='/api/health'>Health</a></p>",
-        _table("Recent datasets", ((d.id, d.name, d.line_name, d.n_samples, _when(d)) for d in datasets),
-               ("id", "name", "line", "samples", "created"), "/api/datasets"),
-        _table("Recent models", ((m.id, m.name, "" if m.accuracy is None else f"{m.accuracy:.1%}", _when(m))
-                                 for m in models), ("id", "name", "accuracy", "created"), "/api/models"),
-        _table("Recent runs", ((r.id, r.line_name, r.event or r.status, r.mode, _when(r)) for r in runs),
-               ("id", "line", "result", "mode", "created"), "/api/runs"),
+        _table(
+            "Recent datasets",
+            ((d.id, d.name, d.line_name, d.n_samples, _when(d)) for d in datasets),
+            ("id", "name", "line", "samples", "created"),
+            "/api/datasets",
+        ),
+        _table(
+            "Recent models",
+            ((m.id, m.name, "" if m.accuracy is None else f"{m.accuracy:.1%}", _when(m)) for m in models),
+            ("id", "name", "accuracy", "created"),
+            "/api/models",
+        ),
+        _table(
+            "Recent runs",
+            ((r.id, r.line_name, r.event or r.status, r.mode, _when(r)) for r in runs),
+            ("id", "line", "result", "mode", "created"),
+            "/api/runs",
+        ),
         "</body></html>",
     ]
     return "".join(parts)

@@ -29,8 +29,13 @@ from web.scene import CellFrame
 LIVE_WINDOW_S = 20.0
 #: Live plot refresh rate, Hz (the scene runs at the frame rate; plots need less).
 PLOT_RATE_HZ = 10.0
-_SERIES = (("Fx", "N", "#d62728"), ("Fy", "N", "#2ca02c"), ("Fz", "N", "#1f77b4"),
-           ("Mx", "N·m", "#9467bd"), ("Mz", "N·m", "#ff7f0e"))
+_SERIES = (
+    ("Fx", "N", "#d62728"),
+    ("Fy", "N", "#2ca02c"),
+    ("Fz", "N", "#1f77b4"),
+    ("Mx", "N·m", "#9467bd"),
+    ("Mz", "N·m", "#ff7f0e"),
+)
 #: Hotkeys: (label, key, axis, sign).
 HOTKEYS = (("Push +x", "D", "x", 1), ("Push −x", "A", "x", -1), ("Push +z", "W", "z", 1), ("Push −z", "S", "z", -1))
 
@@ -45,8 +50,14 @@ def force_plot_series() -> tuple[viser.uplot.Series, ...]:
 class LivePlot:
     """Ring buffer of (t, series...) rows fed by frames, pushed to a uPlot at PLOT_RATE_HZ."""
 
-    def __init__(self, handle: viser.GuiUplotHandle, *, columns: int = 6, window_s: float = LIVE_WINDOW_S,
-                 frame_rate_hz: float = 30.0) -> None:
+    def __init__(
+        self,
+        handle: viser.GuiUplotHandle,
+        *,
+        columns: int = 6,
+        window_s: float = LIVE_WINDOW_S,
+        frame_rate_hz: float = 30.0,
+    ) -> None:
         self.handle = handle
         self._columns = columns
         self._rows: list[np.ndarray] = []
@@ -65,7 +76,7 @@ class LivePlot:
             if self._rows and time_s < self._rows[-1][0]:
                 self._rows.clear()
             self._rows.append(row)
-            del self._rows[:-self._max_rows]
+            del self._rows[: -self._max_rows]
             due = time_s - self._last_push >= 1.0 / PLOT_RATE_HZ or time_s < self._last_push
             if not due or len(self._rows) < 2:
                 return
@@ -78,7 +89,7 @@ class LivePlot:
 class CaseSlot:
     """State of one case in the protocol panel."""
 
-    status: str = "pending"          # pending | recorded | flagged
+    status: str = "pending"  # pending | recorded | flagged
     recording_id: str | None = None
     flagged_share: float = 0.0
 
@@ -86,8 +97,15 @@ class CaseSlot:
 class ProbeTab:
     """GUI and state of the probe tab (one per studio; every browser sees the same panel)."""
 
-    def __init__(self, ctx: StudioContext, tab: viser.GuiTabHandle, *, line: LineType,
-                 protocol: ProbeProtocol | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        ctx: StudioContext,
+        tab: viser.GuiTabHandle,
+        *,
+        line: LineType,
+        protocol: ProbeProtocol | None = None,
+        seed: int = 0,
+    ) -> None:
         self.ctx = ctx
         base = protocol or ProbeProtocol()
         self.protocol = ProbeProtocol.from_dict({**base.to_dict(), "duration_s": ctx.take_duration_s})
@@ -114,16 +132,25 @@ class ProbeTab:
             self.x_group = gui.add_button_group("Push x", ["−x", "hold x", "+x"])
             self.z_group = gui.add_button_group("Push z", ["−z", "hold z", "+z"])
             self.push_status = gui.add_markdown("")
-            self.live_plot = LivePlot(gui.add_uplot(
-                data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(), title="Live F/T",
-                height=200, scales={"x": viser.uplot.Scale(time=False)}))
+            self.live_plot = LivePlot(
+                gui.add_uplot(
+                    data=tuple(np.zeros(2) for _ in range(6)),
+                    series=force_plot_series(),
+                    title="Live F/T",
+                    height=200,
+                    scales={"x": viser.uplot.Scale(time=False)},
+                )
+            )
             with gui.add_folder("Review of the last take", expand_by_default=True) as self.review_folder:
                 self.review_text = gui.add_markdown("No take to review.")
                 self.review_plot = gui.add_uplot(
-                    data=tuple(np.zeros(2) for _ in range(6)), series=force_plot_series(),
-                    title="15 Hz feature samples", height=180, scales={"x": viser.uplot.Scale(time=False)})
-                self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"],
-                                                           visible=False)
+                    data=tuple(np.zeros(2) for _ in range(6)),
+                    series=force_plot_series(),
+                    title="15 Hz feature samples",
+                    height=180,
+                    scales={"x": viser.uplot.Scale(time=False)},
+                )
+                self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"], visible=False)
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
             self.case_table = gui.add_markdown("")
         ctx.operator_only(self.line_dropdown, self.case_dropdown)
@@ -166,10 +193,12 @@ class ProbeTab:
 
     def _show_instruction(self) -> None:
         spec = self.protocol.case(self.selected_case)
-        self.instruction.content = (f"**Case {spec.number}: {spec.text}**  \nsleeve roll {spec.sleeve_roll_deg:+.1f}° "
-                                    f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
-                                    f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
-                                    "mm/s in −y. Keys: D/A ±x, W/S ±z (again = hold).")
+        self.instruction.content = (
+            f"**Case {spec.number}: {spec.text}**  \nsleeve roll {spec.sleeve_roll_deg:+.1f}° "
+            f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
+            f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
+            "mm/s in −y. Keys: D/A ±x, W/S ±z (again = hold)."
+        )
 
     def _refresh(self) -> None:
         self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{self.line.name}**"
@@ -205,10 +234,24 @@ class ProbeTab:
             self.review("Discard")
         self.operator.set_axis("x", 0)
         self.operator.set_axis("z", 0)
-        sink = ServicesTakeSink(self.ctx.services, line=self.line, case=case, protocol=self.protocol,
-                                seed=self.seed + case, on_finish=self._take_finished, on_abort=self._take_aborted)
-        job = ProbeTakeJob(self.line, case, protocol=self.protocol, operator=self.operator, sink=sink,
-                           countdown_s=self.ctx.countdown_s, seed=self.seed + case)
+        sink = ServicesTakeSink(
+            self.ctx.services,
+            line=self.line,
+            case=case,
+            protocol=self.protocol,
+            seed=self.seed + case,
+            on_finish=self._take_finished,
+            on_abort=self._take_aborted,
+        )
+        job = ProbeTakeJob(
+            self.line,
+            case,
+            protocol=self.protocol,
+            operator=self.operator,
+            sink=sink,
+            countdown_s=self.ctx.countdown_s,
+            seed=self.seed + case,
+        )
         self.job = job
         self._take_ended = False
         self.live_plot.clear()
@@ -269,11 +312,15 @@ class ProbeTab:
         warn = ""
         if result.flagged.any():
             first = next(r for r in result.reasons if r)
-            warn = (f"\n\n**Label audit warning: {int(result.flagged.sum())}/{len(result.flagged)} samples contradict "
-                    f"the case** — e.g. {first}")
-        self.review_text.content = (f"**Case {result.case}** ({self.protocol.case(result.case).text}): "
-                                    f"{len(result.time_s)} samples, {result.segments} re-seat(s), recording "
-                                    f"`{recording_id}`.{warn}\n\nKeep, discard or re-record?")
+            warn = (
+                f"\n\n**Label audit warning: {int(result.flagged.sum())}/{len(result.flagged)} samples contradict "
+                f"the case** — e.g. {first}"
+            )
+        self.review_text.content = (
+            f"**Case {result.case}** ({self.protocol.case(result.case).text}): "
+            f"{len(result.time_s)} samples, {result.segments} re-seat(s), recording "
+            f"`{recording_id}`.{warn}\n\nKeep, discard or re-record?"
+        )
         self.review_buttons.visible = True
         self._take_over(f"Case {result.case} recorded — review it below.")
 
@@ -307,8 +354,9 @@ class ProbeTab:
             if job.phase == "countdown":
                 self.take_status.content = f"## Starting in {max(job.countdown_left_s, 0.0):.0f} s…"
             else:
-                self.take_status.content = (f"## ● Recording case {job.case}: {job.recorded_s:.1f} s "
-                                            f"(of ≥ {self.protocol.duration_s:g} s)")
+                self.take_status.content = (
+                    f"## ● Recording case {job.case}: {job.recorded_s:.1f} s (of ≥ {self.protocol.duration_s:g} s)"
+                )
         dx, dz = self.operator.direction
         word = {-1: "−", 0: "hold", 1: "+"}
         self.push_status.content = f"push x: **{word[dx]}**  z: **{word[dz]}**"

@@ -88,7 +88,7 @@ class TakeSink(Protocol):
 
     def append(self, chunk: dict[str, np.ndarray]) -> None: ...
 
-    def finish(self, result: "TakeResult") -> None: ...
+    def finish(self, result: TakeResult) -> None: ...
 
     def abort(self, reason: str) -> None: ...
 
@@ -123,7 +123,7 @@ class TakeResult:
 
     @property
     def status(self) -> str:
-        """"flagged" when the audit rejects more than :data:`FLAGGED_SHARE` of the samples, else "recorded"."""
+        """ "flagged" when the audit rejects more than :data:`FLAGGED_SHARE` of the samples, else "recorded"."""
         return "flagged" if self.flagged_share > FLAGGED_SHARE else "recorded"
 
 
@@ -136,10 +136,19 @@ class _Rows:
     columns: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        shapes = {"time_s": (), "wrench": (6,), "line_offset_m": (3,), "sleeve_roll_rad": (),
-                  "tip_pos_m": (3,), "insertion_depth_m": (), "segment": ()}
-        self.columns = {name: np.zeros((self.capacity,) + shape, dtype=np.int64 if name == "segment" else float)
-                        for name, shape in shapes.items()}
+        shapes = {
+            "time_s": (),
+            "wrench": (6,),
+            "line_offset_m": (3,),
+            "sleeve_roll_rad": (),
+            "tip_pos_m": (3,),
+            "insertion_depth_m": (),
+            "segment": (),
+        }
+        self.columns = {
+            name: np.zeros((self.capacity,) + shape, dtype=np.int64 if name == "segment" else float)
+            for name, shape in shapes.items()
+        }
 
     def slice(self, start: int, stop: int) -> dict[str, np.ndarray]:
         return {name: col[start:stop].copy() for name, col in self.columns.items()}
@@ -158,12 +167,22 @@ class ProbeTakeJob:
     name = "probe"
     rate_factor = 1.0
 
-    def __init__(self, line: LineType, case: int, *, protocol: ProbeProtocol, operator: OperatorInput,
-                 sink: TakeSink, countdown_s: float = 3.0, chunk_s: float = 1.0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        line: LineType,
+        case: int,
+        *,
+        protocol: ProbeProtocol,
+        operator: OperatorInput,
+        sink: TakeSink,
+        countdown_s: float = 3.0,
+        chunk_s: float = 1.0,
+        seed: int = 0,
+    ) -> None:
         self.line, self.case, self.protocol = line, int(case), protocol
         self.operator, self.sink = operator, sink
         self.countdown_s, self.chunk_s, self.seed = float(countdown_s), float(chunk_s), int(seed)
-        self.phase = "waiting"   # waiting → countdown → recording → done | incomplete | failed
+        self.phase = "waiting"  # waiting → countdown → recording → done | incomplete | failed
         self.countdown_left_s = self.countdown_s
         self.recorded_s = 0.0
         self.result: TakeResult | None = None
@@ -206,8 +225,9 @@ class ProbeTakeJob:
         take_time_s = 0.0
         while True:
             offset = self.operator.advance(dt)
-            command = Command(line_offset_m=(float(offset[0]), 0.0, float(offset[1])),
-                              sleeve_roll_rad=roll_rad, advance=True)
+            command = Command(
+                line_offset_m=(float(offset[0]), 0.0, float(offset[1])), sleeve_roll_rad=roll_rad, advance=True
+            )
             obs = episode.step(command)
             i = rows.n
             columns["time_s"][i] = i * dt
@@ -223,8 +243,12 @@ class ProbeTakeJob:
             current_windows = int(math.floor((rows.n - segment_start) / ratio + 1e-9))
             if windows_closed + current_windows >= target_windows:
                 break
-            if p.take_should_end(take_time_s=take_time_s, insertion_depth_m=obs.insertion_depth_m,
-                                 sleeve_length_m=obs.sleeve_length_m, event=obs.event):
+            if p.take_should_end(
+                take_time_s=take_time_s,
+                insertion_depth_m=obs.insertion_depth_m,
+                sleeve_length_m=obs.sleeve_length_m,
+                event=obs.event,
+            ):
                 windows_closed += current_windows
                 segment += 1
                 segment_start = rows.n
@@ -235,8 +259,11 @@ class ProbeTakeJob:
                 self.sink.append(rows.slice(flushed, rows.n))
                 flushed = rows.n
             if rows.n >= rows.capacity or not ctx.tick(obs):
-                return self._abort(ctx, obs, "stopped while recording" if rows.n < rows.capacity
-                                   else "too many re-seats to fill the case")
+                return self._abort(
+                    ctx,
+                    obs,
+                    "stopped while recording" if rows.n < rows.capacity else "too many re-seats to fill the case",
+                )
         if flushed < rows.n:
             self.sink.append(rows.slice(flushed, rows.n))
         self.result = summarize(self.case, rows.slice(0, rows.n), p)
@@ -259,16 +286,23 @@ def summarize(case: int, rows: dict[str, np.ndarray], protocol: ProbeProtocol) -
     bounds = []
     for s in np.unique(segment):
         index = np.flatnonzero(segment == s)
-        local = sample_bounds(len(index), stream_rate_hz=protocol.stream_rate_hz,
-                              sample_rate_hz=protocol.sample_rate_hz)
+        local = sample_bounds(
+            len(index), stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz
+        )
         bounds.append(local + index[0])
-    all_bounds = np.concatenate(bounds)[:protocol.samples_per_case] if bounds else np.zeros((0, 2), np.int64)
+    all_bounds = np.concatenate(bounds)[: protocol.samples_per_case] if bounds else np.zeros((0, 2), np.int64)
     features = window_means(wrench, all_bounds)
     motion_mm = window_means(motion, all_bounds)
     roll_deg = window_means(roll, all_bounds)
     audit = protocol.audit(case, motion_mm, roll_deg)
-    return TakeResult(case=case, features=features, time_s=rows["time_s"][all_bounds[:, 1] - 1] if len(all_bounds)
-                      else np.zeros(0), motion_mm=motion_mm, roll_deg=roll_deg, flagged=audit.flagged,
-                      reasons=audit.reasons, n_steps=len(segment), segments=int(segment.max()) + 1 if len(segment)
-                      else 0)
-
+    return TakeResult(
+        case=case,
+        features=features,
+        time_s=rows["time_s"][all_bounds[:, 1] - 1] if len(all_bounds) else np.zeros(0),
+        motion_mm=motion_mm,
+        roll_deg=roll_deg,
+        flagged=audit.flagged,
+        reasons=audit.reasons,
+        n_steps=len(segment),
+        segments=int(segment.max()) + 1 if len(segment) else 0,
+    )

@@ -10,7 +10,8 @@ never stop the physics thread mid-step.
 from __future__ import annotations
 
 import logging
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -30,9 +31,17 @@ class ServicesTakeSink:
         on_abort: ``(recording_id or None, reason)`` after the take is marked incomplete.
     """
 
-    def __init__(self, services: Any, *, line: LineType, case: int, protocol: ProbeProtocol, seed: int,
-                 on_finish: Callable[[str, TakeResult], None],
-                 on_abort: Callable[[str | None, str], None]) -> None:
+    def __init__(
+        self,
+        services: Any,
+        *,
+        line: LineType,
+        case: int,
+        protocol: ProbeProtocol,
+        seed: int,
+        on_finish: Callable[[str, TakeResult], None],
+        on_abort: Callable[[str | None, str], None],
+    ) -> None:
         self._recordings = services.recordings
         self._line, self._case, self._protocol, self._seed = line, case, protocol, seed
         self._on_finish, self._on_abort = on_finish, on_abort
@@ -45,8 +54,13 @@ class ServicesTakeSink:
             return
         try:
             if self.recording_id is None:
-                row = self._recordings.start(self._line.to_dict(), self._case, operator="human", seed=self._seed,
-                                             meta={"source": "studio", "protocol": self._protocol.to_dict()})
+                row = self._recordings.start(
+                    self._line.to_dict(),
+                    self._case,
+                    operator="human",
+                    seed=self._seed,
+                    meta={"source": "studio", "protocol": self._protocol.to_dict()},
+                )
                 self.recording_id = row.id
             self._recordings.append_chunk(self.recording_id, {name: chunk[name] for name in STREAM_FIELDS})
             self.chunks += 1

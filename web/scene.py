@@ -55,19 +55,36 @@ class CellFrame:
     time_s: float
 
     @classmethod
-    def capture(cls, data: mujoco.MjData, line_vertices_m: np.ndarray, wrench: np.ndarray, *,
-                insertion_depth_m: float, sleeve_length_m: float, contact_label: str,
-                time_s: float) -> "CellFrame":
+    def capture(
+        cls,
+        data: mujoco.MjData,
+        line_vertices_m: np.ndarray,
+        wrench: np.ndarray,
+        *,
+        insertion_depth_m: float,
+        sleeve_length_m: float,
+        contact_label: str,
+        time_s: float,
+    ) -> CellFrame:
         """Copy what is drawn out of ``data`` (the physics thread keeps mutating it)."""
-        return cls(data.xpos.copy(), data.xquat.copy(), np.array(line_vertices_m, dtype=float),
-                   np.array(wrench, dtype=float), float(insertion_depth_m), float(sleeve_length_m),
-                   contact_label, float(time_s))
+        return cls(
+            data.xpos.copy(),
+            data.xquat.copy(),
+            np.array(line_vertices_m, dtype=float),
+            np.array(wrench, dtype=float),
+            float(insertion_depth_m),
+            float(sleeve_length_m),
+            contact_label,
+            float(time_s),
+        )
 
 
 def _is_sleeve(model: mujoco.MjModel, geom_id: int) -> bool:
     body = int(model.geom_bodyid[geom_id])
-    names = (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom_id) or "",
-             mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or "")
+    names = (
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom_id) or "",
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or "",
+    )
     return any("sleeve" in name.lower() for name in names)
 
 
@@ -79,8 +96,9 @@ def _line_end_near(vertices: np.ndarray, target: np.ndarray) -> int:
 class CellScene:
     """Scene nodes for one MjModel under ``root`` (e.g. ``/cell``)."""
 
-    def __init__(self, scene: viser.SceneApi, model: mujoco.MjModel, *, line_radius_m: float | None = None,
-                 root: str = "/cell") -> None:
+    def __init__(
+        self, scene: viser.SceneApi, model: mujoco.MjModel, *, line_radius_m: float | None = None, root: str = "/cell"
+    ) -> None:
         if line_radius_m is None:
             line_radius_m = float(model.flex_radius[0]) if model.nflex else 0.005
         self._scene = scene
@@ -93,14 +111,25 @@ class CellScene:
         self._root_handle = scene.add_frame(root, show_axes=False)
         self._build_geoms(model)
         self._line = scene.add_spline_catmull_rom(
-            f"{root}/line", points=np.zeros((2, 3)), thickness=2.0 * line_radius_m, thickness_units="world",
-            color=(30, 30, 30), segments=96)
-        self._arrow = scene.add_arrows(f"{root}/force", points=np.zeros((1, 2, 3)), colors=(230, 60, 30),
-                                       shaft_radius=0.003, head_radius=0.007, head_length=0.012)
-        self._distance = scene.add_label(f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0),
-                                         anchor="bottom-left")
-        self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0),
-                                        anchor="top-left")
+            f"{root}/line",
+            points=np.zeros((2, 3)),
+            thickness=2.0 * line_radius_m,
+            thickness_units="world",
+            color=(30, 30, 30),
+            segments=96,
+        )
+        self._arrow = scene.add_arrows(
+            f"{root}/force",
+            points=np.zeros((1, 2, 3)),
+            colors=(230, 60, 30),
+            shaft_radius=0.003,
+            head_radius=0.007,
+            head_length=0.012,
+        )
+        self._distance = scene.add_label(
+            f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0), anchor="bottom-left"
+        )
+        self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0), anchor="top-left")
 
     def _build_geoms(self, model: mujoco.MjModel) -> None:
         for geom_id in range(model.ngeom):
@@ -110,8 +139,14 @@ class CellScene:
             if rgba[3] <= 0.0:
                 continue
             if int(model.geom_type[geom_id]) == mujoco.mjtGeom.mjGEOM_PLANE:
-                self._scene.add_grid(f"{self._root}/floor{geom_id}", width=2.0, height=2.0, cell_size=0.1,
-                                     position=tuple(model.geom_pos[geom_id]), wxyz=tuple(model.geom_quat[geom_id]))
+                self._scene.add_grid(
+                    f"{self._root}/floor{geom_id}",
+                    width=2.0,
+                    height=2.0,
+                    cell_size=0.1,
+                    position=tuple(model.geom_pos[geom_id]),
+                    wxyz=tuple(model.geom_quat[geom_id]),
+                )
                 continue
             mesh = geom_mesh(model, geom_id)
             if mesh is None:
@@ -123,9 +158,17 @@ class CellScene:
             parent = self._root if body == 0 else self._body_frame(body)
             opacity = SLEEVE_OPACITY if sleeve else (float(rgba[3]) if rgba[3] < 1.0 else None)
             self._scene.add_mesh_simple(
-                f"{parent}/g{geom_id}", mesh[0], mesh[1], color=tuple(int(c * 255) for c in rgba[:3]),
-                opacity=opacity, side="double" if sleeve else "front", cast_shadow=False, receive_shadow=False,
-                position=tuple(model.geom_pos[geom_id]), wxyz=tuple(model.geom_quat[geom_id]))
+                f"{parent}/g{geom_id}",
+                mesh[0],
+                mesh[1],
+                color=tuple(int(c * 255) for c in rgba[:3]),
+                opacity=opacity,
+                side="double" if sleeve else "front",
+                cast_shadow=False,
+                receive_shadow=False,
+                position=tuple(model.geom_pos[geom_id]),
+                wxyz=tuple(model.geom_quat[geom_id]),
+            )
 
     def _body_frame(self, body: int) -> str:
         name = f"{self._root}/b{body}"
@@ -150,8 +193,7 @@ class CellScene:
         vertices = frame.line_vertices_m
         if len(vertices) >= 2:
             self._line.points = vertices.astype(np.float32)
-            sleeve_pos = (frame.body_pos_m[self._sleeve_bodies[0]] if self._sleeve_bodies
-                          else vertices[-1])
+            sleeve_pos = frame.body_pos_m[self._sleeve_bodies[0]] if self._sleeve_bodies else vertices[-1]
             tip = vertices[_line_end_near(vertices, sleeve_pos)]
         else:
             tip = np.zeros(3)
@@ -161,8 +203,10 @@ class CellScene:
             force *= ARROW_MAX_M / length
         self._arrow.points = np.stack([tip, tip + force])[None].astype(np.float32)
         remaining_mm = (frame.sleeve_length_m - frame.insertion_depth_m) * 1e3
-        self._distance.text = (f"tip → sleeve end: {remaining_mm:.1f} mm   |F| = "
-                               f"{np.linalg.norm(frame.wrench[:3]):.1f} N   t = {frame.time_s:.2f} s")
+        self._distance.text = (
+            f"tip → sleeve end: {remaining_mm:.1f} mm   |F| = "
+            f"{np.linalg.norm(frame.wrench[:3]):.1f} N   t = {frame.time_s:.2f} s"
+        )
         self._distance.position = tip + np.array([0.0, 0.0, 0.03])
         self._contact.text = f"contact: {frame.contact_label}"
         self._contact.position = tip + np.array([0.0, 0.0, -0.03])

@@ -45,9 +45,18 @@ class Studio:
         run_max_time_s: cap on an autonomous run's simulated time, s (None: the workflow's budget; tests shorten it).
     """
 
-    def __init__(self, services: Any, *, host: str = "127.0.0.1", port: int = 8080, line: str = "A",
-                 take_duration_s: float = 20.0, countdown_s: float = 3.0, frame_rate_hz: float = 32.0,
-                 run_max_time_s: float | None = None) -> None:
+    def __init__(
+        self,
+        services: Any,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        line: str = "A",
+        take_duration_s: float = 20.0,
+        countdown_s: float = 3.0,
+        frame_rate_hz: float = 32.0,
+        run_max_time_s: float | None = None,
+    ) -> None:
         self._run_max_time_s = run_max_time_s
         self.services = services
         self.host, self.port = host, int(port)
@@ -69,21 +78,28 @@ class Studio:
         port = self.server.get_port() if self.server is not None else self.port
         return f"http://{self.host}:{port}"
 
-    def start(self) -> "Studio":
+    def start(self) -> Studio:
         """Build the cell, open the server and start stepping. Returns self."""
         line = get_line(self._line_name)
         episode = Episode(line, PAPER_CONDITIONS[1], seed=0)
         server = viser.ViserServer(host=self.host, port=self.port, label="LiveLine Studio", verbose=False)
-        server.gui.configure_theme(control_width="large", dark_mode=False, show_share_button=False,
-                                   titlebar_content=None)
+        server.gui.configure_theme(
+            control_width="large", dark_mode=False, show_share_button=False, titlebar_content=None
+        )
         server.initial_camera.position = CAMERA_POSITION
         server.initial_camera.look_at = CAMERA_LOOK_AT
         server.scene.set_up_direction("+z")
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, ControlLock())
-        self.ctx = StudioContext(server=server, runner=self.runner, control=control, services=self.services,
-                                 take_duration_s=self._take_duration_s, countdown_s=self._countdown_s)
+        self.ctx = StudioContext(
+            server=server,
+            runner=self.runner,
+            control=control,
+            services=self.services,
+            take_duration_s=self._take_duration_s,
+            countdown_s=self._countdown_s,
+        )
         tabs = server.gui.add_tab_group(order=1)
         self.probe = ProbeTab(self.ctx, tabs.add_tab("Probe"), line=line)
         self.autonomous = AutonomousTab(self.ctx, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
@@ -102,7 +118,7 @@ class Studio:
             self.server.stop()
         self.server = self.runner = None
 
-    def __enter__(self) -> "Studio":
+    def __enter__(self) -> Studio:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

@@ -40,8 +40,10 @@ def confusion_html(matrix: np.ndarray) -> str:
             colour = f"rgb({shade},{shade},255)" if i == j else f"rgb(255,{shade},{shade})"
             cells.append(f"<td style='{cell}background:{colour}'>{int(value) if value else ''}</td>")
         body.append(f"<tr><th style='{cell}'>{i + 1}</th>{''.join(cells)}</tr>")
-    return ("<div style='font-family:sans-serif'><div style='font-size:11px'>true class ↓ · predicted →</div>"
-            f"<table style='border-collapse:collapse'><tr><th></th>{head}</tr>{''.join(body)}</table></div>")
+    return (
+        "<div style='font-family:sans-serif'><div style='font-size:11px'>true class ↓ · predicted →</div>"
+        f"<table style='border-collapse:collapse'><tr><th></th>{head}</tr>{''.join(body)}</table></div>"
+    )
 
 
 class TrainTab:
@@ -73,19 +75,30 @@ class TrainTab:
                 self.confusion = gui.add_html("")
             with gui.add_folder("Fuzzy virtual data"):
                 self.source_dropdown = gui.add_dropdown("Source (measured)", ["(no dataset yet)"])
-                self.target_dropdown = gui.add_dropdown("Target line type", list(builtin_lines()),
-                                                        initial_value="B" if "B" in builtin_lines() else None)
+                self.target_dropdown = gui.add_dropdown(
+                    "Target line type", list(builtin_lines()), initial_value="B" if "B" in builtin_lines() else None
+                )
                 self.n_samples = gui.add_number("Virtual samples", 5400, min=18, max=100_000, step=18)
-                self.mf_label = gui.add_slider("Membership functions of class", min=1, max=18, step=1,
-                                               initial_value=7)
+                self.mf_label = gui.add_slider("Membership functions of class", min=1, max=18, step=1, initial_value=7)
                 self.generate_button = gui.add_button("Generate", color="green")
                 self.generate_progress = gui.add_progress_bar(0.0, visible=False)
                 self.generate_status = gui.add_markdown("")
                 self.membership = gui.add_html("")
-        ctx.operator_only(self.dataset_dropdown, self.n_prototypes, self.learning_rate, self.epochs, self.seed,
-                          self.source_dropdown, self.target_dropdown, self.n_samples)
-        buttons.on_click(lambda e: self._selection(e.target.value) if e.target.value == "Refresh"
-                         or ctx.control.allows(e.client) else None)
+        ctx.operator_only(
+            self.dataset_dropdown,
+            self.n_prototypes,
+            self.learning_rate,
+            self.epochs,
+            self.seed,
+            self.source_dropdown,
+            self.target_dropdown,
+            self.n_samples,
+        )
+        buttons.on_click(
+            lambda e: (
+                self._selection(e.target.value) if e.target.value == "Refresh" or ctx.control.allows(e.client) else None
+            )
+        )
         self.train_button.on_click(ctx.guarded(lambda _e: self.start_training()))
         self.generate_button.on_click(ctx.guarded(lambda _e: self.start_generation()))
         self.mf_label.on_update(lambda e: self._show_membership(e.client))
@@ -126,9 +139,13 @@ class TrainTab:
         ids = list(dataset_ids or self.selected)
         if not ids:
             raise RuntimeError("add at least one dataset to the selection")
-        job = self.ctx.services.start_training(ids, n_prototypes=int(self.n_prototypes.value),
-                                               learning_rate=float(self.learning_rate.value),
-                                               epochs=int(self.epochs.value), seed=int(self.seed.value))
+        job = self.ctx.services.start_training(
+            ids,
+            n_prototypes=int(self.n_prototypes.value),
+            learning_rate=float(self.learning_rate.value),
+            epochs=int(self.epochs.value),
+            seed=int(self.seed.value),
+        )
         self.training_job_id, self.model_id = job.id, None
         self.train_progress.visible, self.train_progress.value = True, 0.0
         self.train_status.content = f"Job `{job.id}` queued."
@@ -141,8 +158,12 @@ class TrainTab:
         source_id = source_id or self._datasets.get(self.source_dropdown.value)
         if source_id is None:
             raise RuntimeError("pick a measured source dataset")
-        job = self.ctx.services.start_generation(source_id, target or self.target_dropdown.value,
-                                                 n_samples=int(self.n_samples.value), seed=int(self.seed.value))
+        job = self.ctx.services.start_generation(
+            source_id,
+            target or self.target_dropdown.value,
+            n_samples=int(self.n_samples.value),
+            seed=int(self.seed.value),
+        )
         self.generation_job_id, self.generated_dataset_id = job.id, None
         self.generate_progress.visible, self.generate_progress.value = True, 0.0
         self.generate_status.content = f"Job `{job.id}` queued."

@@ -41,10 +41,14 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
             if owned:
                 app.state.services.close()
 
-    app = FastAPI(title="LiveLine Studio", version=code_version(), lifespan=lifespan,
-                  description="Simulated live-line insertion cell: line types, probe recordings, datasets, "
-                  "fuzzy generation, LVQ training, autonomous runs and sweeps. Mutating requests need "
-                  "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.")
+    app = FastAPI(
+        title="LiveLine Studio",
+        version=code_version(),
+        lifespan=lifespan,
+        description="Simulated live-line insertion cell: line types, probe recordings, datasets, "
+        "fuzzy generation, LVQ training, autonomous runs and sweeps. Mutating requests need "
+        "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.",
+    )
     app.state.services = services if services is not None else Services(settings)
     api = APIRouter(prefix="/api", dependencies=[Depends(require_token)], responses=ERROR_RESPONSES)
     for module in (system, line_types, recordings, datasets, jobs, models, runs):
@@ -53,7 +57,11 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     app.include_router(landing_router)
     install_error_handlers(app)
     if settings.cors_origins:
-        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
-                           allow_headers=["Authorization", "Content-Type"])
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["*"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     return app

@@ -11,12 +11,14 @@ router = APIRouter(include_in_schema=False)
 
 
 def _minimal_page(studio_port: int) -> str:
-    return ("<!doctype html><html><head><meta charset='utf-8'><title>LiveLine Studio</title></head><body>"
-            "<h1>LiveLine Studio</h1><ul>"
-            f"<li><a href='http://127.0.0.1:{int(studio_port)}/'>Studio</a></li>"
-            "<li><a href='/docs'>API docs</a></li><li><a href='/api/datasets'>Datasets</a></li>"
-            "<li><a href='/api/models'>Models</a></li><li><a href='/api/runs'>Runs</a></li></ul>"
-            f"<p>{html.escape('REST API under /api; OpenAPI schema at /openapi.json.')}</p></body></html>")
+    return (
+        "<!doctype html><html><head><meta charset='utf-8'><title>LiveLine Studio</title></head><body>"
+        "<h1>LiveLine Studio</h1><ul>"
+        f"<li><a href='http://127.0.0.1:{int(studio_port)}/'>Studio</a></li>"
+        "<li><a href='/docs'>API docs</a></li><li><a href='/api/datasets'>Datasets</a></li>"
+        "<li><a href='/api/models'>Models</a></li><li><a href='/api/runs'>Runs</a></li></ul>"
+        f"<p>{html.escape('REST API under /api; OpenAPI schema at /openapi.json.')}</p></body></html>"
+    )
 
 
 @router.get("/", response_class=HTMLResponse)

@@ -37,14 +37,19 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("bench", help="run performance benchmarks (JSON output)",
-                            description="Performance benchmarks; medians over repeats, baselines in the same run.")
+    parser = sub.add_parser(
+        "bench",
+        help="run performance benchmarks (JSON output)",
+        description="Performance benchmarks; medians over repeats, baselines in the same run.",
+    )
     bench_sub = parser.add_subparsers(dest="bench_command", metavar="BENCHMARK")
     bench_sub.required = True
     p_sim = bench_sub.add_parser(
-        "sim", help="full Type A insertion episode vs bare mj_step: steps/s, real-time factor, overhead",
+        "sim",
+        help="full Type A insertion episode vs bare mj_step: steps/s, real-time factor, overhead",
         description="Time a full headless insertion episode (controllers, sensor, events) against bare mj_step "
-        "replaying the same valve commands on the same model, interleaved. Prints JSON.")
+        "replaying the same valve commands on the same model, interleaved. Prints JSON.",
+    )
     p_sim.add_argument("--repeats", type=int, default=5, help="timed repeats (median reported), default 5")
     p_sim.add_argument("--line", default="A", help="built-in line type name or JSON file, default A")
     p_sim.add_argument("--json", action="store_true", help="compact one-line JSON (default: indented)")

@@ -23,27 +23,47 @@ def _positive_int(text: str) -> int:
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--table-mode", choices=("restoring", "posterior"), default="restoring",
-                   help="correction table: plain restoring, or restoring in expectation over the model's "
-                   "validation confusion (default restoring)")
+    p.add_argument(
+        "--table-mode",
+        choices=("restoring", "posterior"),
+        default="restoring",
+        help="correction table: plain restoring, or restoring in expectation over the model's "
+        "validation confusion (default restoring)",
+    )
     p.add_argument("--rate-hz", type=float, default=15.0, help="discrete-event rate, Hz (default 15)")
     p.add_argument("--deadband-N", type=float, default=0.6, help="lateral-force deadband, N (default 0.6)")
     p.add_argument("--step-x-mm", type=float, default=0.5, help="x offset step per event, mm (default 0.5)")
     p.add_argument("--step-z-mm", type=float, default=0.3, help="z offset step per event, mm (default 0.3)")
-    p.add_argument("--step-roll-deg", type=float, default=0.1,
-                   help="sleeve roll step per event of the class rule, deg (default 0.1; --roll-source class)")
-    p.add_argument("--roll-source", choices=("entrance_moment", "class"), default="entrance_moment",
-                   help="where the sleeve roll step comes from: the moment about the sleeve entrance "
-                   "(default) or the recognised class's roll sign, the paper's literal rule")
-    p.add_argument("--roll-gain-deg-per-Nm", type=float, default=4.0,
-                   help="roll step per N·m of moment about the entrance, deg (default 4; entrance_moment)")
+    p.add_argument(
+        "--step-roll-deg",
+        type=float,
+        default=0.1,
+        help="sleeve roll step per event of the class rule, deg (default 0.1; --roll-source class)",
+    )
+    p.add_argument(
+        "--roll-source",
+        choices=("entrance_moment", "class"),
+        default="entrance_moment",
+        help="where the sleeve roll step comes from: the moment about the sleeve entrance "
+        "(default) or the recognised class's roll sign, the paper's literal rule",
+    )
+    p.add_argument(
+        "--roll-gain-deg-per-Nm",
+        type=float,
+        default=4.0,
+        help="roll step per N·m of moment about the entrance, deg (default 4; entrance_moment)",
+    )
 
 
 def _controller(args: argparse.Namespace):
     from sim.discrete_event import ControllerConfig
 
-    return ControllerConfig(rate_hz=args.rate_hz, deadband_force_N=args.deadband_N, roll_source=args.roll_source,
-                            roll_gain_deg_per_Nm=args.roll_gain_deg_per_Nm)
+    return ControllerConfig(
+        rate_hz=args.rate_hz,
+        deadband_force_N=args.deadband_N,
+        roll_source=args.roll_source,
+        roll_gain_deg_per_Nm=args.roll_gain_deg_per_Nm,
+    )
 
 
 def _steps(args: argparse.Namespace) -> dict[str, float]:
@@ -58,14 +78,22 @@ def _probe(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     result = record_probe(line, seed=args.seed, progress=True, workers=args.workers)
     path = result.dataset.save(args.out)
-    summary = {"out": str(path), "line": line.name, "n_samples": len(result.dataset),
-               "n_flagged": result.audit["n_flagged"], "flagged_per_case": result.audit["flagged_per_case"],
-               "take_ends": result.audit["take_ends"], "seconds": round(time.perf_counter() - started, 1)}
+    summary = {
+        "out": str(path),
+        "line": line.name,
+        "n_samples": len(result.dataset),
+        "n_flagged": result.audit["n_flagged"],
+        "flagged_per_case": result.audit["flagged_per_case"],
+        "take_ends": result.audit["take_ends"],
+        "seconds": round(time.perf_counter() - started, 1),
+    }
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"wrote {path}: {summary['n_samples']} samples of line {line.name}, "
-              f"{summary['n_flagged']} flagged by the label audit ({summary['seconds']} s)")
+        print(
+            f"wrote {path}: {summary['n_samples']} samples of line {line.name}, "
+            f"{summary['n_flagged']} flagged by the label audit ({summary['seconds']} s)"
+        )
         for example in result.audit["examples"][:3]:
             print(f"  flagged: {example}")
     return 0
@@ -81,40 +109,54 @@ def _generate(args: argparse.Namespace) -> int:
     calibration = Dataset.load(args.calibration) if args.calibration else None
     virtual = generate_for_line(source, target, n_samples=args.n, seed=args.seed, calibration=calibration)
     path = virtual.save(args.out)
-    print(f"wrote {path}: {len(virtual)} virtual samples for line {target.name} "
-          f"(magnitude scale {virtual.meta['scale']:.3f})")
+    print(
+        f"wrote {path}: {len(virtual)} virtual samples for line {target.name} "
+        f"(magnitude scale {virtual.meta['scale']:.3f})"
+    )
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from learning.dataset import Dataset
     from learning.model_file import save_model
     from server.workflows.training import train_model
-    from tqdm import tqdm
 
     datasets = [Dataset.load(p) for p in args.data]
-    bar = tqdm(total=1.0, desc="train", file=sys.stderr, leave=False,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+    bar = tqdm(
+        total=1.0, desc="train", file=sys.stderr, leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}"
+    )
 
     def progress(fraction: float, message: str) -> None:
         bar.n = fraction
         bar.set_postfix_str(message)
         bar.refresh()
 
-    result = train_model(datasets, n_prototypes=args.prototypes, learning_rate=args.lr, epochs=args.epochs,
-                         seed=args.seed, on_progress=progress)
+    result = train_model(
+        datasets,
+        n_prototypes=args.prototypes,
+        learning_rate=args.lr,
+        epochs=args.epochs,
+        seed=args.seed,
+        on_progress=progress,
+    )
     bar.close()
     provenance = {"datasets": [d.meta.get("name") for d in datasets], "seed": args.seed}
-    path = save_model(result.model, args.out, metrics={k: result.metrics[k] for k in
-                                                       ("accuracy", "train_accuracy", "n_samples", "confusion")},
-                      provenance=provenance)
+    path = save_model(
+        result.model,
+        args.out,
+        metrics={k: result.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
+        provenance=provenance,
+    )
     if args.json:
-        print(json.dumps({"out": str(path), **{k: v for k, v in result.metrics.items() if k != "confusion"}},
-                         indent=2))
+        print(json.dumps({"out": str(path), **{k: v for k, v in result.metrics.items() if k != "confusion"}}, indent=2))
     else:
-        print(f"wrote {path}: validation accuracy {100 * result.metrics['accuracy']:.1f} % "
-              f"(train {100 * result.metrics['train_accuracy']:.1f} %, {result.metrics['n_samples']} samples, "
-              f"{result.metrics['n_excluded_flagged']} flagged left out)")
+        print(
+            f"wrote {path}: validation accuracy {100 * result.metrics['accuracy']:.1f} % "
+            f"(train {100 * result.metrics['train_accuracy']:.1f} %, {result.metrics['n_samples']} samples, "
+            f"{result.metrics['n_excluded_flagged']} flagged left out)"
+        )
     return 0
 
 
@@ -125,42 +167,50 @@ def _table(args: argparse.Namespace, manifest: dict):
     if args.table_mode == "posterior":
         confusion = manifest.get("metrics", {}).get("confusion")
         if confusion is None:
-            raise InvalidParameterError("table_mode", "the model file has no validation confusion matrix",
-                                        allowed="restoring, or a model written by `liveline train`")
+            raise InvalidParameterError(
+                "table_mode",
+                "the model file has no validation confusion matrix",
+                allowed="restoring, or a model written by `liveline train`",
+            )
         return CorrectionTable.from_confusion(confusion, **_steps(args))
     return CorrectionTable.restoring(**_steps(args))
 
 
 def _insert(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from learning.model_file import load_model
     from server.workflows.insertion import run_insertion
     from sim.catalog import get_line
     from sim.conditions import get_condition
-    from tqdm import tqdm
 
     model, manifest = load_model(args.model)
     table = _table(args, manifest)
     line = get_line(args.line)
     condition = get_condition(args.condition)
-    bar = tqdm(desc="insert", unit=" sim s", file=sys.stderr, leave=False,
-               bar_format="{desc}: {n:.1f}{unit} [{elapsed}]")
+    bar = tqdm(
+        desc="insert", unit=" sim s", file=sys.stderr, leave=False, bar_format="{desc}: {n:.1f}{unit} [{elapsed}]"
+    )
 
     def tick(obs, decision) -> None:
         if decision is not None:
             bar.n = obs.time_s
             bar.refresh()
 
-    result = run_insertion(model, line, condition, seed=args.seed, on_tick=tick, trace_every=0, table=table,
-                           config=_controller(args))
+    result = run_insertion(
+        model, line, condition, seed=args.seed, on_tick=tick, trace_every=0, table=table, config=_controller(args)
+    )
     bar.close()
     summary = result.summary()
     summary["decisions"] = [{"time_s": round(d["time_s"], 3), "label": d["label"]} for d in result.decisions]
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"{'SUCCESS' if result.success else 'FAILED'}: event {result.event}, time "
-              f"{result.insertion_time_s:.2f} s, final depth {1000 * result.final_depth_m:.1f} of "
-              f"{1000 * result.sleeve_length_m:.0f} mm, max |F| {result.max_force_N:.1f} N")
+        print(
+            f"{'SUCCESS' if result.success else 'FAILED'}: event {result.event}, time "
+            f"{result.insertion_time_s:.2f} s, final depth {1000 * result.final_depth_m:.1f} of "
+            f"{1000 * result.sleeve_length_m:.0f} mm, max |F| {result.max_force_N:.1f} N"
+        )
         for entry in result.timeline:
             print(f"  {entry['time_s']:7.3f} s  {entry['kind']:5s}  {entry['detail']}")
     return 0 if result.success else 1
@@ -174,20 +224,34 @@ def _paper(args: argparse.Namespace) -> int:
     specs = args.condition or ["1", "2", "3"]
     conditions = [get_condition(spec) for spec in specs]
     names = [Path(spec).stem if spec.lower().endswith(".json") else spec for spec in specs]
-    report = run_paper(seeds=args.seeds, out_dir=args.out, workers=args.workers, progress=True,
-                       line_a=get_line(args.line_a), line_b=get_line(args.line_b), conditions=conditions,
-                       condition_names=names, probe_seed=args.seed, table_mode=args.table_mode,
-                       steps=_steps(args), config=_controller(args))
+    report = run_paper(
+        seeds=args.seeds,
+        out_dir=args.out,
+        workers=args.workers,
+        progress=True,
+        line_a=get_line(args.line_a),
+        line_b=get_line(args.line_b),
+        conditions=conditions,
+        condition_names=names,
+        probe_seed=args.seed,
+        table_mode=args.table_mode,
+        steps=_steps(args),
+        config=_controller(args),
+    )
     if args.json:
         print(json.dumps({k: v for k, v in report.to_dict().items()}, indent=2, default=str))
     else:
         print(report.table_text())
         print()
         for name, info in report.models.items():
-            print(f"{name}: validation accuracy {100 * info['validation_accuracy']:.1f} %, on A's probe "
-                  f"{100 * info['accuracy_on_A_probe']:.1f} %, on B's probe {100 * info['accuracy_on_B_probe']:.1f} %")
-        print(f"figures and paper.json in {args.out}; timings (s): "
-              + ", ".join(f"{k} {v:.0f}" for k, v in report.timings_s.items()))
+            print(
+                f"{name}: validation accuracy {100 * info['validation_accuracy']:.1f} %, on A's probe "
+                f"{100 * info['accuracy_on_A_probe']:.1f} %, on B's probe {100 * info['accuracy_on_B_probe']:.1f} %"
+            )
+        print(
+            f"figures and paper.json in {args.out}; timings (s): "
+            + ", ".join(f"{k} {v:.0f}" for k, v in report.timings_s.items())
+        )
     return 0
 
 
@@ -199,13 +263,24 @@ def _sweep(args: argparse.Namespace) -> int:
     from sim.catalog import get_line
 
     npz, manifest_text = read_pair(args.model)
-    _, manifest = load_model_bytes(npz, manifest_text)       # validates the pair before any worker starts
+    _, manifest = load_model_bytes(npz, manifest_text)  # validates the pair before any worker starts
     line = get_line(args.line)
     conditions = condition_grid(args.x_offset_mm, args.z_offset_mm, args.roll_deg)
     started = time.perf_counter()
-    report = run_condition_sweep(npz, manifest_text, line, conditions, seeds=args.seeds, baseline=args.baseline,
-                                 table=_table(args, manifest), config=_controller(args), jitter_mm=args.jitter_mm,
-                                 jitter_deg=args.jitter_deg, workers=args.workers, progress=True)
+    report = run_condition_sweep(
+        npz,
+        manifest_text,
+        line,
+        conditions,
+        seeds=args.seeds,
+        baseline=args.baseline,
+        table=_table(args, manifest),
+        config=_controller(args),
+        jitter_mm=args.jitter_mm,
+        jitter_deg=args.jitter_deg,
+        workers=args.workers,
+        progress=True,
+    )
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "sweep.json").write_text(json.dumps(report.to_dict(), indent=2), encoding="utf-8")
     (args.out / "sweep.md").write_text(report.table_text() + "\n", encoding="utf-8")
@@ -214,17 +289,22 @@ def _sweep(args: argparse.Namespace) -> int:
         print(json.dumps(report.to_dict(), indent=2))
     else:
         print(report.table_text())
-        print(f"\n{len(report.cells) * report.seeds} insertions in {time.perf_counter() - started:.0f} s; "
-              f"sweep.json, sweep.md{', sweep.png' if figure else ''} in {args.out}")
+        print(
+            f"\n{len(report.cells) * report.seeds} insertions in {time.perf_counter() - started:.0f} s; "
+            f"sweep.json, sweep.md{', sweep.png' if figure else ''} in {args.out}"
+        )
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     workers = default_workers()
 
-    p = sub.add_parser("probe", help="record the scripted 18-case human probe of a line type",
-                       description="Record the 18 probe cases (paper Section 3.3) with the scripted operator "
-                       "and save the labelled feature dataset (.npz + .json).")
+    p = sub.add_parser(
+        "probe",
+        help="record the scripted 18-case human probe of a line type",
+        description="Record the 18 probe cases (paper Section 3.3) with the scripted operator "
+        "and save the labelled feature dataset (.npz + .json).",
+    )
     p.add_argument("--line", required=True, help="built-in line name (A, B, …) or a line-type JSON file")
     p.add_argument("--out", required=True, type=Path, help="output dataset path (DATA.npz)")
     p.add_argument("--seed", type=int, default=0, help="seed of the operator and the episodes (default 0)")
@@ -232,9 +312,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_probe)
 
-    p = sub.add_parser("generate", help="fuzzy virtual training data for another line type",
-                       description="Generate virtual LVQ training data for a target line type from a measured "
-                       "dataset by fuzzy inference (paper Section 5).")
+    p = sub.add_parser(
+        "generate",
+        help="fuzzy virtual training data for another line type",
+        description="Generate virtual LVQ training data for a target line type from a measured "
+        "dataset by fuzzy inference (paper Section 5).",
+    )
     p.add_argument("--source", required=True, type=Path, help="measured dataset (from `liveline probe`)")
     p.add_argument("--target", required=True, help="target line name or line-type JSON file")
     p.add_argument("--out", required=True, type=Path, help="output dataset path (VIRTUAL.npz)")
@@ -243,9 +326,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.set_defaults(func=_generate)
 
-    p = sub.add_parser("train", help="train the LVQ contact-state classifier",
-                       description="Train the LVQ network (paper: 30 neurons, lr 0.01) on one or more datasets; "
-                       "samples flagged by the label audit are left out.")
+    p = sub.add_parser(
+        "train",
+        help="train the LVQ contact-state classifier",
+        description="Train the LVQ network (paper: 30 neurons, lr 0.01) on one or more datasets; "
+        "samples flagged by the label audit are left out.",
+    )
     p.add_argument("--data", required=True, action="append", type=Path, help="dataset (repeat for more)")
     p.add_argument("--out", required=True, type=Path, help="output model path (MODEL.npz)")
     p.add_argument("--prototypes", type=_positive_int, default=30, help="competitive neurons (default 30)")
@@ -255,9 +341,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("insert", help="run one autonomous insertion with a trained model",
-                       description="Insert a line with the discrete-event controller driven by an LVQ model; "
-                       "exit code 0 on success, 1 on a failed insertion.")
+    p = sub.add_parser(
+        "insert",
+        help="run one autonomous insertion with a trained model",
+        description="Insert a line with the discrete-event controller driven by an LVQ model; "
+        "exit code 0 on success, 1 on a failed insertion.",
+    )
     p.add_argument("--model", required=True, type=Path, help="model file (from `liveline train`)")
     p.add_argument("--line", required=True, help="line name or line-type JSON file")
     p.add_argument("--condition", required=True, help="paper condition 1, 2, 3 or a condition JSON file")
@@ -266,32 +355,41 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_controller_options(p)
     p.set_defaults(func=_insert)
 
-    p = sub.add_parser("paper", help="reproduce the paper end to end (table + figures)",
-                       description="Probe line A and B, train LVQ with and without fuzzy virtual data, insert in "
-                       "conditions 1-3 over N seeds, and compare with the paper's outcomes.")
+    p = sub.add_parser(
+        "paper",
+        help="reproduce the paper end to end (table + figures)",
+        description="Probe line A and B, train LVQ with and without fuzzy virtual data, insert in "
+        "conditions 1-3 over N seeds, and compare with the paper's outcomes.",
+    )
     p.add_argument("--seeds", type=_positive_int, default=10, help="insertions per condition and row (default 10)")
     p.add_argument("--out", type=Path, default=Path("paper-out"), help="output directory (default paper-out)")
     p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument("--line-a", default="A", help="probed line (default A)")
     p.add_argument("--line-b", default="B", help="unseen line (default B)")
-    p.add_argument("--condition", action="append", help="initial condition 1, 2, 3 or a JSON file (repeat; "
-                   "default 1, 2 and 3)")
+    p.add_argument(
+        "--condition", action="append", help="initial condition 1, 2, 3 or a JSON file (repeat; default 1, 2 and 3)"
+    )
     p.add_argument("--seed", type=int, default=0, help="probe / training seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
     p.set_defaults(func=_paper)
 
-    p = sub.add_parser("sweep", help="success rate of a model over a grid of initial conditions",
-                       description="Insert a line with a trained model from every combination of the given x "
-                       "offsets, z offsets and sleeve rolls, N seeds each (seed 0 exact, the others jittered), "
-                       "optionally next to the uncorrected straight push; writes sweep.json, sweep.md and a "
-                       "PNG of success against the varied axis (or a heatmap for two axes).")
+    p = sub.add_parser(
+        "sweep",
+        help="success rate of a model over a grid of initial conditions",
+        description="Insert a line with a trained model from every combination of the given x "
+        "offsets, z offsets and sleeve rolls, N seeds each (seed 0 exact, the others jittered), "
+        "optionally next to the uncorrected straight push; writes sweep.json, sweep.md and a "
+        "PNG of success against the varied axis (or a heatmap for two axes).",
+    )
     p.add_argument("--model", required=True, type=Path, help="model file (from `liveline train`)")
     p.add_argument("--line", required=True, help="line name or line-type JSON file")
-    p.add_argument("--x-offset-mm", type=float, nargs="+", default=[0.0],
-                   help="lateral tip offsets to try, mm (default 0)")
-    p.add_argument("--z-offset-mm", type=float, nargs="+", default=[0.0],
-                   help="vertical tip offsets to try, mm (default 0)")
+    p.add_argument(
+        "--x-offset-mm", type=float, nargs="+", default=[0.0], help="lateral tip offsets to try, mm (default 0)"
+    )
+    p.add_argument(
+        "--z-offset-mm", type=float, nargs="+", default=[0.0], help="vertical tip offsets to try, mm (default 0)"
+    )
     p.add_argument("--roll-deg", type=float, nargs="+", default=[0.0], help="sleeve rolls to try, deg (default 0)")
     p.add_argument("--seeds", type=_positive_int, default=5, help="insertions per grid point (default 5)")
     p.add_argument("--baseline", action="store_true", help="also run the straight push without corrections")

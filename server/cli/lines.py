@@ -45,16 +45,24 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("lines", help="list built-in line types, check a line-type JSON file",
-                            description="Line types: the electric line and its sleeve.")
+    parser = sub.add_parser(
+        "lines",
+        help="list built-in line types, check a line-type JSON file",
+        description="Line types: the electric line and its sleeve.",
+    )
     lines_sub = parser.add_subparsers(dest="lines_command", metavar="ACTION")
     lines_sub.required = True
-    p_list = lines_sub.add_parser("list", help="list the built-in catalog (A, B and 16 conductor kinds)",
-                                  description="List the built-in line catalog.")
+    p_list = lines_sub.add_parser(
+        "list",
+        help="list the built-in catalog (A, B and 16 conductor kinds)",
+        description="List the built-in line catalog.",
+    )
     p_list.add_argument("--json", action="store_true", help="print JSON (exactly the LineType keys)")
     p_list.set_defaults(func=_list)
-    p_check = lines_sub.add_parser("check", help="validate a line-type JSON file",
-                                   description="Validate a line-type JSON file; non-zero exit with the "
-                                   "offending field on error.")
+    p_check = lines_sub.add_parser(
+        "check",
+        help="validate a line-type JSON file",
+        description="Validate a line-type JSON file; non-zero exit with the offending field on error.",
+    )
     p_check.add_argument("file", help="path to a JSON object with exactly the LineType keys")
     p_check.set_defaults(func=_check)

@@ -31,12 +31,16 @@ def _serve(args: argparse.Namespace) -> int:
     from server.services import Services
     from server.settings import Settings
 
-    overrides = {k: v for k, v in (("host", args.host), ("port", args.port), ("studio_port", args.studio_port))
-                 if v is not None}
+    overrides = {
+        k: v for k, v in (("host", args.host), ("port", args.port), ("studio_port", args.studio_port)) if v is not None
+    }
     settings = Settings(**overrides)
     if not is_loopback(settings.host) and not settings.api_token:
-        raise Invalid(f"refusing to bind {settings.host}: not a loopback address and LIVELINE_API_TOKEN is not set",
-                      field="host", allowed="127.0.0.1 / ::1 / localhost, or set LIVELINE_API_TOKEN")
+        raise Invalid(
+            f"refusing to bind {settings.host}: not a loopback address and LIVELINE_API_TOKEN is not set",
+            field="host",
+            allowed="127.0.0.1 / ::1 / localhost, or set LIVELINE_API_TOKEN",
+        )
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     services = Services(settings)
     upgrade(services.db.engine)
@@ -46,8 +50,11 @@ def _serve(args: argparse.Namespace) -> int:
         if not args.no_studio:
             studio = _start_studio(services, settings)
         app = create_app(settings, services=services)
-        print(f"liveline: API on http://{settings.host}:{settings.port} (docs /docs), data in "
-              f"{settings.data_dir.resolve()}", file=sys.stderr)
+        print(
+            f"liveline: API on http://{settings.host}:{settings.port} (docs /docs), data in "
+            f"{settings.data_dir.resolve()}",
+            file=sys.stderr,
+        )
         uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
     finally:
         if studio is not None:
@@ -71,14 +78,18 @@ def _start_studio(services, settings):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("serve", help="run the REST API and the browser studio",
-                            description="Upgrade the database (Alembic), then serve the REST API with OpenAPI docs "
-                            "and the viser studio over the same services. Data directory and database from "
-                            "LIVELINE_DATA_DIR / LIVELINE_DATABASE_URL. Binds 127.0.0.1 unless told otherwise; a "
-                            "non-loopback bind needs LIVELINE_API_TOKEN (the studio then stays on 127.0.0.1).")
+    parser = sub.add_parser(
+        "serve",
+        help="run the REST API and the browser studio",
+        description="Upgrade the database (Alembic), then serve the REST API with OpenAPI docs "
+        "and the viser studio over the same services. Data directory and database from "
+        "LIVELINE_DATA_DIR / LIVELINE_DATABASE_URL. Binds 127.0.0.1 unless told otherwise; a "
+        "non-loopback bind needs LIVELINE_API_TOKEN (the studio then stays on 127.0.0.1).",
+    )
     parser.add_argument("--host", default=None, help="API bind address (default 127.0.0.1 or LIVELINE_HOST)")
     parser.add_argument("--port", type=int, default=None, help="API port (default 8000 or LIVELINE_PORT)")
-    parser.add_argument("--studio-port", type=int, default=None,
-                        help="studio port (default 8080 or LIVELINE_STUDIO_PORT)")
+    parser.add_argument(
+        "--studio-port", type=int, default=None, help="studio port (default 8080 or LIVELINE_STUDIO_PORT)"
+    )
     parser.add_argument("--no-studio", action="store_true", help="serve the API only")
     parser.set_defaults(func=_serve)

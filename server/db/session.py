@@ -53,8 +53,9 @@ def make_engine(url: str, *, echo: bool = False) -> Engine:
         return create_engine(url, echo=echo, pool_pre_ping=True)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, echo=echo, connect_args={"check_same_thread": False,
-                                                          "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
+    engine = create_engine(
+        url, echo=echo, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000}
+    )
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
@@ -93,7 +94,7 @@ class Database:
         self._read = sessionmaker(bind=read_engine, expire_on_commit=False)
 
     @classmethod
-    def from_settings(cls, settings: "Settings") -> "Database":
+    def from_settings(cls, settings: Settings) -> Database:
         return cls(settings.resolved_database_url)
 
     @property
@@ -103,9 +104,8 @@ class Database:
     @contextmanager
     def write(self) -> Iterator[Session]:
         """A session in a write transaction: commits when the block succeeds, rolls back on error."""
-        with self._write() as session:
-            with session.begin():
-                yield session
+        with self._write() as session, session.begin():
+            yield session
 
     @contextmanager
     def read(self) -> Iterator[Session]:

@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from server.errors import ServerError
-from server.jobs.executors import TaskExecutor, TasksCancelled, TaskFn, run_one
+from server.jobs.executors import TaskExecutor, TaskFn, TasksCancelled, run_one
 from server.jobs.info import JobInfo
 from server.jobs.store import JobStore, check_fraction
 
@@ -106,15 +106,20 @@ class JobContext:
         the API. Cancellation interrupts the wait (the worker call itself is abandoned).
         """
         try:
-            return run_one(self.executor, fn, kwargs, key_prefix=self._key_prefix,
-                           cancelled=lambda: self.cancelled)
+            return run_one(self.executor, fn, kwargs, key_prefix=self._key_prefix, cancelled=lambda: self.cancelled)
         except TasksCancelled:
             self.check_cancelled()
             raise
 
-    def map_tasks(self, fn: TaskFn, tasks: Mapping[str, Mapping[str, Any]], *,
-                  shared: Mapping[str, Any] | None = None, progress_span: tuple[float, float] = (0.0, 1.0),
-                  on_result: Callable[[str, Any], None] | None = None) -> dict[str, Any]:
+    def map_tasks(
+        self,
+        fn: TaskFn,
+        tasks: Mapping[str, Mapping[str, Any]],
+        *,
+        shared: Mapping[str, Any] | None = None,
+        progress_span: tuple[float, float] = (0.0, 1.0),
+        on_result: Callable[[str, Any], None] | None = None,
+    ) -> dict[str, Any]:
         """Fan ``fn(**shared, **tasks[task_id])`` out over the executor; return {task id: result} for all tasks.
 
         Each result is written to ``job_task_results`` exactly once (deduplicated by task id); tasks with
@@ -129,19 +134,22 @@ class JobContext:
         todo = {task_id: kwargs for task_id, kwargs in tasks.items() if task_id not in results}
         total = max(len(tasks), 1)
         low, high = progress_span
-        self.progress(low + (high - low) * len(results) / total, f"{len(results)}/{len(tasks)} tasks done",
-                      force=True)
+        self.progress(low + (high - low) * len(results) / total, f"{len(results)}/{len(tasks)} tasks done", force=True)
         try:
-            for task_id, result in self.executor.map(fn, todo, key_prefix=self._key_prefix, shared=shared,
-                                                     cancelled=lambda: self.cancelled):
+            for task_id, result in self.executor.map(
+                fn, todo, key_prefix=self._key_prefix, shared=shared, cancelled=lambda: self.cancelled
+            ):
                 if not self._store.record_task_result(self.job_id, task_id, result):
                     self.duplicate_results += 1
                     result = self._store.task_results(self.job_id)[task_id]
                 results[task_id] = result
                 if on_result is not None:
                     on_result(task_id, result)
-                self.progress(low + (high - low) * len(results) / total,
-                              f"{len(results)}/{len(tasks)} tasks done", force=len(results) == len(tasks))
+                self.progress(
+                    low + (high - low) * len(results) / total,
+                    f"{len(results)}/{len(tasks)} tasks done",
+                    force=len(results) == len(tasks),
+                )
         except TasksCancelled:
             self.check_cancelled()
             raise

@@ -61,9 +61,15 @@ class TaskExecutor(Protocol):
 
     name: str
 
-    def map(self, fn: TaskFn, tasks: Mapping[str, Mapping[str, Any]], *, key_prefix: str,
-            shared: Mapping[str, Any] | None = None,
-            cancelled: Callable[[], bool] = lambda: False) -> Iterator[tuple[str, Any]]:
+    def map(
+        self,
+        fn: TaskFn,
+        tasks: Mapping[str, Mapping[str, Any]],
+        *,
+        key_prefix: str,
+        shared: Mapping[str, Any] | None = None,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> Iterator[tuple[str, Any]]:
         """Run ``fn(**shared, **tasks[task_id])`` for each task; yield ``(task_id, result)`` as each ends."""
 
     def close(self) -> None:
@@ -86,9 +92,15 @@ class ThreadExecutor:
                 self._pool = cf.ThreadPoolExecutor(self.max_workers, thread_name_prefix="liveline-task")
             return self._pool
 
-    def map(self, fn: TaskFn, tasks: Mapping[str, Mapping[str, Any]], *, key_prefix: str,
-            shared: Mapping[str, Any] | None = None,
-            cancelled: Callable[[], bool] = lambda: False) -> Iterator[tuple[str, Any]]:
+    def map(
+        self,
+        fn: TaskFn,
+        tasks: Mapping[str, Mapping[str, Any]],
+        *,
+        key_prefix: str,
+        shared: Mapping[str, Any] | None = None,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> Iterator[tuple[str, Any]]:
         pool = self._get_pool()
         shared = dict(shared or {})
         pending = {pool.submit(fn, **shared, **kwargs): task_id for task_id, kwargs in tasks.items()}
@@ -129,8 +141,16 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, *, n_workers: int = 2, threads_per_worker: int = 1,
-                 retries: int = 1, memory_limit: str = "auto", worker_niceness: int = 10) -> None:
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        n_workers: int = 2,
+        threads_per_worker: int = 1,
+        retries: int = 1,
+        memory_limit: str = "auto",
+        worker_niceness: int = 10,
+    ) -> None:
         self.address = address or None
         self.n_workers = n_workers
         self.threads_per_worker = threads_per_worker
@@ -154,9 +174,13 @@ class DaskExecutor:
 
                 if self.address is None:
                     self._cluster = _start_local_cluster(
-                        niceness=self.worker_niceness, n_workers=self.n_workers,
-                        threads_per_worker=self.threads_per_worker, processes=True, host="127.0.0.1",
-                        dashboard_address=_LOOPBACK_ANY_PORT, memory_limit=self.memory_limit,
+                        niceness=self.worker_niceness,
+                        n_workers=self.n_workers,
+                        threads_per_worker=self.threads_per_worker,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=_LOOPBACK_ANY_PORT,
+                        memory_limit=self.memory_limit,
                         silence_logs=logging.ERROR,
                     )
                     self._client = Client(self._cluster, set_as_default=False)
@@ -164,16 +188,21 @@ class DaskExecutor:
                     self._client = Client(self.address, set_as_default=False, timeout="30s")
             return self._client
 
-    def map(self, fn: TaskFn, tasks: Mapping[str, Mapping[str, Any]], *, key_prefix: str,
-            shared: Mapping[str, Any] | None = None,
-            cancelled: Callable[[], bool] = lambda: False) -> Iterator[tuple[str, Any]]:
+    def map(
+        self,
+        fn: TaskFn,
+        tasks: Mapping[str, Mapping[str, Any]],
+        *,
+        key_prefix: str,
+        shared: Mapping[str, Any] | None = None,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> Iterator[tuple[str, Any]]:
         client = self.client()
         shared = dict(shared or {})
         finished: queue.Queue[Any] = queue.Queue()
         pending = {}
         for task_id, kwargs in tasks.items():
-            future = client.submit(fn, **shared, **kwargs, key=f"{key_prefix}-{task_id}",
-                                   retries=self.retries)
+            future = client.submit(fn, **shared, **kwargs, key=f"{key_prefix}-{task_id}", retries=self.retries)
             pending[future] = task_id
             # Called from a Dask thread when the task ends in any way (result, error, cancel).
             future.add_done_callback(finished.put)
@@ -236,8 +265,14 @@ def _start_local_cluster(*, niceness: int, **kwargs: Any) -> Any:
     return box["cluster"]
 
 
-def run_one(executor: TaskExecutor, fn: TaskFn, kwargs: Mapping[str, Any], *, key_prefix: str,
-            cancelled: Callable[[], bool] = lambda: False) -> Any:
+def run_one(
+    executor: TaskExecutor,
+    fn: TaskFn,
+    kwargs: Mapping[str, Any],
+    *,
+    key_prefix: str,
+    cancelled: Callable[[], bool] = lambda: False,
+) -> Any:
     """Run a single call ``fn(**kwargs)`` on ``executor`` and return its result."""
     task_id = uuid.uuid4().hex[:12]
     # Drain the generator (rather than return from inside the loop) so the executor releases the task.
@@ -247,7 +282,7 @@ def run_one(executor: TaskExecutor, fn: TaskFn, kwargs: Mapping[str, Any], *, ke
     return results[0][1]
 
 
-def executor_from_settings(settings: "Settings") -> TaskExecutor:
+def executor_from_settings(settings: Settings) -> TaskExecutor:
     """The executor ``settings.dask_scheduler`` selects: "" → lazy LocalCluster, "threads", or an address."""
     address = (settings.dask_scheduler or "").strip()
     if address == THREADS:

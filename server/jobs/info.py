@@ -43,7 +43,7 @@ class JobInfo:
     finished_at: datetime | None
 
     @classmethod
-    def from_row(cls, row: Job) -> "JobInfo":
+    def from_row(cls, row: Job) -> JobInfo:
         return cls(
             id=row.id,
             kind=row.kind,
@@ -109,7 +109,8 @@ def jsonable(value: Any, *, field: str) -> Any:
     if isinstance(value, (list, tuple)):
         return [jsonable(item, field=f"{field}[{i}]") for i, item in enumerate(value)]
     raise Invalid(
-        f"{type(value).__name__} has no JSON form", field=field,
+        f"{type(value).__name__} has no JSON form",
+        field=field,
         allowed="dict, list, str, int, float, bool, None, numpy scalars/arrays",
     )
 

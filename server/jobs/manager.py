@@ -62,11 +62,22 @@ class JobManager:
         reconcile_every_s: period of the background reconciler pass, s (other processes' lost jobs).
     """
 
-    def __init__(self, db: Database, *, executor: TaskExecutor | None = None, max_running: int = 2,
-                 lease_s: float = 30.0, heartbeat_s: float = 5.0, reconcile_every_s: float = 60.0) -> None:
+    def __init__(
+        self,
+        db: Database,
+        *,
+        executor: TaskExecutor | None = None,
+        max_running: int = 2,
+        lease_s: float = 30.0,
+        heartbeat_s: float = 5.0,
+        reconcile_every_s: float = 60.0,
+    ) -> None:
         if not heartbeat_s < lease_s:
-            raise Invalid(f"heartbeat_s={heartbeat_s} must be below lease_s={lease_s}",
-                          field="heartbeat_s", allowed=f"< {lease_s}")
+            raise Invalid(
+                f"heartbeat_s={heartbeat_s} must be below lease_s={lease_s}",
+                field="heartbeat_s",
+                allowed=f"< {lease_s}",
+            )
         self.store = JobStore(db)
         self.executor: TaskExecutor = executor if executor is not None else ThreadExecutor()
         self.owner = str(current_owner())
@@ -103,16 +114,22 @@ class JobManager:
         self.started = True
         report = reconcile(self.store)
         if report.total:
-            log.warning("reconciled lost jobs: failed %s, requeued %s, cancelled %s",
-                        report.failed, report.requeued, report.cancelled)
+            log.warning(
+                "reconciled lost jobs: failed %s, requeued %s, cancelled %s",
+                report.failed,
+                report.requeued,
+                report.cancelled,
+            )
         for job in self.store.queued():
             if job.kind in self._kinds:
                 self._dispatch(job.id)
             else:
-                self.store.fail_queued(job.id, f"job kind {job.kind!r} is not registered in this server "
-                                               f"(registered: {', '.join(self.kinds) or 'none'})")
-        self._heartbeat_thread = threading.Thread(target=self._heartbeat_loop, name="liveline-heartbeat",
-                                                  daemon=True)
+                self.store.fail_queued(
+                    job.id,
+                    f"job kind {job.kind!r} is not registered in this server "
+                    f"(registered: {', '.join(self.kinds) or 'none'})",
+                )
+        self._heartbeat_thread = threading.Thread(target=self._heartbeat_loop, name="liveline-heartbeat", daemon=True)
         self._heartbeat_thread.start()
         return report
 
@@ -143,8 +160,7 @@ class JobManager:
             raise Invalid(f"unknown job kind {kind!r}", field="kind", allowed=", ".join(self.kinds) or "none")
         if self._stop.is_set():
             raise Conflict("the job manager is shut down", field="state")
-        info = self.store.create(kind, params, idempotent=spec.idempotent,
-                                 max_attempts=spec.max_attempts)
+        info = self.store.create(kind, params, idempotent=spec.idempotent, max_attempts=spec.max_attempts)
         if self.started:
             self._dispatch(info.id)
         return info
@@ -153,8 +169,9 @@ class JobManager:
         """The job ``job_id`` (raises :class:`server.errors.NotFound`)."""
         return self.store.get(job_id)
 
-    def list(self, *, kind: str | None = None, state: str | JobState | None = None, limit: int = 50,
-             offset: int = 0) -> list[JobInfo]:
+    def list(
+        self, *, kind: str | None = None, state: str | JobState | None = None, limit: int = 50, offset: int = 0
+    ) -> list[JobInfo]:
         """Jobs, newest first."""
         return self.store.list(kind=kind, state=state, limit=limit, offset=offset)
 
@@ -231,8 +248,13 @@ class JobManager:
             if spec.idempotent:
                 self.store.requeue_lost(job.id, self.owner, "the server shut down while the job ran")
             else:
-                self.store.finish(job.id, self.owner, JobState.FAILED, message="failed",
-                                  error="interrupted: the server shut down while the job ran")
+                self.store.finish(
+                    job.id,
+                    self.owner,
+                    JobState.FAILED,
+                    message="failed",
+                    error="interrupted: the server shut down while the job ran",
+                )
             return
         except JobCancelled:
             self.store.finish(job.id, self.owner, JobState.CANCELLED, message="cancelled")
@@ -279,4 +301,3 @@ class JobManager:
         """Ids of the jobs this manager is running now."""
         with self._lock:
             return list(self._contexts)
-

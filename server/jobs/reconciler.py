@@ -45,17 +45,19 @@ def loss_reason(job: JobInfo, now: datetime) -> str | None:
     if owner_is_dead(owner):
         parsed = parse_owner(owner) if owner else None
         who = f"process {parsed.pid} on {parsed.host}" if parsed else "no owner"
-        return (f"the server process running this job is gone ({who}; last heartbeat {heartbeat}): "
-                "it crashed or was killed")
+        return (
+            f"the server process running this job is gone ({who}; last heartbeat {heartbeat}): it crashed or was killed"
+        )
     if job.lease_expires_at is None or job.lease_expires_at <= now:
         expiry = job.lease_expires_at.isoformat() if job.lease_expires_at else "unset"
-        return (f"lease expired at {expiry} (owner {owner}; last heartbeat {heartbeat}): the server "
-                "process running this job stopped heartbeating")
+        return (
+            f"lease expired at {expiry} (owner {owner}; last heartbeat {heartbeat}): the server "
+            "process running this job stopped heartbeating"
+        )
     return None
 
 
-def reconcile(store: JobStore, *, now: datetime | None = None,
-              exclude_owner: str | None = None) -> ReconcileReport:
+def reconcile(store: JobStore, *, now: datetime | None = None, exclude_owner: str | None = None) -> ReconcileReport:
     """One pass over the running jobs of ``store``; jobs held by ``exclude_owner`` (the caller) are skipped."""
     now = now or utcnow()
     report = ReconcileReport()
@@ -69,8 +71,9 @@ def reconcile(store: JobStore, *, now: datetime | None = None,
             if store.end_lost(job.id, job.lease_owner, JobState.CANCELLED, reason, now=now):
                 report.cancelled.append(job.id)
         elif job.idempotent and job.attempts < job.max_attempts:
-            if store.requeue_lost(job.id, job.lease_owner, f"{reason}; attempt {job.attempts + 1} of "
-                                  f"{job.max_attempts} follows"):
+            if store.requeue_lost(
+                job.id, job.lease_owner, f"{reason}; attempt {job.attempts + 1} of {job.max_attempts} follows"
+            ):
                 report.requeued.append(job.id)
         else:
             if job.idempotent:

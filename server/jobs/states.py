@@ -42,9 +42,7 @@ TERMINAL_STATES = frozenset({JobState.SUCCEEDED, JobState.FAILED, JobState.CANCE
 #: For each state, the states it may move to.
 TRANSITIONS: dict[JobState, frozenset[JobState]] = {
     JobState.QUEUED: frozenset({JobState.RUNNING, JobState.CANCELLED, JobState.FAILED}),
-    JobState.RUNNING: frozenset(
-        {JobState.SUCCEEDED, JobState.FAILED, JobState.CANCELLED, JobState.QUEUED}
-    ),
+    JobState.RUNNING: frozenset({JobState.SUCCEEDED, JobState.FAILED, JobState.CANCELLED, JobState.QUEUED}),
     JobState.SUCCEEDED: frozenset(),
     JobState.FAILED: frozenset(),
     JobState.CANCELLED: frozenset(),
@@ -70,6 +68,4 @@ def check_transition(source: JobState, target: JobState) -> None:
     """Raise :class:`server.errors.Conflict` unless ``source → target`` is allowed."""
     if not can_transition(source, target):
         allowed = ", ".join(sorted(s.value for s in TRANSITIONS[source])) or "none (terminal state)"
-        raise Conflict(
-            f"a {source.value} job cannot become {target.value}", field="state", allowed=allowed
-        )
+        raise Conflict(f"a {source.value} job cannot become {target.value}", field="state", allowed=allowed)

@@ -38,18 +38,30 @@ class JobStore:
 
     # ----------------------------------------------------------------- create and read
     def create(
-        self, kind: str, params: Mapping[str, Any] | None = None, *, idempotent: bool = False,
+        self,
+        kind: str,
+        params: Mapping[str, Any] | None = None,
+        *,
+        idempotent: bool = False,
         max_attempts: int = 3,
     ) -> JobInfo:
         """Insert a queued job. ``params`` must be a JSON object; ``max_attempts`` >= 1."""
         if not isinstance(kind, str) or not 0 < len(kind) <= KIND_LENGTH:
-            raise Invalid("job kind must be a non-empty string", field="kind",
-                          allowed=f"1..{KIND_LENGTH} characters")
+            raise Invalid("job kind must be a non-empty string", field="kind", allowed=f"1..{KIND_LENGTH} characters")
         if not isinstance(max_attempts, int) or max_attempts < 1:
             raise Invalid(f"must be an integer >= 1, got {max_attempts!r}", field="max_attempts")
-        row = Job(kind=kind, state=JobState.QUEUED.value, params=json_object(params, field="params"),
-                  idempotent=bool(idempotent), max_attempts=max_attempts, progress=0.0, message="queued",
-                  attempts=0, cancel_requested=False, created_at=utcnow())
+        row = Job(
+            kind=kind,
+            state=JobState.QUEUED.value,
+            params=json_object(params, field="params"),
+            idempotent=bool(idempotent),
+            max_attempts=max_attempts,
+            progress=0.0,
+            message="queued",
+            attempts=0,
+            cancel_requested=False,
+            created_at=utcnow(),
+        )
         with self.db.write() as session:
             session.add(row)
             session.flush()
@@ -64,7 +76,11 @@ class JobStore:
             return JobInfo.from_row(row)
 
     def list(
-        self, *, kind: str | None = None, state: str | JobState | None = None, limit: int = 50,
+        self,
+        *,
+        kind: str | None = None,
+        state: str | JobState | None = None,
+        limit: int = 50,
         offset: int = 0,
     ) -> list[JobInfo]:
         """Jobs, newest first, filtered by ``kind`` and ``state``; ``limit`` 1..500, ``offset`` >= 0."""
@@ -104,8 +120,7 @@ class JobStore:
             return [JobInfo.from_row(row) for row in session.scalars(query)]
 
     # ----------------------------------------------------------------- guarded transitions
-    def _cas(self, job_id: str, expected: JobState, values: dict[str, Any], *,
-             owner: str | None = None) -> bool:
+    def _cas(self, job_id: str, expected: JobState, values: dict[str, Any], *, owner: str | None = None) -> bool:
         """Apply ``values`` if the job is in ``expected`` (and held by ``owner`` when given)."""
         query = update(Job).where(Job.id == job_id, Job.state == expected.value)
         if owner is not None:
@@ -117,14 +132,24 @@ class JobStore:
     def claim(self, job_id: str, owner: str, *, lease_s: float, now: datetime | None = None) -> bool:
         """queued → running under ``owner``'s lease for ``lease_s`` s; False if someone else won."""
         now = now or utcnow()
-        return self._cas(job_id, JobState.QUEUED, {
-            "state": JobState.RUNNING.value, "lease_owner": owner,
-            "lease_expires_at": now + timedelta(seconds=lease_s), "heartbeat_at": now,
-            "started_at": now, "attempts": Job.attempts + 1, "message": "running", "error": None,
-        })
+        return self._cas(
+            job_id,
+            JobState.QUEUED,
+            {
+                "state": JobState.RUNNING.value,
+                "lease_owner": owner,
+                "lease_expires_at": now + timedelta(seconds=lease_s),
+                "heartbeat_at": now,
+                "started_at": now,
+                "attempts": Job.attempts + 1,
+                "message": "running",
+                "error": None,
+            },
+        )
 
-    def heartbeat(self, job_ids: list[str], owner: str, *, lease_s: float,
-                  now: datetime | None = None) -> dict[str, bool]:
+    def heartbeat(
+        self, job_ids: list[str], owner: str, *, lease_s: float, now: datetime | None = None
+    ) -> dict[str, bool]:
         """Renew ``owner``'s leases on ``job_ids``; returns {job id: cancel requested} of the leases still held.
 
         A job missing from the answer was taken away (reconciled as lost, or finished elsewhere); its
@@ -136,7 +161,8 @@ class JobStore:
         held = (Job.id.in_(job_ids), Job.state == JobState.RUNNING.value, Job.lease_owner == owner)
         with self.db.write() as session:
             session.execute(
-                update(Job).where(*held)
+                update(Job)
+                .where(*held)
                 .values(heartbeat_at=now, lease_expires_at=now + timedelta(seconds=lease_s))
                 .execution_options(synchronize_session=False)
             )
@@ -151,15 +177,26 @@ class JobStore:
             values["message"] = str(message)
         return self._cas(job_id, JobState.RUNNING, values, owner=owner)
 
-    def finish(self, job_id: str, owner: str, state: JobState, *, result: Mapping[str, Any] | None = None,
-               error: str | None = None, message: str | None = None, now: datetime | None = None) -> bool:
+    def finish(
+        self,
+        job_id: str,
+        owner: str,
+        state: JobState,
+        *,
+        result: Mapping[str, Any] | None = None,
+        error: str | None = None,
+        message: str | None = None,
+        now: datetime | None = None,
+    ) -> bool:
         """running → ``state`` (succeeded, failed or cancelled) for the lease holder; False if it lost the lease."""
         if not state.terminal:
-            raise Invalid(f"{state.value} is not an end state", field="state",
-                          allowed="succeeded, failed, cancelled")
+            raise Invalid(f"{state.value} is not an end state", field="state", allowed="succeeded, failed, cancelled")
         values: dict[str, Any] = {
-            "state": state.value, "finished_at": now or utcnow(), "lease_owner": None,
-            "lease_expires_at": None, "message": message if message is not None else state.value,
+            "state": state.value,
+            "finished_at": now or utcnow(),
+            "lease_owner": None,
+            "lease_expires_at": None,
+            "message": message if message is not None else state.value,
         }
         if state is JobState.SUCCEEDED:
             values["progress"] = 1.0
@@ -170,10 +207,16 @@ class JobStore:
 
     def fail_queued(self, job_id: str, error: str, *, now: datetime | None = None) -> bool:
         """queued → failed with ``error`` (the job can never run, e.g. its kind is unknown)."""
-        return self._cas(job_id, JobState.QUEUED, {
-            "state": JobState.FAILED.value, "error": error, "message": "failed",
-            "finished_at": now or utcnow(),
-        })
+        return self._cas(
+            job_id,
+            JobState.QUEUED,
+            {
+                "state": JobState.FAILED.value,
+                "error": error,
+                "message": "failed",
+                "finished_at": now or utcnow(),
+            },
+        )
 
     def request_cancel(self, job_id: str, *, now: datetime | None = None) -> JobInfo:
         """Cancel ``job_id``: a queued job ends cancelled at once, a running one gets ``cancel_requested``.
@@ -182,17 +225,26 @@ class JobStore:
         :class:`server.errors.Conflict`.
         """
         now = now or utcnow()
-        if self._cas(job_id, JobState.QUEUED, {"state": JobState.CANCELLED.value, "finished_at": now,
-                                                 "message": "cancelled before it started",
-                                                 "cancel_requested": True}):
+        if self._cas(
+            job_id,
+            JobState.QUEUED,
+            {
+                "state": JobState.CANCELLED.value,
+                "finished_at": now,
+                "message": "cancelled before it started",
+                "cancel_requested": True,
+            },
+        ):
             return self.get(job_id)
-        if self._cas(job_id, JobState.RUNNING, {"cancel_requested": True,
-                                                  "message": "cancel requested"}):
+        if self._cas(job_id, JobState.RUNNING, {"cancel_requested": True, "message": "cancel requested"}):
             return self.get(job_id)
         info = self.get(job_id)
         if info.state in (JobState.SUCCEEDED, JobState.FAILED):
-            raise Conflict(f"job {job_id} already {info.state.value}; only queued or running jobs can be "
-                           "cancelled", field="state", allowed="queued, running")
+            raise Conflict(
+                f"job {job_id} already {info.state.value}; only queued or running jobs can be cancelled",
+                field="state",
+                allowed="queued, running",
+            )
         if info.state is JobState.CANCELLED:
             return info
         # The state moved between the two updates (claimed just now): try the running branch again.
@@ -200,17 +252,29 @@ class JobStore:
 
     def requeue_lost(self, job_id: str, owner: str | None, reason: str) -> bool:
         """running → queued for a lost idempotent job still recorded under ``owner``."""
-        return self._cas(job_id, JobState.RUNNING, {
-            "state": JobState.QUEUED.value, "lease_owner": None, "lease_expires_at": None,
-            "message": f"requeued: {reason}", "progress": 0.0,
-        }, owner=owner)
+        return self._cas(
+            job_id,
+            JobState.RUNNING,
+            {
+                "state": JobState.QUEUED.value,
+                "lease_owner": None,
+                "lease_expires_at": None,
+                "message": f"requeued: {reason}",
+                "progress": 0.0,
+            },
+            owner=owner,
+        )
 
-    def end_lost(self, job_id: str, owner: str | None, state: JobState, reason: str,
-                 *, now: datetime | None = None) -> bool:
+    def end_lost(
+        self, job_id: str, owner: str | None, state: JobState, reason: str, *, now: datetime | None = None
+    ) -> bool:
         """running → failed (or cancelled, when a cancel was pending) for a lost job under ``owner``."""
         values: dict[str, Any] = {
-            "state": state.value, "lease_owner": None, "lease_expires_at": None,
-            "finished_at": now or utcnow(), "message": state.value,
+            "state": state.value,
+            "lease_owner": None,
+            "lease_expires_at": None,
+            "finished_at": now or utcnow(),
+            "message": state.value,
         }
         if state is JobState.FAILED:
             values["error"] = reason
@@ -220,17 +284,25 @@ class JobStore:
     def record_task_result(self, job_id: str, task_id: str, result: Mapping[str, Any]) -> bool:
         """Insert the result of task ``task_id`` of ``job_id`` unless one exists; True if this call wrote it."""
         if not isinstance(task_id, str) or not 0 < len(task_id) <= TASK_ID_LENGTH:
-            raise Invalid("task id must be a non-empty string", field="task_id",
-                          allowed=f"1..{TASK_ID_LENGTH} characters")
-        values = {"job_id": job_id, "task_id": task_id, "result": json_object(result, field="result"),
-                  "created_at": utcnow()}
+            raise Invalid(
+                "task id must be a non-empty string", field="task_id", allowed=f"1..{TASK_ID_LENGTH} characters"
+            )
+        values = {
+            "job_id": job_id,
+            "task_id": task_id,
+            "result": json_object(result, field="result"),
+            "created_at": utcnow(),
+        }
         dialect = self.db.engine.dialect.name
         with self.db.write() as session:
             if dialect in ("sqlite", "postgresql"):
                 module = sqlite if dialect == "sqlite" else postgresql
-                query = (module.insert(JobTaskResult).values(**values)
-                         .on_conflict_do_nothing(index_elements=["job_id", "task_id"])
-                         .returning(JobTaskResult.id))
+                query = (
+                    module.insert(JobTaskResult)
+                    .values(**values)
+                    .on_conflict_do_nothing(index_elements=["job_id", "task_id"])
+                    .returning(JobTaskResult.id)
+                )
                 return session.execute(query).scalar() is not None
             try:
                 with session.begin_nested():
@@ -261,4 +333,3 @@ def check_fraction(fraction: float) -> float:
     if not math.isfinite(value) or not 0.0 <= value <= 1.0:
         raise Invalid(f"got {fraction!r}", field="progress", allowed="0..1")
     return value
-

@@ -58,8 +58,12 @@ def _list(params: Mapping[str, Any], name: str) -> list[Any]:
     return list(value)
 
 
-def build_grid(model_ids: Sequence[str], lines: Sequence[Mapping[str, Any]],
-               conditions: Sequence[Mapping[str, Any]], seeds: Sequence[int]) -> list[SweepRun]:
+def build_grid(
+    model_ids: Sequence[str],
+    lines: Sequence[Mapping[str, Any]],
+    conditions: Sequence[Mapping[str, Any]],
+    seeds: Sequence[int],
+) -> list[SweepRun]:
     """All runs of the grid, in model, line, condition, seed order; validates lines and conditions."""
     from sim.conditions import InitialCondition
     from sim.line_type import LineType
@@ -80,16 +84,28 @@ def build_grid(model_ids: Sequence[str], lines: Sequence[Mapping[str, Any]],
         for line in line_dicts:
             for condition in condition_dicts:
                 for seed in seeds:
-                    runs.append(SweepRun(task_id(model_id, line["name"], condition, seed), str(model_id),
-                                         line, condition, condition_key(condition), int(seed)))
+                    runs.append(
+                        SweepRun(
+                            task_id(model_id, line["name"], condition, seed),
+                            str(model_id),
+                            line,
+                            condition,
+                            condition_key(condition),
+                            int(seed),
+                        )
+                    )
     if len({run.task_id for run in runs}) != len(runs):
-        raise Invalid("the grid repeats a (model, line, condition, seed) combination", field="lines",
-                      allowed="distinct model ids, line names, conditions and seeds")
+        raise Invalid(
+            "the grid repeats a (model, line, condition, seed) combination",
+            field="lines",
+            allowed="distinct model ids, line names, conditions and seeds",
+        )
     return runs
 
 
-def insertion_task(*, model_npz: bytes, model_manifest: str, line: dict[str, Any],
-                   condition: dict[str, Any], seed: int) -> dict[str, Any]:
+def insertion_task(
+    *, model_npz: bytes, model_manifest: str, line: dict[str, Any], condition: dict[str, Any], seed: int
+) -> dict[str, Any]:
     """Run one headless insertion in the worker and return its JSON summary (plus the seed)."""
     from server.workflows.insertion import insertion_task as run_one
 
@@ -103,8 +119,17 @@ def summarize(runs: Sequence[SweepRun], results: Mapping[str, Mapping[str, Any]]
     cells: dict[tuple[str, str, str], dict[str, Any]] = {}
     for run in runs:
         key = (run.model_id, run.line["name"], run.condition_key)
-        cell = cells.setdefault(key, {"model_id": run.model_id, "line": run.line["name"],
-                                      "condition": run.condition, "n": 0, "successes": 0, "_times": []})
+        cell = cells.setdefault(
+            key,
+            {
+                "model_id": run.model_id,
+                "line": run.line["name"],
+                "condition": run.condition,
+                "n": 0,
+                "successes": 0,
+                "_times": [],
+            },
+        )
         result = results[run.task_id]
         cell["n"] += 1
         if result.get("success"):
@@ -119,8 +144,12 @@ def summarize(runs: Sequence[SweepRun], results: Mapping[str, Mapping[str, Any]]
     return table
 
 
-def make_sweep_job(load_model: ModelLoader, *, on_result: ResultHook | None = None,
-                   task_fn: Callable[..., dict[str, Any]] = insertion_task) -> Callable[..., dict[str, Any]]:
+def make_sweep_job(
+    load_model: ModelLoader,
+    *,
+    on_result: ResultHook | None = None,
+    task_fn: Callable[..., dict[str, Any]] = insertion_task,
+) -> Callable[..., dict[str, Any]]:
     """The job function of kind ``"sweep"`` (register it idempotent: a lost sweep resumes).
 
     Args:
@@ -133,20 +162,34 @@ def make_sweep_job(load_model: ModelLoader, *, on_result: ResultHook | None = No
     are left to ``on_result``, which sees them in ``ctx.params``. Result: ``{"n_runs", "table"}``.
     """
 
-    def sweep_job(ctx: JobContext, *, model_ids: list[str], lines: list[dict[str, Any]],
-                  conditions: list[dict[str, Any]], seeds: list[int], **_extra: Any) -> dict[str, Any]:
+    def sweep_job(
+        ctx: JobContext,
+        *,
+        model_ids: list[str],
+        lines: list[dict[str, Any]],
+        conditions: list[dict[str, Any]],
+        seeds: list[int],
+        **_extra: Any,
+    ) -> dict[str, Any]:
         runs = build_grid(model_ids, lines, conditions, seeds)
         models = {model_id: load_model(model_id) for model_id in dict.fromkeys(model_ids)}
         tasks = {
-            run.task_id: {"model_npz": models[run.model_id][0], "model_manifest": models[run.model_id][1],
-                          "line": run.line, "condition": run.condition, "seed": run.seed}
+            run.task_id: {
+                "model_npz": models[run.model_id][0],
+                "model_manifest": models[run.model_id][1],
+                "line": run.line,
+                "condition": run.condition,
+                "seed": run.seed,
+            }
             for run in runs
         }
         by_id = {run.task_id: run for run in runs}
         hook = None
         if on_result is not None:
+
             def hook(tid: str, result: dict[str, Any]) -> None:
                 on_result(ctx, by_id[tid], result)
+
         results = ctx.map_tasks(task_fn, tasks, on_result=hook)
         return {"n_runs": len(runs), "table": summarize(runs, results)}
 

@@ -42,8 +42,7 @@ class Page(Generic[T]):
     offset: int
 
 
-def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, field: str,
-                       lock: bool = False) -> T:
+def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, field: str, lock: bool = False) -> T:
     """The ``model`` row with primary key ``row_id``, or :class:`NotFound` naming ``field`` (``lock``: FOR UPDATE)."""
     row = session.get(model, row_id, with_for_update=lock)
     if row is None:
@@ -51,8 +50,7 @@ def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, 
     return row
 
 
-def newest_first_page(db: Database, entity: type[T], *, limit: int, offset: int,
-                      where: Sequence[Any] = ()) -> Page[T]:
+def newest_first_page(db: Database, entity: type[T], *, limit: int, offset: int, where: Sequence[Any] = ()) -> Page[T]:
     """One page of ``entity`` rows matching every clause in ``where``, newest first (ties broken by id)."""
     check_page(limit, offset)
     query = select(entity)
@@ -85,7 +83,7 @@ def domain_errors(prefix: str = "") -> Iterator[None]:
         message = str(exc)
         # The cores format "field: message (allowed: ...)"; keep only the message part.
         if field and message.startswith(f"{field}: "):
-            message = message[len(field) + 2:]
+            message = message[len(field) + 2 :]
         if allowed and message.endswith(f" (allowed: {allowed})"):
             message = message[: -len(f" (allowed: {allowed})")]
         if field and prefix:

@@ -17,8 +17,15 @@ from learning.dataset import Dataset
 from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
 from server.db.models import Artifact, DatasetRow, FeatureSample, Recording
 from server.errors import Invalid, NotFound
-from server.services.common import (Page, ServiceContext, check_ids, check_int, domain_errors, fetch_or_not_found,
-                                    newest_first_page)
+from server.services.common import (
+    Page,
+    ServiceContext,
+    check_ids,
+    check_int,
+    domain_errors,
+    fetch_or_not_found,
+    newest_first_page,
+)
 
 #: Longest dataset name.
 MAX_NAME_LENGTH = 128
@@ -38,8 +45,15 @@ class DatasetService:
         self._ctx = ctx
 
     # ---- writing ---------------------------------------------------------------------------------
-    def store(self, dataset: Dataset, *, origin: str, name: str | None = None, job_id: str | None = None,
-              session: Session | None = None) -> DatasetRow:
+    def store(
+        self,
+        dataset: Dataset,
+        *,
+        origin: str,
+        name: str | None = None,
+        job_id: str | None = None,
+        session: Session | None = None,
+    ) -> DatasetRow:
         """Write ``dataset`` to the artifact store and insert its row (in ``session`` when given)."""
         if len(dataset) == 0:
             raise Invalid("a dataset needs at least one sample", field="dataset", allowed=">= 1 sample")
@@ -53,10 +67,18 @@ class DatasetService:
                 manifest = store.adopt(s, "dataset", scratch / "dataset.json")
                 lines = sorted(set(dataset.line.tolist()))
                 row = DatasetRow(
-                    name=name, origin=origin, line_name=lines[0] if len(lines) == 1 else "+".join(lines)[:64],
-                    n_samples=len(dataset), n_measured=int(np.sum(dataset.source == "measured")),
-                    n_virtual=int(np.sum(dataset.source == "virtual")), n_flagged=int(dataset.flagged.sum()),
-                    meta=dataset.meta, npz_artifact_id=npz.id, manifest_artifact_id=manifest.id, job_id=job_id)
+                    name=name,
+                    origin=origin,
+                    line_name=lines[0] if len(lines) == 1 else "+".join(lines)[:64],
+                    n_samples=len(dataset),
+                    n_measured=int(np.sum(dataset.source == "measured")),
+                    n_virtual=int(np.sum(dataset.source == "virtual")),
+                    n_flagged=int(dataset.flagged.sum()),
+                    meta=dataset.meta,
+                    npz_artifact_id=npz.id,
+                    manifest_artifact_id=manifest.id,
+                    job_id=job_id,
+                )
                 s.add(row)
                 s.flush()
                 return row
@@ -66,8 +88,9 @@ class DatasetService:
             with self._ctx.db.write() as s:
                 return insert(s)
 
-    def from_recordings(self, recording_ids: list[str], *, name: str | None = None,
-                        include_flagged: bool = True) -> DatasetRow:
+    def from_recordings(
+        self, recording_ids: list[str], *, name: str | None = None, include_flagged: bool = True
+    ) -> DatasetRow:
         """A measured dataset of the feature samples of complete recordings, in the given order."""
         ids = check_ids("recording_ids", recording_ids, max_items=1000)
         with self._ctx.db.read() as session:
@@ -76,26 +99,46 @@ class DatasetService:
                 if rid not in recordings:
                     raise NotFound(f"no recording {rid!r}", field="recording_ids")
                 if recordings[rid].status != "complete":
-                    raise Invalid(f"recording {rid} is {recordings[rid].status}", field="recording_ids",
-                                  allowed="complete recordings")
+                    raise Invalid(
+                        f"recording {rid} is {recordings[rid].status}",
+                        field="recording_ids",
+                        allowed="complete recordings",
+                    )
             samples = session.execute(
-                select(FeatureSample.recording_id, FeatureSample.time_s, FeatureSample.fx_N, FeatureSample.fy_N,
-                       FeatureSample.fz_N, FeatureSample.mx_Nm, FeatureSample.mz_Nm, FeatureSample.label,
-                       FeatureSample.flagged)
+                select(
+                    FeatureSample.recording_id,
+                    FeatureSample.time_s,
+                    FeatureSample.fx_N,
+                    FeatureSample.fy_N,
+                    FeatureSample.fz_N,
+                    FeatureSample.mx_Nm,
+                    FeatureSample.mz_Nm,
+                    FeatureSample.label,
+                    FeatureSample.flagged,
+                )
                 .where(FeatureSample.recording_id.in_(ids))
-                .order_by(FeatureSample.recording_id, FeatureSample.index)).all()
+                .order_by(FeatureSample.recording_id, FeatureSample.index)
+            ).all()
         by_recording: dict[str, list[Any]] = {rid: [] for rid in ids}
         for sample in samples:
             if include_flagged or not sample.flagged:
                 by_recording[sample.recording_id].append(sample)
         rows = [s for rid in ids for s in by_recording[rid]]
         if not rows:
-            raise Invalid("the recordings hold no usable samples", field="recording_ids",
-                          allowed="recordings with feature samples")
+            raise Invalid(
+                "the recordings hold no usable samples",
+                field="recording_ids",
+                allowed="recordings with feature samples",
+            )
         lines = {r.line_name for r in recordings.values()}
-        meta = {"name": name or f"probe {'+'.join(sorted(lines))}", "origin": "recordings",
-                "recording_ids": ids, "lines": {r.line_name: r.line_params for r in recordings.values()},
-                "seeds": {rid: recordings[rid].seed for rid in ids}, "include_flagged": include_flagged}
+        meta = {
+            "name": name or f"probe {'+'.join(sorted(lines))}",
+            "origin": "recordings",
+            "recording_ids": ids,
+            "lines": {r.line_name: r.line_params for r in recordings.values()},
+            "seeds": {rid: recordings[rid].seed for rid in ids},
+            "include_flagged": include_flagged,
+        }
         if len(lines) == 1:
             meta["line"] = next(iter(recordings.values())).line_params  # what generation reads as the source line
         with domain_errors():
@@ -108,7 +151,8 @@ class DatasetService:
                 time_s=np.array([s.time_s for s in rows], dtype=np.float64),
                 source=np.full(len(rows), "measured"),
                 flagged=np.array([bool(s.flagged) for s in rows], dtype=bool),
-                meta=meta)
+                meta=meta,
+            )
         return self.store(dataset, origin="recordings", name=meta["name"])
 
     def upload(self, npz_bytes: bytes, manifest_json: str | bytes, *, name: str | None = None) -> DatasetRow:
@@ -118,10 +162,14 @@ class DatasetService:
         return self.store(dataset, origin="upload", name=name)
 
     # ---- reading ---------------------------------------------------------------------------------
-    def list(self, *, limit: int = 50, offset: int = 0, line: str | None = None,
-             origin: str | None = None) -> Page[DatasetRow]:
-        where = [clause for value, clause in ((line, DatasetRow.line_name == line),
-                                              (origin, DatasetRow.origin == origin)) if value is not None]
+    def list(
+        self, *, limit: int = 50, offset: int = 0, line: str | None = None, origin: str | None = None
+    ) -> Page[DatasetRow]:
+        where = [
+            clause
+            for value, clause in ((line, DatasetRow.line_name == line), (origin, DatasetRow.origin == origin))
+            if value is not None
+        ]
         return newest_first_page(self._ctx.db, DatasetRow, limit=limit, offset=offset, where=where)
 
     def get(self, dataset_id: str) -> DatasetRow:
@@ -160,4 +208,3 @@ class DatasetService:
             rule_base = FuzzyRuleBase.from_measurements(dataset.X[keep], dataset.y[keep])
             path = plot_membership_functions(rule_base, scratch / "membership.png", label=label)
             return Path(path).read_bytes()
-

@@ -69,33 +69,58 @@ class Services:
         self.db.dispose()
 
     # ---- job starters (the studio and the API call these) ----------------------------------------
-    def start_training(self, dataset_ids: list[str], *, n_prototypes: int = 30, learning_rate: float = 0.01,
-                       epochs: int = 100, seed: int = 0, name: str | None = None) -> Any:
+    def start_training(
+        self,
+        dataset_ids: list[str],
+        *,
+        n_prototypes: int = 30,
+        learning_rate: float = 0.01,
+        epochs: int = 100,
+        seed: int = 0,
+        name: str | None = None,
+    ) -> Any:
         """Queue a training job; its result holds ``model_id`` and ``accuracy``. Returns the JobInfo."""
         ids = check_ids("dataset_ids", dataset_ids)
         for dataset_id in ids:
             self.datasets.get(dataset_id)
-        params = {"dataset_ids": ids, "n_prototypes": check_int("n_prototypes", n_prototypes, 18, 1000),
-                  "learning_rate": check_float("learning_rate", learning_rate, 1e-6, 1.0),
-                  "epochs": check_int("epochs", epochs, 1, 2000), "seed": check_int("seed", seed, 0, 2**31 - 1),
-                  "name": name}
+        params = {
+            "dataset_ids": ids,
+            "n_prototypes": check_int("n_prototypes", n_prototypes, 18, 1000),
+            "learning_rate": check_float("learning_rate", learning_rate, 1e-6, 1.0),
+            "epochs": check_int("epochs", epochs, 1, 2000),
+            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "name": name,
+        }
         return self.jobs.submit("training", params)
 
-    def start_generation(self, source_dataset_id: str, target_line: Any, *, n_samples: int = 5400, seed: int = 0,
-                         calibration_dataset_id: str | None = None, name: str | None = None) -> Any:
+    def start_generation(
+        self,
+        source_dataset_id: str,
+        target_line: Any,
+        *,
+        n_samples: int = 5400,
+        seed: int = 0,
+        calibration_dataset_id: str | None = None,
+        name: str | None = None,
+    ) -> Any:
         """Queue a fuzzy generation job; its result holds ``dataset_id``. Returns the JobInfo."""
         self.datasets.get(source_dataset_id)
         if calibration_dataset_id is not None:
             self.datasets.get(calibration_dataset_id)
         target = self.line_types.resolve(target_line, field="target_line")
-        params = {"source_dataset_id": source_dataset_id, "target_line": target.to_dict(),
-                  "n_samples": check_int("n_samples", n_samples, 18, 100_000),
-                  "seed": check_int("seed", seed, 0, 2**31 - 1), "calibration_dataset_id": calibration_dataset_id,
-                  "name": name}
+        params = {
+            "source_dataset_id": source_dataset_id,
+            "target_line": target.to_dict(),
+            "n_samples": check_int("n_samples", n_samples, 18, 100_000),
+            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "calibration_dataset_id": calibration_dataset_id,
+            "name": name,
+        }
         return self.jobs.submit("generation", params)
 
-    def start_recording(self, line: Any, *, cases: list[int] | None = None, seed: int = 0,
-                        build_dataset: bool | None = None) -> Any:
+    def start_recording(
+        self, line: Any, *, cases: list[int] | None = None, seed: int = 0, build_dataset: bool | None = None
+    ) -> Any:
         """Queue scripted probe takes of ``cases`` (default all 18) on ``line``. Returns the JobInfo.
 
         A whole protocol (all 18 cases) also builds its dataset unless ``build_dataset`` is False.
@@ -106,6 +131,11 @@ class Services:
             raise Invalid("must list 1..18 cases", field="cases", allowed="1..18 distinct cases in 1..18")
         numbers = list(dict.fromkeys(check_int("cases", c, 1, N_CASES) for c in numbers))
         whole = len(numbers) == N_CASES
-        params = {"line": line_type.to_dict(), "cases": numbers, "seed": check_int("seed", seed, 0, 2**31 - 1),
-                  "group_id": new_id("grp"), "build_dataset": whole if build_dataset is None else bool(build_dataset)}
+        params = {
+            "line": line_type.to_dict(),
+            "cases": numbers,
+            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "group_id": new_id("grp"),
+            "build_dataset": whole if build_dataset is None else bool(build_dataset),
+        }
         return self.jobs.submit("recording", params)

@@ -29,54 +29,110 @@ RECORDING_PARALLELISM = 2
 JOB_KINDS = {"training": False, "generation": False, "recording": False, "run": False, "sweep": True}
 
 
-def register_jobs(services: "Services") -> None:
+def register_jobs(services: Services) -> None:
     """Register every job kind on ``services.jobs`` (before it starts)."""
 
-    def training(ctx: "JobContext", *, dataset_ids: list[str], n_prototypes: int, learning_rate: float,
-                 epochs: int, seed: int, name: str | None = None) -> dict[str, Any]:
+    def training(
+        ctx: JobContext,
+        *,
+        dataset_ids: list[str],
+        n_prototypes: int,
+        learning_rate: float,
+        epochs: int,
+        seed: int,
+        name: str | None = None,
+    ) -> dict[str, Any]:
         ctx.progress(0.05, "loading datasets", force=True)
         datasets = services.datasets.load_many(dataset_ids)
         ctx.check_cancelled()
         ctx.progress(0.1, f"training on {sum(len(d) for d in datasets)} samples", force=True)
-        model, metrics = ctx.run_task(tasks.train_task, datasets=datasets, n_prototypes=n_prototypes,
-                                      learning_rate=learning_rate, epochs=epochs, seed=seed)
+        model, metrics = ctx.run_task(
+            tasks.train_task,
+            datasets=datasets,
+            n_prototypes=n_prototypes,
+            learning_rate=learning_rate,
+            epochs=epochs,
+            seed=seed,
+        )
         ctx.check_cancelled()
-        provenance = {"dataset_ids": dataset_ids, "n_prototypes": n_prototypes, "learning_rate": learning_rate,
-                      "epochs": epochs, "seed": seed, "job_id": ctx.job_id,
-                      "lines": sorted({name for d in datasets for name in d.line.tolist()}),
-                      "code_version": code_version()}
-        row = services.models.store(model, name=name or f"lvq {'+'.join(dataset_ids)}"[:128], origin="training",
-                                    metrics=metrics, provenance=provenance, dataset_ids=dataset_ids,
-                                    job_id=ctx.job_id)
+        provenance = {
+            "dataset_ids": dataset_ids,
+            "n_prototypes": n_prototypes,
+            "learning_rate": learning_rate,
+            "epochs": epochs,
+            "seed": seed,
+            "job_id": ctx.job_id,
+            "lines": sorted({name for d in datasets for name in d.line.tolist()}),
+            "code_version": code_version(),
+        }
+        row = services.models.store(
+            model,
+            name=name or f"lvq {'+'.join(dataset_ids)}"[:128],
+            origin="training",
+            metrics=metrics,
+            provenance=provenance,
+            dataset_ids=dataset_ids,
+            job_id=ctx.job_id,
+        )
         return {"model_id": row.id, "accuracy": row.accuracy}
 
-    def generation(ctx: "JobContext", *, source_dataset_id: str, target_line: dict[str, Any], n_samples: int,
-                   seed: int, calibration_dataset_id: str | None = None, name: str | None = None) -> dict[str, Any]:
+    def generation(
+        ctx: JobContext,
+        *,
+        source_dataset_id: str,
+        target_line: dict[str, Any],
+        n_samples: int,
+        seed: int,
+        calibration_dataset_id: str | None = None,
+        name: str | None = None,
+    ) -> dict[str, Any]:
         ctx.progress(0.05, "loading the source dataset", force=True)
         source = services.datasets.load(source_dataset_id)
         calibration = services.datasets.load(calibration_dataset_id) if calibration_dataset_id else None
         ctx.check_cancelled()
-        dataset = ctx.run_task(tasks.generate_task, source=source, target=target_line, n_samples=n_samples,
-                               seed=seed, calibration=calibration)
+        dataset = ctx.run_task(
+            tasks.generate_task,
+            source=source,
+            target=target_line,
+            n_samples=n_samples,
+            seed=seed,
+            calibration=calibration,
+        )
         ctx.check_cancelled()
-        row = services.datasets.store(dataset, origin="generation", job_id=ctx.job_id,
-                                      name=name or f"virtual {target_line['name']} from {source_dataset_id}")
+        row = services.datasets.store(
+            dataset,
+            origin="generation",
+            job_id=ctx.job_id,
+            name=name or f"virtual {target_line['name']} from {source_dataset_id}",
+        )
         return {"dataset_id": row.id, "n_samples": row.n_samples}
 
-    def recording(ctx: "JobContext", *, line: dict[str, Any], cases: list[int], seed: int,
-                  group_id: str | None = None, build_dataset: bool = False) -> dict[str, Any]:
+    def recording(
+        ctx: JobContext,
+        *,
+        line: dict[str, Any],
+        cases: list[int],
+        seed: int,
+        group_id: str | None = None,
+        build_dataset: bool = False,
+    ) -> dict[str, Any]:
         done: list[int] = []
         lock = threading.Lock()
 
         def take(case: int) -> str:
             ctx.check_cancelled()
-            row = services.recordings.start(line, case, operator="scripted", seed=seed, job_id=ctx.job_id,
-                                            group_id=group_id)
+            row = services.recordings.start(
+                line, case, operator="scripted", seed=seed, job_id=ctx.job_id, group_id=group_id
+            )
             try:
                 recorded = ctx.run_task(tasks.record_case_task, line=line, case=case, seed=seed)
                 services.recordings.complete(
-                    row.id, recorded.trace, case=case, audit_reasons=list(recorded.reasons),
-                    samples={"X": recorded.X, "time_s": recorded.time_s, "flagged": recorded.flagged})
+                    row.id,
+                    recorded.trace,
+                    case=case,
+                    audit_reasons=list(recorded.reasons),
+                    samples={"X": recorded.X, "time_s": recorded.time_s, "flagged": recorded.flagged},
+                )
             except BaseException as exc:
                 services.recordings.abort(row.id, f"{type(exc).__name__}: {exc}")
                 raise
@@ -100,49 +156,72 @@ def register_jobs(services: "Services") -> None:
             result["dataset_id"] = services.datasets.from_recordings(recording_ids).id
         return result
 
-    def run(ctx: "JobContext", *, run_id: str) -> dict[str, Any]:
+    def run(ctx: JobContext, *, run_id: str) -> dict[str, Any]:
         row = services.runs.get(run_id)
         services.runs.mark(run_id, "running")
         try:
             npz, manifest = services.models.files(row.model_id)
-            result = ctx.run_task(tasks.insertion_task, model_npz=npz, model_manifest=manifest,
-                                  line=row.line_params, condition=row.condition, seed=row.seed)
+            result = ctx.run_task(
+                tasks.insertion_task,
+                model_npz=npz,
+                model_manifest=manifest,
+                line=row.line_params,
+                condition=row.condition,
+                seed=row.seed,
+            )
         except BaseException as exc:
             services.runs.mark(run_id, "failed", f"{type(exc).__name__}: {exc}")
             raise
         stored = services.runs.store_result(run_id, result)
         return {"run_id": run_id, "success": stored.success, "event": stored.event}
 
-    def store_sweep_run(ctx: "JobContext", sweep_run: Any, summary: dict[str, Any]) -> None:
+    def store_sweep_run(ctx: JobContext, sweep_run: Any, summary: dict[str, Any]) -> None:
         key = f"{ctx.job_id}/{sweep_run.task_id}"[:200]
         with services.db.write() as session:
             if session.scalar(select(Run.id).where(Run.task_key == key)) is not None:
                 return
-            session.add(Run(model_id=sweep_run.model_id, line_name=sweep_run.line["name"],
-                            line_params=sweep_run.line, condition=sweep_run.condition, seed=sweep_run.seed,
-                            mode="headless", status="succeeded", success=bool(summary.get("success")),
-                            event=summary.get("event"), insertion_time_s=summary.get("insertion_time_s"),
-                            final_depth_m=summary.get("final_depth_m"), max_force_N=summary.get("max_force_N"),
-                            timeline=summary.get("timeline", []), sweep_id=ctx.params.get("sweep_id"),
-                            task_key=key, job_id=ctx.job_id, code_version=code_version()))
+            session.add(
+                Run(
+                    model_id=sweep_run.model_id,
+                    line_name=sweep_run.line["name"],
+                    line_params=sweep_run.line,
+                    condition=sweep_run.condition,
+                    seed=sweep_run.seed,
+                    mode="headless",
+                    status="succeeded",
+                    success=bool(summary.get("success")),
+                    event=summary.get("event"),
+                    insertion_time_s=summary.get("insertion_time_s"),
+                    final_depth_m=summary.get("final_depth_m"),
+                    max_force_N=summary.get("max_force_N"),
+                    timeline=summary.get("timeline", []),
+                    sweep_id=ctx.params.get("sweep_id"),
+                    task_key=key,
+                    job_id=ctx.job_id,
+                    code_version=code_version(),
+                )
+            )
 
     inner_sweep = make_sweep_job(lambda model_id: services.models.files(model_id), on_result=store_sweep_run)
 
-    def sweep(ctx: "JobContext", *, sweep_id: str, **params: Any) -> dict[str, Any]:
+    def sweep(ctx: JobContext, *, sweep_id: str, **params: Any) -> dict[str, Any]:
         services.sweeps.set_running(sweep_id)
         try:
             result = inner_sweep(ctx, **params)
         except BaseException as exc:
             # A shutdown requeues the (idempotent) sweep job, so its row goes back to queued, not cancelled.
-            status = ("queued" if isinstance(exc, ServerShutdown)
-                      else "cancelled" if isinstance(exc, JobCancelled) else "failed")
+            status = (
+                "queued"
+                if isinstance(exc, ServerShutdown)
+                else "cancelled"
+                if isinstance(exc, JobCancelled)
+                else "failed"
+            )
             services.sweeps.finish(sweep_id, status=status)
             raise
         services.sweeps.finish(sweep_id, status="succeeded", result=result)
         return result
 
-    functions = {"training": training, "generation": generation, "recording": recording, "run": run,
-                 "sweep": sweep}
+    functions = {"training": training, "generation": generation, "recording": recording, "run": run, "sweep": sweep}
     for kind, idempotent in JOB_KINDS.items():
         services.jobs.register(kind, functions[kind], idempotent=idempotent)
-

@@ -48,7 +48,7 @@ class LineTypeService:
             with self._ctx.db.read() as session:
                 rows = session.scalars(select(LineTypeRow).order_by(LineTypeRow.name)).all()
                 views += [LineTypeView(row.to_line_type(), False) for row in rows]
-        return Page(views[offset:offset + limit], len(views), limit, offset)
+        return Page(views[offset : offset + limit], len(views), limit, offset)
 
     def get(self, name: str) -> LineTypeView:
         catalog = builtin_lines()
@@ -66,8 +66,11 @@ class LineTypeService:
             try:
                 return self.get(spec).line
             except NotFound:
-                raise Invalid(f"no line type named {spec!r}", field=field,
-                              allowed="a built-in or custom line-type name, or a LineType object") from None
+                raise Invalid(
+                    f"no line type named {spec!r}",
+                    field=field,
+                    allowed="a built-in or custom line-type name, or a LineType object",
+                ) from None
         if isinstance(spec, Mapping):
             with domain_errors(field):
                 return LineType.from_dict(spec)
@@ -77,8 +80,9 @@ class LineTypeService:
         with domain_errors():
             line = LineType.from_dict(data)
         if line.name in builtin_lines():
-            raise Conflict(f"{line.name!r} is a built-in line type", field="name",
-                           allowed="a name not in the built-in catalog")
+            raise Conflict(
+                f"{line.name!r} is a built-in line type", field="name", allowed="a name not in the built-in catalog"
+            )
         with self._ctx.db.write() as session:
             if session.scalar(select(func.count()).where(LineTypeRow.name == line.name)):
                 raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
@@ -96,7 +100,8 @@ class LineTypeService:
                 line = LineType.from_dict(merged)
             if line.name != name:
                 taken = line.name in builtin_lines() or session.scalar(
-                    select(func.count()).where(LineTypeRow.name == line.name))
+                    select(func.count()).where(LineTypeRow.name == line.name)
+                )
                 if taken:
                     raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
             row.assign(line)
@@ -111,8 +116,7 @@ class LineTypeService:
 def _custom_row(session: Session, name: str) -> LineTypeRow:
     """The stored custom line type ``name``; a built-in name is a :class:`Conflict` (read-only)."""
     if name in builtin_lines():
-        raise Conflict(f"{name!r} is a built-in line type and read-only", field="name",
-                       allowed="custom line types")
+        raise Conflict(f"{name!r} is a built-in line type and read-only", field="name", allowed="custom line types")
     row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == name))
     if row is None:
         raise NotFound(f"no custom line type named {name!r}", field="name")

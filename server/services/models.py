@@ -31,9 +31,18 @@ class ModelService:
     def __init__(self, ctx: ServiceContext) -> None:
         self._ctx = ctx
 
-    def store(self, model: Any, *, name: str, origin: str, metrics: dict[str, Any] | None = None,
-              provenance: dict[str, Any] | None = None, dataset_ids: list[str] | None = None,
-              job_id: str | None = None, session: Session | None = None) -> ModelRow:
+    def store(
+        self,
+        model: Any,
+        *,
+        name: str,
+        origin: str,
+        metrics: dict[str, Any] | None = None,
+        provenance: dict[str, Any] | None = None,
+        dataset_ids: list[str] | None = None,
+        job_id: str | None = None,
+        session: Session | None = None,
+    ) -> ModelRow:
         """Save a fitted :class:`learning.lvq.LVQClassifier` and insert its row."""
         metrics = _metrics_json(metrics)
         with self._ctx.store.scratch_dir() as scratch:
@@ -41,22 +50,48 @@ class ModelService:
                 save_model(model, scratch / "model", metrics=metrics, provenance=provenance or {})
             npz_bytes = (scratch / "model.npz").read_bytes()
             manifest_text = (scratch / "model.json").read_text(encoding="utf-8")
-        return self._insert(npz_bytes, manifest_text, name=name, origin=origin, metrics=metrics,
-                            n_prototypes=int(len(model.prototypes_)), dataset_ids=dataset_ids or [],
-                            job_id=job_id, session=session)
+        return self._insert(
+            npz_bytes,
+            manifest_text,
+            name=name,
+            origin=origin,
+            metrics=metrics,
+            n_prototypes=int(len(model.prototypes_)),
+            dataset_ids=dataset_ids or [],
+            job_id=job_id,
+            session=session,
+        )
 
     def upload(self, npz_bytes: bytes, manifest_json: str, *, name: str | None = None) -> ModelRow:
         """Validate an uploaded model pair (never unpickled) and store it."""
         with domain_errors("upload"):
             model, manifest = load_model_bytes(npz_bytes, manifest_json)
         metrics = manifest.get("metrics") if isinstance(manifest.get("metrics"), dict) else {}
-        return self._insert(npz_bytes, manifest_json, name=name or "uploaded model", origin="upload",
-                            metrics=_metrics_json(metrics), n_prototypes=int(len(model.prototypes_)),
-                            dataset_ids=[], job_id=None, session=None)
+        return self._insert(
+            npz_bytes,
+            manifest_json,
+            name=name or "uploaded model",
+            origin="upload",
+            metrics=_metrics_json(metrics),
+            n_prototypes=int(len(model.prototypes_)),
+            dataset_ids=[],
+            job_id=None,
+            session=None,
+        )
 
-    def _insert(self, npz_bytes: bytes, manifest_text: str, *, name: str, origin: str, metrics: dict[str, Any],
-                n_prototypes: int, dataset_ids: list[str], job_id: str | None,
-                session: Session | None) -> ModelRow:
+    def _insert(
+        self,
+        npz_bytes: bytes,
+        manifest_text: str,
+        *,
+        name: str,
+        origin: str,
+        metrics: dict[str, Any],
+        n_prototypes: int,
+        dataset_ids: list[str],
+        job_id: str | None,
+        session: Session | None,
+    ) -> ModelRow:
         if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
             raise Invalid("must be 1..128 printable characters", field="name", allowed="1..128 printable characters")
         manifest = json.loads(manifest_text)
@@ -64,10 +99,17 @@ class ModelService:
 
         def insert(s: Session) -> ModelRow:
             artifact = self._ctx.store.put_bytes(s, "model", ".npz", npz_bytes)
-            row = ModelRow(name=name, origin=origin, n_prototypes=n_prototypes,
-                           accuracy=float(accuracy) if isinstance(accuracy, (int, float)) else None,
-                           metrics=metrics, manifest=manifest, dataset_ids=list(dataset_ids),
-                           npz_artifact_id=artifact.id, job_id=job_id)
+            row = ModelRow(
+                name=name,
+                origin=origin,
+                n_prototypes=n_prototypes,
+                accuracy=float(accuracy) if isinstance(accuracy, (int, float)) else None,
+                metrics=metrics,
+                manifest=manifest,
+                dataset_ids=list(dataset_ids),
+                npz_artifact_id=artifact.id,
+                job_id=job_id,
+            )
             s.add(row)
             s.flush()
             return row

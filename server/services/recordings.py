@@ -23,8 +23,7 @@ from server.db.base import utcnow
 from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
 from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
-from server.services.common import (Page, ServiceContext, check_int, domain_errors, fetch_or_not_found,
-                                    newest_first_page)
+from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from sim.protocol import N_CASES, ProbeProtocol, window_means
 
@@ -53,8 +52,11 @@ def check_stream(arrays: Mapping[str, Any], *, max_steps: int = MAX_CHUNK_STEPS)
         arr = np.asarray(arrays[name], dtype=np.float64)
         n = arr.shape[0] if n is None and arr.ndim >= 1 else n
         if arr.ndim != 1 + len(tail) or arr.shape[1:] != tail or arr.shape[0] != n:
-            raise Invalid(f"has shape {arr.shape}", field=name, allowed=f"({n if n is not None else 'n'}, "
-                          f"{', '.join(map(str, tail))})" if tail else f"({n},)")
+            raise Invalid(
+                f"has shape {arr.shape}",
+                field=name,
+                allowed=f"({n if n is not None else 'n'}, {', '.join(map(str, tail))})" if tail else f"({n},)",
+            )
         if not np.all(np.isfinite(arr)):
             raise Invalid("holds non-finite values", field=name, allowed="finite numbers")
         out[name] = arr
@@ -63,15 +65,17 @@ def check_stream(arrays: Mapping[str, Any], *, max_steps: int = MAX_CHUNK_STEPS)
     return out
 
 
-def stream_samples(stream: Mapping[str, np.ndarray], case: int, protocol: ProbeProtocol | None = None
-                   ) -> dict[str, np.ndarray]:
+def stream_samples(
+    stream: Mapping[str, np.ndarray], case: int, protocol: ProbeProtocol | None = None
+) -> dict[str, np.ndarray]:
     """15 Hz feature samples of a 1 kHz take: X (m, 5), time_s (m,) at each window's end, flagged (m,)."""
     protocol = protocol or ProbeProtocol()
     wrench = stream["wrench"]
     with domain_errors("stream"):
         X = window_features(wrench, stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz)
-        bounds = window_bounds(wrench.shape[0], stream_rate_hz=protocol.stream_rate_hz,
-                               sample_rate_hz=protocol.sample_rate_hz)
+        bounds = window_bounds(
+            wrench.shape[0], stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz
+        )
         motion_mm = window_means(stream["line_offset_m"][:, [0, 2]] * 1000.0, bounds)
         roll_deg = window_means(np.degrees(stream["sleeve_roll_rad"]), bounds)
         audit = protocol.audit(case, motion_mm, roll_deg)
@@ -87,18 +91,35 @@ class RecordingService:
         self._line_types = line_types
 
     # ---- live takes ------------------------------------------------------------------------------
-    def start(self, line: str | Mapping[str, Any], case: int, *, operator: str = "human", seed: int | None = None,
-              meta: Mapping[str, Any] | None = None, job_id: str | None = None,
-              group_id: str | None = None) -> Recording:
+    def start(
+        self,
+        line: str | Mapping[str, Any],
+        case: int,
+        *,
+        operator: str = "human",
+        seed: int | None = None,
+        meta: Mapping[str, Any] | None = None,
+        job_id: str | None = None,
+        group_id: str | None = None,
+    ) -> Recording:
         """Open a take of ``case`` (1..18) on ``line`` (a line-type name or LineType object)."""
         line_type = self._line_types.resolve(line)
         check_int("case", case, 1, N_CASES)
         if operator not in OPERATORS:
             raise Invalid(f"{operator!r}", field="operator", allowed=", ".join(OPERATORS))
         with self._ctx.db.write() as session:
-            row = Recording(line_name=line_type.name, line_params=line_type.to_dict(), case=case, operator=operator,
-                            seed=seed, status="recording", meta=dict(meta or {}), job_id=job_id, group_id=group_id,
-                            owner=self._ctx.jobs.owner)
+            row = Recording(
+                line_name=line_type.name,
+                line_params=line_type.to_dict(),
+                case=case,
+                operator=operator,
+                seed=seed,
+                status="recording",
+                meta=dict(meta or {}),
+                job_id=job_id,
+                group_id=group_id,
+                owner=self._ctx.jobs.owner,
+            )
             session.add(row)
             session.flush()
             return row
@@ -115,19 +136,30 @@ class RecordingService:
         stream = check_stream(arrays)
         with self._ctx.db.write() as session:
             row = self._open_row(session, recording_id)
-            steps = session.scalar(select(func.coalesce(func.sum(RecordingChunk.n_steps), 0))
-                                   .where(RecordingChunk.recording_id == recording_id))
+            steps = session.scalar(
+                select(func.coalesce(func.sum(RecordingChunk.n_steps), 0)).where(
+                    RecordingChunk.recording_id == recording_id
+                )
+            )
             if int(steps) + len(stream["time_s"]) > MAX_TAKE_STEPS:
                 raise Invalid("the take is too long", field="time_s", allowed=f"<= {MAX_TAKE_STEPS} steps per take")
             artifact = self._ctx.store.put_arrays(session, "chunk", stream)
             index = row.n_chunks
-            session.add(RecordingChunk(recording_id=recording_id, index=index, n_steps=len(stream["time_s"]),
-                                       artifact_id=artifact.id))
+            session.add(
+                RecordingChunk(
+                    recording_id=recording_id, index=index, n_steps=len(stream["time_s"]), artifact_id=artifact.id
+                )
+            )
             row.n_chunks = index + 1
             return index
 
-    def finish(self, recording_id: str, *, samples: Mapping[str, np.ndarray] | None = None,
-               audit_reasons: list[str] | None = None) -> Recording:
+    def finish(
+        self,
+        recording_id: str,
+        *,
+        samples: Mapping[str, np.ndarray] | None = None,
+        audit_reasons: list[str] | None = None,
+    ) -> Recording:
         """Join the chunks and mark the take complete.
 
         ``samples`` (X (m, 5), time_s (m,) at window ends, flagged (m,)) come from a caller that windowed
@@ -136,20 +168,31 @@ class RecordingService:
         """
         with self._ctx.db.read() as session:
             row = self._open_row(session, recording_id, lock=False)
-            chunks = session.scalars(select(Artifact).join(RecordingChunk, RecordingChunk.artifact_id == Artifact.id)
-                                     .where(RecordingChunk.recording_id == recording_id)
-                                     .order_by(RecordingChunk.index)).all()
+            chunks = session.scalars(
+                select(Artifact)
+                .join(RecordingChunk, RecordingChunk.artifact_id == Artifact.id)
+                .where(RecordingChunk.recording_id == recording_id)
+                .order_by(RecordingChunk.index)
+            ).all()
             case = row.case
         if not chunks:
             raise Conflict("the take has no data", field="recording_id", allowed="a take with at least one chunk")
         parts = [self._ctx.store.load_arrays(chunk) for chunk in chunks]
         stream = {name: np.concatenate([p[name] for p in parts]) for name in STREAM_FIELDS}
-        return self.complete(recording_id, stream, case=case, samples=samples, drop_chunks=chunks,
-                             audit_reasons=audit_reasons)
+        return self.complete(
+            recording_id, stream, case=case, samples=samples, drop_chunks=chunks, audit_reasons=audit_reasons
+        )
 
-    def complete(self, recording_id: str, stream: Mapping[str, np.ndarray], *, case: int | None = None,
-                 samples: Mapping[str, np.ndarray] | None = None, drop_chunks: list[Artifact] | None = None,
-                 audit_reasons: list[str] | None = None) -> Recording:
+    def complete(
+        self,
+        recording_id: str,
+        stream: Mapping[str, np.ndarray],
+        *,
+        case: int | None = None,
+        samples: Mapping[str, np.ndarray] | None = None,
+        drop_chunks: list[Artifact] | None = None,
+        audit_reasons: list[str] | None = None,
+    ) -> Recording:
         """Write the trace and feature samples of a take and mark it complete.
 
         ``samples`` (X, time_s, flagged) may be given by a workflow that windowed the stream itself
@@ -164,19 +207,32 @@ class RecordingService:
         times = np.asarray(samples["time_s"], dtype=np.float64)
         m = X.shape[0] if X.ndim == 2 else -1
         if X.shape != (m, 5) or flagged.shape != (m,) or times.shape != (m,):
-            raise Invalid(f"X {X.shape}, time_s {times.shape}, flagged {flagged.shape}", field="samples",
-                          allowed="X (m, 5), time_s (m,), flagged (m,)")
+            raise Invalid(
+                f"X {X.shape}, time_s {times.shape}, flagged {flagged.shape}",
+                field="samples",
+                allowed="X (m, 5), time_s (m,), flagged (m,)",
+            )
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(times))):
             raise Invalid("holds non-finite values", field="samples", allowed="finite N, N·m and s")
-        trace = {name: np.asarray(value) for name, value in stream.items()
-                 if np.asarray(value).dtype.kind in "biuf"}
+        trace = {name: np.asarray(value) for name, value in stream.items() if np.asarray(value).dtype.kind in "biuf"}
         with self._ctx.db.write() as session:
             row = self._open_row(session, recording_id)
             artifact = self._ctx.store.put_arrays(session, "trace", trace)
-            session.add_all(FeatureSample(recording_id=recording_id, index=i, time_s=float(times[i]),
-                                          fx_N=float(x[0]), fy_N=float(x[1]), fz_N=float(x[2]),
-                                          mx_Nm=float(x[3]), mz_Nm=float(x[4]), label=case,
-                                          flagged=bool(flagged[i])) for i, x in enumerate(X))
+            session.add_all(
+                FeatureSample(
+                    recording_id=recording_id,
+                    index=i,
+                    time_s=float(times[i]),
+                    fx_N=float(x[0]),
+                    fy_N=float(x[1]),
+                    fz_N=float(x[2]),
+                    mx_Nm=float(x[3]),
+                    mz_Nm=float(x[4]),
+                    label=case,
+                    flagged=bool(flagged[i]),
+                )
+                for i, x in enumerate(X)
+            )
             row.trace_artifact_id = artifact.id
             row.n_samples = int(len(X))
             row.n_flagged = int(flagged.sum())
@@ -227,9 +283,11 @@ class RecordingService:
         with self._ctx.db.write() as session:
             active_jobs = select(Job.id).where(Job.state.in_(("queued", "running")))
             candidates = session.scalars(
-                select(Recording).where(Recording.status == "recording")
+                select(Recording)
+                .where(Recording.status == "recording")
                 .where((Recording.job_id.is_(None)) | (Recording.job_id.not_in(active_jobs)))
-                .with_for_update()).all()
+                .with_for_update()
+            ).all()
             closed = 0
             for row in candidates:
                 if not owner_is_dead(row.owner):
@@ -241,11 +299,26 @@ class RecordingService:
             return closed
 
     # ---- reading ---------------------------------------------------------------------------------
-    def list(self, *, limit: int = 50, offset: int = 0, line: str | None = None, status: str | None = None,
-             case: int | None = None, group_id: str | None = None) -> Page[Recording]:
-        where = [clause for value, clause in ((line, Recording.line_name == line),
-                                              (status, Recording.status == status), (case, Recording.case == case),
-                                              (group_id, Recording.group_id == group_id)) if value is not None]
+    def list(
+        self,
+        *,
+        limit: int = 50,
+        offset: int = 0,
+        line: str | None = None,
+        status: str | None = None,
+        case: int | None = None,
+        group_id: str | None = None,
+    ) -> Page[Recording]:
+        where = [
+            clause
+            for value, clause in (
+                (line, Recording.line_name == line),
+                (status, Recording.status == status),
+                (case, Recording.case == case),
+                (group_id, Recording.group_id == group_id),
+            )
+            if value is not None
+        ]
         return newest_first_page(self._ctx.db, Recording, limit=limit, offset=offset, where=where)
 
     def get(self, recording_id: str) -> Recording:
@@ -257,21 +330,35 @@ class RecordingService:
         """The take's feature samples: X (m, 5) N/N·m, time_s (m,), label (m,), flagged (m,)."""
         self.get(recording_id)
         with self._ctx.db.read() as session:
-            rows = session.execute(select(FeatureSample.time_s, FeatureSample.fx_N, FeatureSample.fy_N,
-                                          FeatureSample.fz_N, FeatureSample.mx_Nm, FeatureSample.mz_Nm,
-                                          FeatureSample.label, FeatureSample.flagged)
-                                   .where(FeatureSample.recording_id == recording_id)
-                                   .order_by(FeatureSample.index)).all()
-        return {"X": np.array([r[1:6] for r in rows], dtype=np.float64).reshape(-1, 5),
-                "time_s": np.array([r[0] for r in rows], dtype=np.float64),
-                "label": np.array([r[6] for r in rows], dtype=np.int64),
-                "flagged": np.array([bool(r[7]) for r in rows], dtype=bool)}
+            rows = session.execute(
+                select(
+                    FeatureSample.time_s,
+                    FeatureSample.fx_N,
+                    FeatureSample.fy_N,
+                    FeatureSample.fz_N,
+                    FeatureSample.mx_Nm,
+                    FeatureSample.mz_Nm,
+                    FeatureSample.label,
+                    FeatureSample.flagged,
+                )
+                .where(FeatureSample.recording_id == recording_id)
+                .order_by(FeatureSample.index)
+            ).all()
+        return {
+            "X": np.array([r[1:6] for r in rows], dtype=np.float64).reshape(-1, 5),
+            "time_s": np.array([r[0] for r in rows], dtype=np.float64),
+            "label": np.array([r[6] for r in rows], dtype=np.int64),
+            "flagged": np.array([bool(r[7]) for r in rows], dtype=bool),
+        }
 
     def trace_artifact(self, recording_id: str) -> Artifact:
         row = self.get(recording_id)
         if row.trace_artifact_id is None:
-            raise Conflict(f"recording {recording_id} is {row.status} and has no trace", field="recording_id",
-                           allowed="complete recordings")
+            raise Conflict(
+                f"recording {recording_id} is {row.status} and has no trace",
+                field="recording_id",
+                allowed="complete recordings",
+            )
         with self._ctx.db.read() as session:
             return session.get(Artifact, row.trace_artifact_id)
 

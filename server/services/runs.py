@@ -10,8 +10,7 @@ import numpy as np
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
-from server.services.common import (Page, ServiceContext, check_int, domain_errors, fetch_or_not_found,
-                                    newest_first_page)
+from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
@@ -45,9 +44,14 @@ def result_fields(result: Any) -> dict[str, Any]:
     """Row columns of an :class:`~server.workflows.insertion.InsertionResult`."""
     timeline = list(result.timeline) + [dict(d, kind="decision") for d in getattr(result, "decisions", [])]
     timeline = _jsonable(timeline)
-    return {"success": bool(result.success), "event": str(result.event),
-            "insertion_time_s": float(result.insertion_time_s), "final_depth_m": float(result.final_depth_m),
-            "max_force_N": float(result.max_force_N), "timeline": timeline}
+    return {
+        "success": bool(result.success),
+        "event": str(result.event),
+        "insertion_time_s": float(result.insertion_time_s),
+        "final_depth_m": float(result.final_depth_m),
+        "max_force_N": float(result.max_force_N),
+        "timeline": timeline,
+    }
 
 
 def _jsonable(value: Any) -> Any:
@@ -70,17 +74,26 @@ class RunService:
         self._line_types = line_types
         self._models = models
 
-    def _new_row(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any],
-                 seed: int, mode: str) -> Run:
+    def _new_row(
+        self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], seed: int, mode: str
+    ) -> Run:
         self._models.get(model_id)
         line_type = self._line_types.resolve(line)
         initial = resolve_condition(condition)
         check_int("seed", seed, 0, MAX_SEED)
-        return Run(model_id=model_id, line_name=line_type.name, line_params=line_type.to_dict(),
-                   condition=initial.to_dict(), seed=seed, mode=mode, code_version=code_version())
+        return Run(
+            model_id=model_id,
+            line_name=line_type.name,
+            line_params=line_type.to_dict(),
+            condition=initial.to_dict(),
+            seed=seed,
+            mode=mode,
+            code_version=code_version(),
+        )
 
-    def start(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], *,
-              seed: int = 0) -> tuple[Run, Any]:
+    def start(
+        self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], *, seed: int = 0
+    ) -> tuple[Run, Any]:
         """Queue a headless run; returns ``(run row, JobInfo)``."""
         row = self._new_row(model_id, line, condition, seed, "headless")
         with self._ctx.db.write() as session:
@@ -114,8 +127,9 @@ class RunService:
                 if status in ("succeeded", "failed"):
                     row.finished_at = utcnow()
 
-    def store_live(self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any],
-                   seed: int, result: Any) -> Run:
+    def store_live(
+        self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], seed: int, result: Any
+    ) -> Run:
         """Store a run the studio executed live (``result`` is an InsertionResult)."""
         row = self._new_row(model_id, line, condition, seed, "live")
         row.status = "running"
@@ -124,10 +138,24 @@ class RunService:
             session.flush()
         return self.store_result(row.id, result)
 
-    def list(self, *, limit: int = 50, offset: int = 0, model_id: str | None = None, line: str | None = None,
-             sweep_id: str | None = None) -> Page[Run]:
-        where = [clause for value, clause in ((model_id, Run.model_id == model_id), (line, Run.line_name == line),
-                                              (sweep_id, Run.sweep_id == sweep_id)) if value is not None]
+    def list(
+        self,
+        *,
+        limit: int = 50,
+        offset: int = 0,
+        model_id: str | None = None,
+        line: str | None = None,
+        sweep_id: str | None = None,
+    ) -> Page[Run]:
+        where = [
+            clause
+            for value, clause in (
+                (model_id, Run.model_id == model_id),
+                (line, Run.line_name == line),
+                (sweep_id, Run.sweep_id == sweep_id),
+            )
+            if value is not None
+        ]
         return newest_first_page(self._ctx.db, Run, limit=limit, offset=offset, where=where)
 
     def get(self, run_id: str) -> Run:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-
 from server.db.base import utcnow
 from server.db.models import Sweep
 from server.errors import Invalid, NotFound
@@ -26,9 +25,15 @@ class SweepService:
         self._line_types = line_types
         self._models = models
 
-    def start(self, *, model_ids: Sequence[str], lines: Sequence[str | Mapping[str, Any]],
-              conditions: Sequence[int | Mapping[str, Any]], seeds: Sequence[int],
-              name: str | None = None) -> tuple[Sweep, Any]:
+    def start(
+        self,
+        *,
+        model_ids: Sequence[str],
+        lines: Sequence[str | Mapping[str, Any]],
+        conditions: Sequence[int | Mapping[str, Any]],
+        seeds: Sequence[int],
+        name: str | None = None,
+    ) -> tuple[Sweep, Any]:
         """Queue a sweep; returns ``(sweep row, JobInfo)``."""
         ids = check_ids("model_ids", model_ids, max_items=20)
         for model_id in ids:

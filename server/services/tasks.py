@@ -11,8 +11,9 @@ from typing import Any
 from learning.dataset import Dataset
 
 
-def train_task(datasets: list[Dataset], *, n_prototypes: int, learning_rate: float, epochs: int,
-               seed: int) -> tuple[Any, dict[str, Any]]:
+def train_task(
+    datasets: list[Dataset], *, n_prototypes: int, learning_rate: float, epochs: int, seed: int
+) -> tuple[Any, dict[str, Any]]:
     """Fit the LVQ network: returns ``(model, metrics)``."""
     from server.workflows.training import train_model
 
@@ -20,14 +21,16 @@ def train_task(datasets: list[Dataset], *, n_prototypes: int, learning_rate: flo
     return result.model, result.metrics
 
 
-def generate_task(source: Dataset, target: dict[str, Any], *, n_samples: int, seed: int,
-                  calibration: Dataset | None) -> Dataset:
+def generate_task(
+    source: Dataset, target: dict[str, Any], *, n_samples: int, seed: int, calibration: Dataset | None
+) -> Dataset:
     """Fuzzy virtual data for the target line type."""
     from server.workflows.generation import generate_for_line
     from sim.line_type import LineType
 
-    return generate_for_line(source, LineType.from_dict(target), n_samples=n_samples, seed=seed,
-                             calibration=calibration)
+    return generate_for_line(
+        source, LineType.from_dict(target), n_samples=n_samples, seed=seed, calibration=calibration
+    )
 
 
 def record_case_task(line: dict[str, Any], case: int, seed: int) -> Any:
@@ -38,8 +41,9 @@ def record_case_task(line: dict[str, Any], case: int, seed: int) -> Any:
     return record_case(LineType.from_dict(line), case, seed=seed, keep_trace=True)
 
 
-def insertion_task(model_npz: bytes, model_manifest: str, line: dict[str, Any], condition: dict[str, Any],
-                   seed: int) -> Any:
+def insertion_task(
+    model_npz: bytes, model_manifest: str, line: dict[str, Any], condition: dict[str, Any], seed: int
+) -> Any:
     """One headless discrete-event insertion (a :class:`server.workflows.insertion.InsertionResult`)."""
     from learning.model_file import load_model_bytes
     from server.workflows.insertion import run_insertion

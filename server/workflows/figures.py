@@ -12,17 +12,18 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from learning.dataset import Dataset  # noqa: E402
-from learning.features import FEATURE_NAMES  # noqa: E402
+from learning.dataset import Dataset
+from learning.features import FEATURE_NAMES
 
 
 def _save(fig, path: str | os.PathLike) -> Path:
@@ -59,8 +60,9 @@ def plot_probe_case(recording, path: str | os.PathLike) -> Path:
     return _save(fig, path)
 
 
-def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: str | os.PathLike, *,
-                    title: str) -> Path:
+def plot_insertions(
+    runs: Sequence[dict[str, Any]], names: Sequence[str], path: str | os.PathLike, *, title: str
+) -> Path:
     """Fig. 11/12/15 analogue: one column per condition (run dicts with a ``trace``)."""
     fig, axes = plt.subplots(5, len(runs), figsize=(4.2 * len(runs), 11), sharex="col", squeeze=False)
     for col, (run, name) in enumerate(zip(runs, names)):
@@ -74,8 +76,17 @@ def plot_insertions(runs: Sequence[dict[str, Any]], names: Sequence[str], path: 
         ax.set_title(f"condition {name}: {run['event']}")
         ax.set_ylabel("depth [mm]")
         if "holding" in tr:
-            ax.fill_between(t, 0, 1, where=np.asarray(tr["holding"]) > 0, transform=ax.get_xaxis_transform(),
-                            color="tab:orange", alpha=0.25, lw=0, label="push held")
+            ax.fill_between(
+                t,
+                0,
+                1,
+                where=np.asarray(tr["holding"]) > 0,
+                transform=ax.get_xaxis_transform(),
+                color="tab:orange",
+                alpha=0.25,
+                lw=0,
+                label="push held",
+            )
         ax.legend(fontsize=7)
         w = np.asarray(tr["wrench"])
         for j, lab in ((0, "Fx"), (1, "Fy"), (2, "Fz")):
@@ -151,8 +162,12 @@ def plot_sweep(report, path: str | os.PathLike) -> Path | None:
         for row, style in (("lvq", "o-"), ("none", "s--")):
             cells = [c for c in report.cells if c.row == row]
             if cells:
-                ax.plot([c.condition[axis] for c in cells], [100 * c.success_rate for c in cells], style,
-                        label="corrected by the model" if row == "lvq" else "straight push (no correction)")
+                ax.plot(
+                    [c.condition[axis] for c in cells],
+                    [100 * c.success_rate for c in cells],
+                    style,
+                    label="corrected by the model" if row == "lvq" else "straight push (no correction)",
+                )
         ax.set_xlabel(labels[axis])
         ax.set_ylabel(f"success over {report.seeds} seeds, %")
         ax.set_ylim(-5, 105)

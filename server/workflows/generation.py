@@ -22,8 +22,11 @@ def source_line(dataset: Dataset) -> LineType:
     """The LineType a measured dataset was recorded with (``meta["line"]``, written by the probe)."""
     params = dataset.meta.get("line")
     if not isinstance(params, dict):
-        raise InvalidInputError("meta.line", "the source dataset does not record its line-type parameters",
-                                allowed="a dataset written by `liveline probe`")
+        raise InvalidInputError(
+            "meta.line",
+            "the source dataset does not record its line-type parameters",
+            allowed="a dataset written by `liveline probe`",
+        )
     return LineType.from_dict(params)
 
 
@@ -35,13 +38,19 @@ def target_scale(source: Dataset, target: LineType, *, calibration: Dataset | No
         cal = ~calibration.flagged
         # Class-matched when the calibration recording is labelled (a probe case), else by the fuzzy rules.
         cal_y = calibration.y[cal] if np.all(calibration.case[cal] > 0) else None
-        scale = float(calibrate_scale(source.X[src], calibration.X[cal], source_y=source.y[src],
-                                      calibration_y=cal_y))
+        scale = float(calibrate_scale(source.X[src], calibration.X[cal], source_y=source.y[src], calibration_y=cal_y))
     return scale
 
 
-def generate_for_line(source: Dataset, target: LineType, *, n_samples: int = 5400, seed: int = 0,
-                      calibration: Dataset | None = None, require_all_classes: bool = True) -> Dataset:
+def generate_for_line(
+    source: Dataset,
+    target: LineType,
+    *,
+    n_samples: int = 5400,
+    seed: int = 0,
+    calibration: Dataset | None = None,
+    require_all_classes: bool = True,
+) -> Dataset:
     """Fuzzy virtual dataset for ``target`` from the measured (unflagged) samples of ``source``.
 
     ``require_all_classes=False`` accepts a source whose rule base cannot express some class (a short
@@ -51,22 +60,57 @@ def generate_for_line(source: Dataset, target: LineType, *, n_samples: int = 540
     if not keep.any():
         raise InvalidInputError("source", "has no unflagged measured samples", allowed="a probe dataset")
     scale = target_scale(source, target, calibration=calibration)
-    X, y = generate_virtual(source.X[keep], source.y[keep], scale=scale, n_samples=n_samples,
-                            rng=np.random.default_rng(seed), require_all_classes=require_all_classes)
+    X, y = generate_virtual(
+        source.X[keep],
+        source.y[keep],
+        scale=scale,
+        n_samples=n_samples,
+        rng=np.random.default_rng(seed),
+        require_all_classes=require_all_classes,
+    )
     missing = sorted(set(CLASSES) - set(np.unique(y).tolist()))
-    meta = {"name": f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}", "kind": "fuzzy",
-            "seed": int(seed), "line": target.to_dict(), "scale": scale, "calibrated": calibration is not None,
-            "source": source.meta.get("name"), "classes_missing": missing}
-    return Dataset.from_arrays(X, y, line=target.name, recording=meta["name"], case=0,
-                               time_s=np.zeros(len(y)), source="virtual", flagged=False, meta=meta)
+    meta = {
+        "name": f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}",
+        "kind": "fuzzy",
+        "seed": int(seed),
+        "line": target.to_dict(),
+        "scale": scale,
+        "calibrated": calibration is not None,
+        "source": source.meta.get("name"),
+        "classes_missing": missing,
+    }
+    return Dataset.from_arrays(
+        X,
+        y,
+        line=target.name,
+        recording=meta["name"],
+        case=0,
+        time_s=np.zeros(len(y)),
+        source="virtual",
+        flagged=False,
+        meta=meta,
+    )
 
 
 def rescale_for_line(source: Dataset, target: LineType, *, calibration: Dataset | None = None) -> Dataset:
     """Ablation: the unflagged measured samples of ``source`` times the target scale, labels unchanged."""
     keep = (source.source == "measured") & ~source.flagged
     scale = target_scale(source, target, calibration=calibration)
-    meta = {"name": f"rescaled-{target.name}-from-{source.meta.get('name', 'source')}", "kind": "rescaled",
-            "line": target.to_dict(), "scale": scale, "source": source.meta.get("name")}
-    return Dataset.from_arrays(source.X[keep] * scale, source.y[keep], line=target.name,
-                               recording=meta["name"], case=0, time_s=source.time_s[keep], source="virtual",
-                               flagged=False, meta=meta)
+    meta = {
+        "name": f"rescaled-{target.name}-from-{source.meta.get('name', 'source')}",
+        "kind": "rescaled",
+        "line": target.to_dict(),
+        "scale": scale,
+        "source": source.meta.get("name"),
+    }
+    return Dataset.from_arrays(
+        source.X[keep] * scale,
+        source.y[keep],
+        line=target.name,
+        recording=meta["name"],
+        case=0,
+        time_s=source.time_s[keep],
+        source="virtual",
+        flagged=False,
+        meta=meta,
+    )

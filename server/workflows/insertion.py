@@ -7,14 +7,14 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from sim.conditions import CONDITION_LIMITS, InitialCondition
-from sim.discrete_event import (ControllerConfig, CorrectionTable, Decision, DiscreteEventController,
-                                timeline_dicts)
+from sim.discrete_event import ControllerConfig, CorrectionTable, Decision, DiscreteEventController, timeline_dicts
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
 from sim.pacing import RealtimePacer
@@ -56,11 +56,17 @@ class InsertionResult:
     def summary(self) -> dict[str, Any]:
         """JSON-able result without the trace."""
         labels = [d["label"] for d in self.decisions if d["label"] is not None]
-        return {"success": self.success, "event": self.event, "insertion_time_s": self.insertion_time_s,
-                "final_depth_m": self.final_depth_m, "max_force_N": self.max_force_N,
-                "sleeve_length_m": self.sleeve_length_m, "n_decisions": len(self.decisions),
-                "class_counts": {str(k): labels.count(k) for k in sorted(set(labels))},
-                "timeline": self.timeline}
+        return {
+            "success": self.success,
+            "event": self.event,
+            "insertion_time_s": self.insertion_time_s,
+            "final_depth_m": self.final_depth_m,
+            "max_force_N": self.max_force_N,
+            "sleeve_length_m": self.sleeve_length_m,
+            "n_decisions": len(self.decisions),
+            "class_counts": {str(k): labels.count(k) for k in sorted(set(labels))},
+            "timeline": self.timeline,
+        }
 
 
 #: A table that corrects nothing: the controller still classifies (its timeline shows the classes), the sleeve
@@ -78,11 +84,21 @@ def default_max_time_s(line: LineType) -> float:
     return TIME_BUDGET_FACTOR * line.sleeve_length_m / NOMINAL_SPEED_M_S + TIME_BUDGET_EXTRA_S
 
 
-def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: int = 0, realtime: bool = False,
-                  on_tick: Callable[[Observation, Decision | None], None] | None = None,
-                  stop: Callable[[], bool] | None = None, episode: Episode | None = None,
-                  table: CorrectionTable | None = None, config: ControllerConfig | None = None,
-                  max_time_s: float | None = None, trace_every: int = 1) -> InsertionResult:
+def run_insertion(
+    model,
+    line: LineType,
+    condition: InitialCondition,
+    *,
+    seed: int = 0,
+    realtime: bool = False,
+    on_tick: Callable[[Observation, Decision | None], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+    episode: Episode | None = None,
+    table: CorrectionTable | None = None,
+    config: ControllerConfig | None = None,
+    max_time_s: float | None = None,
+    trace_every: int = 1,
+) -> InsertionResult:
     """Insert ``line`` from ``condition`` with the contact states recognised by ``model`` (any ``predict``).
 
     ``on_tick(observation, decision)`` runs after every 1 kHz step; ``decision`` is a
@@ -98,8 +114,17 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
     command = controller.reset(obs)
     budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
     pacer = RealtimePacer() if realtime else None
-    keys = ("time_s", "tip_pos_m", "insertion_depth_m", "wrench", "line_offset_m", "sleeve_roll_rad", "label",
-            "entrance_moment_Nm", "holding")
+    keys = (
+        "time_s",
+        "tip_pos_m",
+        "insertion_depth_m",
+        "wrench",
+        "line_offset_m",
+        "sleeve_roll_rad",
+        "label",
+        "entrance_moment_Nm",
+        "holding",
+    )
     trace: dict[str, list] = {k: [] for k in keys} if trace_every > 0 else {}
     max_force = 0.0
     label = 0
@@ -117,9 +142,20 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
             max_force = max(max_force, force)
         if trace and step % trace_every == 0:
             moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
-            for key, value in zip(keys, (obs.time_s, obs.tip_pos_m, obs.insertion_depth_m, obs.wrench,
-                                         obs.line_offset_m, obs.sleeve_roll_rad, label, moment,
-                                         not command.advance)):
+            for key, value in zip(
+                keys,
+                (
+                    obs.time_s,
+                    obs.tip_pos_m,
+                    obs.insertion_depth_m,
+                    obs.wrench,
+                    obs.line_offset_m,
+                    obs.sleeve_roll_rad,
+                    label,
+                    moment,
+                    not command.advance,
+                ),
+            ):
                 trace[key].append(np.array(value, dtype=float, copy=True))
         if on_tick is not None:
             on_tick(obs, decision)
@@ -135,17 +171,38 @@ def run_insertion(model, line: LineType, condition: InitialCondition, *, seed: i
         if obs.time_s - start_time >= budget:
             controller.fail(obs.time_s, f"no insertion within {budget:.1f} s")
             break
-    decisions = [{"time_s": d.time_s, "label": d.label, "line_offset_m": d.line_offset_m.tolist(),
-                  "sleeve_roll_rad": d.sleeve_roll_rad} for d in controller.decisions]
-    return InsertionResult(success=event == "inserted", event=event, insertion_time_s=float(obs.time_s - start_time),
-                           final_depth_m=float(obs.insertion_depth_m), max_force_N=max_force,
-                           timeline=timeline_dicts(controller.timeline), decisions=decisions,
-                           trace={k: np.asarray(v) for k, v in trace.items()},
-                           sleeve_length_m=float(obs.sleeve_length_m))
+    decisions = [
+        {
+            "time_s": d.time_s,
+            "label": d.label,
+            "line_offset_m": d.line_offset_m.tolist(),
+            "sleeve_roll_rad": d.sleeve_roll_rad,
+        }
+        for d in controller.decisions
+    ]
+    return InsertionResult(
+        success=event == "inserted",
+        event=event,
+        insertion_time_s=float(obs.time_s - start_time),
+        final_depth_m=float(obs.insertion_depth_m),
+        max_force_N=max_force,
+        timeline=timeline_dicts(controller.timeline),
+        decisions=decisions,
+        trace={k: np.asarray(v) for k, v in trace.items()},
+        sleeve_length_m=float(obs.sleeve_length_m),
+    )
 
 
-def insertion_task(model_npz: bytes, model_manifest: str, line: dict, condition: dict, seed: int,
-                   config: dict | None = None, table: dict | None = None, trace_every: int = 0) -> dict[str, Any]:
+def insertion_task(
+    model_npz: bytes,
+    model_manifest: str,
+    line: dict,
+    condition: dict,
+    seed: int,
+    config: dict | None = None,
+    table: dict | None = None,
+    trace_every: int = 0,
+) -> dict[str, Any]:
     """Worker (process pool, Dask): rebuild model, line and condition from plain data and run one insertion.
 
     ``config`` / ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None: defaults).
@@ -154,10 +211,15 @@ def insertion_task(model_npz: bytes, model_manifest: str, line: dict, condition:
     from learning.model_file import load_model_bytes
 
     model, _ = load_model_bytes(model_npz, model_manifest)
-    result = run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=int(seed),
-                           config=None if config is None else ControllerConfig.from_dict(config),
-                           table=None if table is None else CorrectionTable.from_dict(table),
-                           trace_every=trace_every)
+    result = run_insertion(
+        model,
+        LineType.from_dict(line),
+        InitialCondition.from_dict(condition),
+        seed=int(seed),
+        config=None if config is None else ControllerConfig.from_dict(config),
+        table=None if table is None else CorrectionTable.from_dict(table),
+        trace_every=trace_every,
+    )
     out = result.summary()
     if trace_every:
         out["decisions"] = result.decisions
@@ -165,17 +227,20 @@ def insertion_task(model_npz: bytes, model_manifest: str, line: dict, condition:
     return out
 
 
-def jitter_condition(condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float,
-                     roll_deg: float) -> InitialCondition:
+def jitter_condition(
+    condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float, roll_deg: float
+) -> InitialCondition:
     """``condition`` moved by uniform noise (±``offset_mm`` in x and z, ±``roll_deg``), within the limits.
 
     Seeds then vary the start pose around each condition, not only the sensor noise: a success rate over
     seeds measures robustness near the condition rather than repeating one deterministic run.
     """
+
     def moved(value: float, spread: float, limit: float) -> float:
         return float(np.clip(value + rng.uniform(-spread, spread), -limit, limit))
 
-    return InitialCondition(x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
-                            z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
-                            sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg,
-                                                  CONDITION_LIMITS["sleeve_roll_deg"]))
+    return InitialCondition(
+        x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
+        z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
+        sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg, CONDITION_LIMITS["sleeve_roll_deg"]),
+    )

@@ -22,9 +22,10 @@ import json
 import os
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +52,10 @@ TABLE_MODES = ("restoring", "posterior")
 #: Correction per discrete event: line offset x, z (mm) and sleeve roll (degrees).
 DEFAULT_STEPS = {"step_x_mm": 0.5, "step_z_mm": 0.3, "step_roll_deg": 0.1}
 #: How the report names each roll source of ``sim.discrete_event.ControllerConfig``.
-ROLL_RULES = {"entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
-              "class": "the recognised class's roll sign (the paper's literal rule)"}
+ROLL_RULES = {
+    "entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
+    "class": "the recognised class's roll sign (the paper's literal rule)",
+}
 #: Trace decimation for the figure runs (1 kHz → 100 Hz).
 FIGURE_TRACE_EVERY = 10
 
@@ -91,8 +94,14 @@ class PaperReport:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rows": [r.to_dict() for r in self.rows], "models": self.models, "audit": self.audit,
-                "figures": self.figures, "timings_s": self.timings_s, "settings": self.settings}
+        return {
+            "rows": [r.to_dict() for r in self.rows],
+            "models": self.models,
+            "audit": self.audit,
+            "figures": self.figures,
+            "timings_s": self.timings_s,
+            "settings": self.settings,
+        }
 
     def markdown(self) -> str:
         """A readable report: table, classifier accuracies, label audit, disagreements with the paper."""
@@ -100,36 +109,52 @@ class PaperReport:
         parts = ["# Paper reproduction (simulation)", ""]
         if roll:
             parts += [f"Sleeve roll corrections from {roll}; the `none` rows correct nothing.", ""]
-        parts += [self.table_text(), "", "## Classifiers", "",
-                 "| model | validation acc. | on probe A | on probe B | samples | flagged left out |",
-                 "|---|---|---|---|---|---|"]
+        parts += [
+            self.table_text(),
+            "",
+            "## Classifiers",
+            "",
+            "| model | validation acc. | on probe A | on probe B | samples | flagged left out |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, info in self.models.items():
-            parts.append(f"| {name} | {100 * info['validation_accuracy']:.1f} % | "
-                         f"{100 * info['accuracy_on_A_probe']:.1f} % | {100 * info['accuracy_on_B_probe']:.1f} % | "
-                         f"{info['n_samples']} | {info['n_excluded_flagged']} |")
+            parts.append(
+                f"| {name} | {100 * info['validation_accuracy']:.1f} % | "
+                f"{100 * info['accuracy_on_A_probe']:.1f} % | {100 * info['accuracy_on_B_probe']:.1f} % | "
+                f"{info['n_samples']} | {info['n_excluded_flagged']} |"
+            )
         parts += ["", "## Label audit", ""]
         for line, audit in self.audit.items():
-            parts.append(f"- probe {line}: {audit['n_flagged']} of {audit['n_samples']} samples flagged; "
-                         f"takes ended by {audit['take_ends']}")
+            parts.append(
+                f"- probe {line}: {audit['n_flagged']} of {audit['n_samples']} samples flagged; "
+                f"takes ended by {audit['take_ends']}"
+            )
         wrong = [r for r in self.rows if r.agrees is False]
         parts += ["", "## Where the simulation disagrees with the paper", ""]
-        parts += [f"- {r.experiment} ({r.label}), condition {r.condition}: {r.successes}/{r.n} succeeded, events "
-                  f"{r.events}; paper: {r.paper_outcome}" for r in wrong] or ["- nowhere"]
+        parts += [
+            f"- {r.experiment} ({r.label}), condition {r.condition}: {r.successes}/{r.n} succeeded, events "
+            f"{r.events}; paper: {r.paper_outcome}"
+            for r in wrong
+        ] or ["- nowhere"]
         parts += ["", "Timings (s): " + ", ".join(f"{k} {v:.0f}" for k, v in self.timings_s.items()), ""]
         return "\n".join(parts)
 
     def table_text(self) -> str:
         """The result table as Markdown."""
-        head = ("| exp | model | line | cond | success | mean time s | max abs F N | events | paper | agrees |\n"
-                "|---|---|---|---|---|---|---|---|---|---|")
+        head = (
+            "| exp | model | line | cond | success | mean time s | max abs F N | events | paper | agrees |\n"
+            "|---|---|---|---|---|---|---|---|---|---|"
+        )
         lines = [head]
         for r in self.rows:
             t = "—" if r.mean_insertion_time_s is None else f"{r.mean_insertion_time_s:.2f}"
             ev = ", ".join(f"{k} {v}" for k, v in sorted(r.events.items()))
             agree = "—" if r.agrees is None else ("yes" if r.agrees else "NO")
-            lines.append(f"| {r.experiment} | {r.model} | {r.line} | {r.condition} | {r.successes}/{r.n} "
-                         f"({100 * r.success_rate:.0f} %) | {t} | {r.max_force_N:.1f} | {ev} | "
-                         f"{r.paper_outcome} | {agree} |")
+            lines.append(
+                f"| {r.experiment} | {r.model} | {r.line} | {r.condition} | {r.successes}/{r.n} "
+                f"({100 * r.success_rate:.0f} %) | {t} | {r.max_force_N:.1f} | {ev} | "
+                f"{r.paper_outcome} | {agree} |"
+            )
         return "\n".join(lines)
 
 
@@ -152,14 +177,27 @@ def _agrees(experiment: str, rate: float) -> bool | None:
     return None
 
 
-def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", workers: int = 2,
-              progress: bool = True, line_a: str | LineType = "A", line_b: str | LineType = "B",
-              conditions: Sequence[InitialCondition] | None = None,
-              condition_names: Sequence[str] | None = None, probe_seed: int = 0,
-              protocol: ProbeProtocol | None = None, config: ControllerConfig | None = None,
-              table: CorrectionTable | None = None, table_mode: str = "restoring",
-              steps: dict[str, float] | None = None, n_virtual: int = 5400, figures: bool = True,
-              jitter_offset_mm: float = 0.5, jitter_roll_deg: float = 0.5) -> PaperReport:
+def run_paper(
+    *,
+    seeds: int = 10,
+    out_dir: str | os.PathLike = "paper-out",
+    workers: int = 2,
+    progress: bool = True,
+    line_a: str | LineType = "A",
+    line_b: str | LineType = "B",
+    conditions: Sequence[InitialCondition] | None = None,
+    condition_names: Sequence[str] | None = None,
+    probe_seed: int = 0,
+    protocol: ProbeProtocol | None = None,
+    config: ControllerConfig | None = None,
+    table: CorrectionTable | None = None,
+    table_mode: str = "restoring",
+    steps: dict[str, float] | None = None,
+    n_virtual: int = 5400,
+    figures: bool = True,
+    jitter_offset_mm: float = 0.5,
+    jitter_roll_deg: float = 0.5,
+) -> PaperReport:
     """Run the whole reproduction; writes ``paper.json``, ``table.md``, PNG figures and (in ``data/``) the
     datasets and models into ``out_dir``."""
     from server.workflows import figures as figs
@@ -176,8 +214,9 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
     else:
         cond_names = [f"c{i + 1}" for i in range(len(conds))]
     if len(cond_names) != len(conds):
-        raise InvalidParameterError("condition_names", f"{len(cond_names)} names for {len(conds)} conditions",
-                                    allowed="one name per condition")
+        raise InvalidParameterError(
+            "condition_names", f"{len(cond_names)} names for {len(conds)} conditions", allowed="one name per condition"
+        )
     protocol = protocol or ProbeProtocol()
     config = config or ControllerConfig()
     if table_mode not in TABLE_MODES:
@@ -186,14 +225,17 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
 
-    probe_a, probe_b = record_probes([(a, probe_seed, (EXAMPLE_CASE,)), (b, probe_seed + 1, ())], protocol=protocol,
-                                     progress=progress, workers=workers)
+    probe_a, probe_b = record_probes(
+        [(a, probe_seed, (EXAMPLE_CASE,)), (b, probe_seed + 1, ())],
+        protocol=protocol,
+        progress=progress,
+        workers=workers,
+    )
     timings["probe"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
     # A class the short or weak probe cannot express is left to A's measured samples (and reported).
-    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed,
-                                  require_all_classes=False)
+    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed, require_all_classes=False)
     rescaled_b = rescale_for_line(probe_a.dataset, b)
     trained = {
         "LVQ(A)": train_model([probe_a.dataset], seed=probe_seed),
@@ -203,18 +245,31 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
     }
     data_dir = out / "data"
     data_dir.mkdir(exist_ok=True)
-    for name, dataset in (("probe_A", probe_a.dataset), ("probe_B", probe_b.dataset), ("virtual_B", virtual_b),
-                          ("rescaled_B", rescaled_b)):
+    for name, dataset in (
+        ("probe_A", probe_a.dataset),
+        ("probe_B", probe_b.dataset),
+        ("virtual_B", virtual_b),
+        ("rescaled_B", rescaled_b),
+    ):
         dataset.save(data_dir / name)
     for i, (name, r) in enumerate(trained.items()):
-        save_model(r.model, data_dir / f"model_{i}",
-                   metrics={k: r.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
-                   provenance={"name": name, "seed": probe_seed})
-    models_info = {name: {"validation_accuracy": r.metrics["accuracy"], "train_accuracy": r.metrics["train_accuracy"],
-                          "n_samples": r.metrics["n_samples"], "n_excluded_flagged": r.metrics["n_excluded_flagged"],
-                          "accuracy_on_A_probe": evaluate(r.model, probe_a.dataset)["accuracy"],
-                          "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"]}
-                   for name, r in trained.items()}
+        save_model(
+            r.model,
+            data_dir / f"model_{i}",
+            metrics={k: r.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
+            provenance={"name": name, "seed": probe_seed},
+        )
+    models_info = {
+        name: {
+            "validation_accuracy": r.metrics["accuracy"],
+            "train_accuracy": r.metrics["train_accuracy"],
+            "n_samples": r.metrics["n_samples"],
+            "n_excluded_flagged": r.metrics["n_excluded_flagged"],
+            "accuracy_on_A_probe": evaluate(r.model, probe_a.dataset)["accuracy"],
+            "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"],
+        }
+        for name, r in trained.items()
+    }
     models_info["LVQ(A+fuzzy B)"]["fuzzy_scale"] = virtual_b.meta["scale"]
     models_info["LVQ(A+fuzzy B)"]["fuzzy_classes_missing"] = virtual_b.meta["classes_missing"]
     timings["learning"] = time.perf_counter() - t1
@@ -227,32 +282,53 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
         return CorrectionTable.restoring(**steps)
 
     tables = {name: table_for(name) for name in trained}
-    experiments = [("none-A", "no corrections (straight push) → insert A", "LVQ(A)", a, "— (premise: fails)"),
-                   ("none-B", "no corrections (straight push) → insert B", "LVQ(A)", b, "— (premise: fails)"),
-                   ("i", "A probe → LVQ → insert A", "LVQ(A)", a, "succeeds (Fig. 11)"),
-                   ("ii", "same LVQ → insert B", "LVQ(A)", b, "fails (Fig. 12)"),
-                   ("iii", "A + fuzzy virtual B → LVQ → insert B", "LVQ(A+fuzzy B)", b, "succeeds (Fig. 15)"),
-                   ("abl", "A + A rescaled to B (no fuzzy) → insert B", "LVQ(A+rescaled A)", b, "— (not in paper)"),
-                   ("oracle", "B's own probe → LVQ → insert B", "LVQ(B oracle)", b, "— (not in paper)")]
+    experiments = [
+        ("none-A", "no corrections (straight push) → insert A", "LVQ(A)", a, "— (premise: fails)"),
+        ("none-B", "no corrections (straight push) → insert B", "LVQ(A)", b, "— (premise: fails)"),
+        ("i", "A probe → LVQ → insert A", "LVQ(A)", a, "succeeds (Fig. 11)"),
+        ("ii", "same LVQ → insert B", "LVQ(A)", b, "fails (Fig. 12)"),
+        ("iii", "A + fuzzy virtual B → LVQ → insert B", "LVQ(A+fuzzy B)", b, "succeeds (Fig. 15)"),
+        ("abl", "A + A rescaled to B (no fuzzy) → insert B", "LVQ(A+rescaled A)", b, "— (not in paper)"),
+        ("oracle", "B's own probe → LVQ → insert B", "LVQ(B oracle)", b, "— (not in paper)"),
+    ]
     t2 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        payloads = {name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics)
-                    for i, (name, r) in enumerate(trained.items())}
+        payloads = {
+            name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics) for i, (name, r) in enumerate(trained.items())
+        }
         tasks, keys = [], []
         # Seed s starts every row from the same jittered pose (paired comparison); seed 0 is the exact condition.
-        starts = [[cond if s == 0 else jitter_condition(cond, np.random.default_rng([probe_seed, ci, s]),
-                                                        offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
-                   for s in range(seeds)] for ci, cond in enumerate(conds)]
+        starts = [
+            [
+                cond
+                if s == 0
+                else jitter_condition(
+                    cond,
+                    np.random.default_rng([probe_seed, ci, s]),
+                    offset_mm=jitter_offset_mm,
+                    roll_deg=jitter_roll_deg,
+                )
+                for s in range(seeds)
+            ]
+            for ci, cond in enumerate(conds)
+        ]
         straight_config = straight_push_config(config)
         for exp, _, model_name, line, _ in experiments:
             for ci in range(len(conds)):
                 for s in range(seeds):
                     npz, manifest = payloads[model_name]
-                    tasks.append({"model_npz": npz, "model_manifest": manifest, "line": line.to_dict(),
-                                  "condition": starts[ci][s].to_dict(), "seed": 1000 + s,
-                                  "config": (straight_config if exp.startswith("none") else config).to_dict(),
-                                  "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
-                                  "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0})
+                    tasks.append(
+                        {
+                            "model_npz": npz,
+                            "model_manifest": manifest,
+                            "line": line.to_dict(),
+                            "condition": starts[ci][s].to_dict(),
+                            "seed": 1000 + s,
+                            "config": (straight_config if exp.startswith("none") else config).to_dict(),
+                            "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
+                            "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0,
+                        }
+                    )
                     keys.append((exp, ci, s))
         results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="insertions")
     timings["insertions"] = time.perf_counter() - t2
@@ -267,38 +343,71 @@ def run_paper(*, seeds: int = 10, out_dir: str | os.PathLike = "paper-out", work
             for r in runs:
                 events[r["event"]] = events.get(r["event"], 0) + 1
             rate = len(ok) / len(runs) if runs else 0.0
-            rows.append(PaperRow(experiment=exp, label=label, model=_shown_model(exp, model_name), line=line.name, condition=name,
-                                 n=len(runs), successes=len(ok), success_rate=rate,
-                                 mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
-                                 max_force_N=float(max(r["max_force_N"] for r in runs)) if runs else 0.0,
-                                 events=events, paper_outcome=paper, agrees=_agrees(exp, rate)))
+            rows.append(
+                PaperRow(
+                    experiment=exp,
+                    label=label,
+                    model=_shown_model(exp, model_name),
+                    line=line.name,
+                    condition=name,
+                    n=len(runs),
+                    successes=len(ok),
+                    success_rate=rate,
+                    mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
+                    max_force_N=float(max(r["max_force_N"] for r in runs)) if runs else 0.0,
+                    events=events,
+                    paper_outcome=paper,
+                    agrees=_agrees(exp, rate),
+                )
+            )
 
-    report = PaperReport(rows=rows, models=models_info,
-                         audit={"A": probe_a.audit, "B": probe_b.audit}, timings_s=timings,
-                         settings={"seeds": seeds, "workers": workers, "probe_seed": probe_seed,
-                                   "line_a": a.to_dict(), "line_b": b.to_dict(),
-                                   "conditions": {n: c.to_dict() for n, c in zip(cond_names, conds)},
-                                   "protocol": protocol.to_dict(), "controller": config.to_dict(),
-                                   "table_mode": "given" if table is not None else table_mode, "steps": steps,
-                                   "correction_tables": {k: t.to_dict() for k, t in tables.items()},
-                                   "n_virtual": n_virtual,
-                                   "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg}})
+    report = PaperReport(
+        rows=rows,
+        models=models_info,
+        audit={"A": probe_a.audit, "B": probe_b.audit},
+        timings_s=timings,
+        settings={
+            "seeds": seeds,
+            "workers": workers,
+            "probe_seed": probe_seed,
+            "line_a": a.to_dict(),
+            "line_b": b.to_dict(),
+            "conditions": {n: c.to_dict() for n, c in zip(cond_names, conds)},
+            "protocol": protocol.to_dict(),
+            "controller": config.to_dict(),
+            "table_mode": "given" if table is not None else table_mode,
+            "steps": steps,
+            "correction_tables": {k: t.to_dict() for k, t in tables.items()},
+            "n_virtual": n_virtual,
+            "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg},
+        },
+    )
     if figures:
         t3 = time.perf_counter()
         example = next(r for r in probe_a.recordings if r.case == EXAMPLE_CASE)
         report.figures["fig8_probe_case"] = str(figs.plot_probe_case(example, out / "fig8_probe_case7.png"))
-        for exp, fig_name in (("i", "fig11_A_on_A"), ("ii", "fig12_A_model_on_B"), ("iii", "fig15_fuzzy_on_B"),
-                              ("abl", "ablation_rescaled_on_B"), ("oracle", "oracle_B_on_B")):
+        for exp, fig_name in (
+            ("i", "fig11_A_on_A"),
+            ("ii", "fig12_A_model_on_B"),
+            ("iii", "fig15_fuzzy_on_B"),
+            ("abl", "ablation_rescaled_on_B"),
+            ("oracle", "oracle_B_on_B"),
+        ):
             runs = [by_key[(exp, ci, 0)] for ci in range(len(conds))]
             title = next(e[1] for e in experiments if e[0] == exp)
             report.figures[fig_name] = str(figs.plot_insertions(runs, cond_names, out / f"{fig_name}.png", title=title))
-        report.figures["fig14_membership"] = str(figs.plot_membership(probe_a.dataset, out / "fig14_membership_case7.png",
-                                                                      label=EXAMPLE_CASE))
+        report.figures["fig14_membership"] = str(
+            figs.plot_membership(probe_a.dataset, out / "fig14_membership_case7.png", label=EXAMPLE_CASE)
+        )
         for name, r in trained.items():
             slug = name.replace("(", "_").replace(")", "").replace("+", "_").replace(" ", "_")
-            report.figures[f"confusion_{slug}"] = str(figs.plot_confusion(
-                r.metrics["confusion"], out / f"confusion_{slug}.png",
-                title=f"{name}: validation accuracy {100 * r.metrics['accuracy']:.1f} %"))
+            report.figures[f"confusion_{slug}"] = str(
+                figs.plot_confusion(
+                    r.metrics["confusion"],
+                    out / f"confusion_{slug}.png",
+                    title=f"{name}: validation accuracy {100 * r.metrics['accuracy']:.1f} %",
+                )
+            )
         timings["figures"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
     (out / "table.md").write_text(report.table_text() + "\n", encoding="utf-8")
@@ -319,4 +428,3 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, (np.integer, np.floating, np.bool_)):
         return value.item()
     raise TypeError(f"not JSON-able: {type(value).__name__}")
-

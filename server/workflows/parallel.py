@@ -10,8 +10,9 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from tqdm import tqdm
 
@@ -24,8 +25,14 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def run_tasks(fn: Callable[..., Any], tasks: Sequence[dict[str, Any]], *, workers: int = 1,
-              progress: bool = False, desc: str = "tasks") -> list[Any]:
+def run_tasks(
+    fn: Callable[..., Any],
+    tasks: Sequence[dict[str, Any]],
+    *,
+    workers: int = 1,
+    progress: bool = False,
+    desc: str = "tasks",
+) -> list[Any]:
     """``[fn(**task) for task in tasks]``, in order, on ``workers`` spawned processes (1: in this process).
 
     ``fn`` must be a module-level function (it is imported by name in the workers).

@@ -9,8 +9,9 @@ The case keeps exactly ``protocol.samples_per_case`` complete windows.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -83,9 +84,16 @@ def _steps_for(n_windows: int, protocol: ProbeProtocol) -> int:
     return int(np.floor(n_windows * protocol.stream_rate_hz / protocol.sample_rate_hz + 1e-9))
 
 
-def record_case(line: LineType, case: int, *, seed: int, protocol: ProbeProtocol | None = None,
-                on_step: Callable[[Observation], None] | None = None, keep_trace: bool = False,
-                episode: Episode | None = None) -> CaseRecording:
+def record_case(
+    line: LineType,
+    case: int,
+    *,
+    seed: int,
+    protocol: ProbeProtocol | None = None,
+    on_step: Callable[[Observation], None] | None = None,
+    keep_trace: bool = False,
+    episode: Episode | None = None,
+) -> CaseRecording:
     """Record case ``case`` with a :class:`ScriptedOperator` seeded from ``(seed, case)``.
 
     ``on_step(observation)`` is called after every 1 kHz step (a viewer can draw from it); ``episode``
@@ -126,8 +134,12 @@ def record_case(line: LineType, case: int, *, seed: int, protocol: ProbeProtocol
                 times.append((clock_steps + len(wrench)) * dt)
             if on_step is not None:
                 on_step(obs)
-            if protocol.take_should_end(take_time_s=t, insertion_depth_m=obs.insertion_depth_m,
-                                        sleeve_length_m=obs.sleeve_length_m, event=obs.event):
+            if protocol.take_should_end(
+                take_time_s=t,
+                insertion_depth_m=obs.insertion_depth_m,
+                sleeve_length_m=obs.sleeve_length_m,
+                event=obs.event,
+            ):
                 end = obs.event or ("timeout" if t >= protocol.max_take_s else "depth")
                 break
             if len(wrench) >= steps_needed:
@@ -138,13 +150,15 @@ def record_case(line: LineType, case: int, *, seed: int, protocol: ProbeProtocol
         if end == "diverged" or not np.all(np.isfinite(w)):
             clock_steps += len(w)  # a diverged take gives no samples: its wrench is not a contact state
             continue
-        bounds = sample_bounds(len(w), stream_rate_hz=protocol.stream_rate_hz,
-                               sample_rate_hz=protocol.sample_rate_hz)
+        bounds = sample_bounds(len(w), stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz)
         keep = min(len(bounds), wanted - have)
         bounds = bounds[:keep]
         if keep:
-            parts["X"].append(window_features(w, stream_rate_hz=protocol.stream_rate_hz,
-                                              sample_rate_hz=protocol.sample_rate_hz)[:keep])
+            parts["X"].append(
+                window_features(w, stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz)[
+                    :keep
+                ]
+            )
             parts["time_s"].append((clock_steps + bounds[:, 1]) * dt)
             parts["take"].append(np.full(keep, take, dtype=np.int64))
             off = np.asarray(offset, dtype=float)
@@ -152,57 +166,102 @@ def record_case(line: LineType, case: int, *, seed: int, protocol: ProbeProtocol
             parts["roll_deg"].append(np.degrees(window_means(np.asarray(roll, dtype=float), bounds)))
             have += keep
         if keep_trace:
-            for name, values in (("time_s", times), ("wrench", wrench), ("line_offset_m", offset),
-                                 ("tip_pos_m", tip), ("insertion_depth_m", depth)):
+            for name, values in (
+                ("time_s", times),
+                ("wrench", wrench),
+                ("line_offset_m", offset),
+                ("tip_pos_m", tip),
+                ("insertion_depth_m", depth),
+            ):
                 trace_parts.setdefault(name, []).append(np.asarray(values, dtype=float))
         clock_steps += len(w)
     if have < wanted:
-        raise SimError(f"case {case}: only {have} of {wanted} samples after {MAX_TAKES_PER_CASE} takes "
-                       f"(takes ended by {sorted(set(take_ends))})")
+        raise SimError(
+            f"case {case}: only {have} of {wanted} samples after {MAX_TAKES_PER_CASE} takes "
+            f"(takes ended by {sorted(set(take_ends))})"
+        )
     arrays = {k: np.concatenate(v) for k, v in parts.items()}
     audit = protocol.audit(case, arrays["motion_mm"], arrays["roll_deg"])
-    return CaseRecording(case=int(case), line=line.name, seed=int(seed), X=arrays["X"], time_s=arrays["time_s"],
-                         take=arrays["take"], motion_mm=arrays["motion_mm"], roll_deg=arrays["roll_deg"],
-                         flagged=audit.flagged, reasons=audit.reasons, take_ends=tuple(take_ends),
-                         trace={k: np.concatenate(v) for k, v in trace_parts.items()})
+    return CaseRecording(
+        case=int(case),
+        line=line.name,
+        seed=int(seed),
+        X=arrays["X"],
+        time_s=arrays["time_s"],
+        take=arrays["take"],
+        motion_mm=arrays["motion_mm"],
+        roll_deg=arrays["roll_deg"],
+        flagged=audit.flagged,
+        reasons=audit.reasons,
+        take_ends=tuple(take_ends),
+        trace={k: np.concatenate(v) for k, v in trace_parts.items()},
+    )
 
 
 def _record_case_task(line: dict, case: int, seed: int, protocol: dict, keep_trace: bool) -> CaseRecording:
-    return record_case(LineType.from_dict(line), case, seed=seed, protocol=ProbeProtocol.from_dict(protocol),
-                       keep_trace=keep_trace)
+    return record_case(
+        LineType.from_dict(line), case, seed=seed, protocol=ProbeProtocol.from_dict(protocol), keep_trace=keep_trace
+    )
 
 
 def audit_summary(recordings: tuple[CaseRecording, ...]) -> dict[str, Any]:
     """Counts of flagged samples per case and a few example reasons."""
     per_case = {str(r.case): int(r.flagged.sum()) for r in recordings}
-    examples = [f"case {r.case} t={r.time_s[i]:.2f}s: {r.reasons[i]}"
-                for r in recordings for i in np.flatnonzero(r.flagged)[:1]]
+    examples = [
+        f"case {r.case} t={r.time_s[i]:.2f}s: {r.reasons[i]}" for r in recordings for i in np.flatnonzero(r.flagged)[:1]
+    ]
     total = int(sum(per_case.values()))
     n = int(sum(len(r.X) for r in recordings))
-    return {"n_samples": n, "n_flagged": total, "flagged_fraction": total / n if n else 0.0,
-            "flagged_per_case": per_case, "examples": examples[:6],
-            "takes_per_case": {str(r.case): len(r.take_ends) for r in recordings},
-            "take_ends": {end: sum(r.take_ends.count(end) for r in recordings)
-                          for end in sorted({e for r in recordings for e in r.take_ends})}}
+    return {
+        "n_samples": n,
+        "n_flagged": total,
+        "flagged_fraction": total / n if n else 0.0,
+        "flagged_per_case": per_case,
+        "examples": examples[:6],
+        "takes_per_case": {str(r.case): len(r.take_ends) for r in recordings},
+        "take_ends": {
+            end: sum(r.take_ends.count(end) for r in recordings)
+            for end in sorted({e for r in recordings for e in r.take_ends})
+        },
+    }
 
 
-def recordings_to_dataset(line: LineType, recordings: tuple[CaseRecording, ...], *, seed: int,
-                          protocol: ProbeProtocol) -> Dataset:
+def recordings_to_dataset(
+    line: LineType, recordings: tuple[CaseRecording, ...], *, seed: int, protocol: ProbeProtocol
+) -> Dataset:
     """The labelled dataset of a set of case recordings (label = case number)."""
     X = np.concatenate([r.X for r in recordings])
-    meta = {"name": f"probe-{line.name}-s{seed}", "kind": "probe", "seed": int(seed), "line": line.to_dict(),
-            "protocol": protocol.to_dict(), "code_version": code_version(),
-            "audit": audit_summary(recordings)}
+    meta = {
+        "name": f"probe-{line.name}-s{seed}",
+        "kind": "probe",
+        "seed": int(seed),
+        "line": line.to_dict(),
+        "protocol": protocol.to_dict(),
+        "code_version": code_version(),
+        "audit": audit_summary(recordings),
+    }
     return Dataset.from_arrays(
-        X, np.concatenate([np.full(len(r.X), r.case, dtype=np.int64) for r in recordings]),
-        line=line.name, case=np.concatenate([np.full(len(r.X), r.case, dtype=np.int64) for r in recordings]),
+        X,
+        np.concatenate([np.full(len(r.X), r.case, dtype=np.int64) for r in recordings]),
+        line=line.name,
+        case=np.concatenate([np.full(len(r.X), r.case, dtype=np.int64) for r in recordings]),
         recording=np.concatenate([np.full(len(r.X), r.recording_id) for r in recordings]),
-        time_s=np.concatenate([r.time_s for r in recordings]), source="measured",
-        flagged=np.concatenate([r.flagged for r in recordings]), meta=meta)
+        time_s=np.concatenate([r.time_s for r in recordings]),
+        source="measured",
+        flagged=np.concatenate([r.flagged for r in recordings]),
+        meta=meta,
+    )
 
 
-def _record_in_process(line: LineType, numbers: tuple[int, ...], *, seed: int, protocol: ProbeProtocol,
-                       trace_cases: tuple[int, ...], progress: bool) -> tuple[CaseRecording, ...]:
+def _record_in_process(
+    line: LineType,
+    numbers: tuple[int, ...],
+    *,
+    seed: int,
+    protocol: ProbeProtocol,
+    trace_cases: tuple[int, ...],
+    progress: bool,
+) -> tuple[CaseRecording, ...]:
     """Record cases in this process, one episode per sleeve roll (a new roll rebuilds the cell)."""
     episodes: dict[int, Episode] = {}
     recordings = {}
@@ -211,39 +270,64 @@ def _record_in_process(line: LineType, numbers: tuple[int, ...], *, seed: int, p
         roll_key = case_signs(case)[2]
         if roll_key not in episodes:
             episodes[roll_key] = Episode(line, protocol.take_condition(case), seed=seed)
-        recordings[case] = record_case(line, case, seed=seed, protocol=protocol, keep_trace=case in trace_cases,
-                                       episode=episodes[roll_key])
+        recordings[case] = record_case(
+            line, case, seed=seed, protocol=protocol, keep_trace=case in trace_cases, episode=episodes[roll_key]
+        )
         bar.update(1)
     bar.close()
     return tuple(recordings[c] for c in numbers)
 
 
-def record_probe(line: LineType, *, seed: int, protocol: ProbeProtocol | None = None, progress: bool = False,
-                 workers: int = 1, cases: tuple[int, ...] | None = None,
-                 trace_cases: tuple[int, ...] = ()) -> ProbeResult:
+def record_probe(
+    line: LineType,
+    *,
+    seed: int,
+    protocol: ProbeProtocol | None = None,
+    progress: bool = False,
+    workers: int = 1,
+    cases: tuple[int, ...] | None = None,
+    trace_cases: tuple[int, ...] = (),
+) -> ProbeResult:
     """Record all 18 cases (or ``cases``) of ``line``; ``workers`` > 1 spreads cases over processes.
 
     ``trace_cases`` keep their 1 kHz trace (for a Fig. 8 plot).
     """
-    return record_probes([(line, seed, trace_cases)], protocol=protocol, progress=progress, workers=workers,
-                         cases=cases)[0]
+    return record_probes(
+        [(line, seed, trace_cases)], protocol=protocol, progress=progress, workers=workers, cases=cases
+    )[0]
 
 
-def record_probes(probes: list[tuple[LineType, int, tuple[int, ...]]], *, protocol: ProbeProtocol | None = None,
-                  progress: bool = False, workers: int = 1,
-                  cases: tuple[int, ...] | None = None) -> list[ProbeResult]:
+def record_probes(
+    probes: list[tuple[LineType, int, tuple[int, ...]]],
+    *,
+    protocol: ProbeProtocol | None = None,
+    progress: bool = False,
+    workers: int = 1,
+    cases: tuple[int, ...] | None = None,
+) -> list[ProbeResult]:
     """Several probes ``(line, seed, trace_cases)`` in one process pool (no worker idles between them)."""
     protocol = protocol or ProbeProtocol()
     numbers = tuple(range(1, N_CASES + 1)) if cases is None else tuple(int(c) for c in cases)
     if workers > 1:
-        tasks = [{"line": line.to_dict(), "case": c, "seed": int(seed), "protocol": protocol.to_dict(),
-                  "keep_trace": c in traced} for line, seed, traced in probes for c in numbers]
+        tasks = [
+            {
+                "line": line.to_dict(),
+                "case": c,
+                "seed": int(seed),
+                "protocol": protocol.to_dict(),
+                "keep_trace": c in traced,
+            }
+            for line, seed, traced in probes
+            for c in numbers
+        ]
         names = "+".join(line.name for line, _, _ in probes)
         flat = run_tasks(_record_case_task, tasks, workers=workers, progress=progress, desc=f"probe {names}")
-        groups = [tuple(flat[i * len(numbers):(i + 1) * len(numbers)]) for i in range(len(probes))]
+        groups = [tuple(flat[i * len(numbers) : (i + 1) * len(numbers)]) for i in range(len(probes))]
     else:
-        groups = [_record_in_process(line, numbers, seed=seed, protocol=protocol, trace_cases=traced,
-                                     progress=progress) for line, seed, traced in probes]
+        groups = [
+            _record_in_process(line, numbers, seed=seed, protocol=protocol, trace_cases=traced, progress=progress)
+            for line, seed, traced in probes
+        ]
     results = []
     for (line, seed, _), recordings in zip(probes, groups):
         dataset = recordings_to_dataset(line, recordings, seed=seed, protocol=protocol)

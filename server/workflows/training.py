@@ -12,8 +12,9 @@ good — measured on a Type A probe: 49 % after 5 epochs, 6 % after 100. The can
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -21,7 +22,6 @@ from learning.dataset import Dataset
 from learning.errors import InvalidInputError
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, confusion_matrix, per_class_recall
-
 
 #: Epoch counts tried on the hold-out when ``select_epochs`` is on.
 EPOCH_CANDIDATES = (1, 2, 5, 10, 20, 50, 100)
@@ -48,10 +48,20 @@ def _holdout(y: np.ndarray, fraction: float, rng: np.random.Generator) -> np.nda
     return mask
 
 
-def train_model(datasets: Sequence[Dataset], *, n_prototypes: int = 30, learning_rate: float = 0.01,
-                epochs: int = 100, seed: int = 0, on_progress: Callable[[float, str], None] | None = None,
-                exclude_flagged: bool = True, validation_fraction: float = 0.2,
-                standardize: bool = False, lvq2_epochs: int = 0, select_epochs: bool = True) -> TrainResult:
+def train_model(
+    datasets: Sequence[Dataset],
+    *,
+    n_prototypes: int = 30,
+    learning_rate: float = 0.01,
+    epochs: int = 100,
+    seed: int = 0,
+    on_progress: Callable[[float, str], None] | None = None,
+    exclude_flagged: bool = True,
+    validation_fraction: float = 0.2,
+    standardize: bool = False,
+    lvq2_epochs: int = 0,
+    select_epochs: bool = True,
+) -> TrainResult:
     """Fit an :class:`LVQClassifier` on the concatenated ``datasets``.
 
     ``on_progress(fraction, message)`` is called between stages (validation fit, final fit).
@@ -70,8 +80,14 @@ def train_model(datasets: Sequence[Dataset], *, n_prototypes: int = 30, learning
     seed_fit = int(rng.integers(2**31 - 1))
 
     def make(n_epochs: int) -> LVQClassifier:
-        return LVQClassifier(n_prototypes=n_prototypes, learning_rate=learning_rate, max_epochs=n_epochs,
-                             standardize=standardize, lvq2_epochs=lvq2_epochs, random_state=seed_fit)
+        return LVQClassifier(
+            n_prototypes=n_prototypes,
+            learning_rate=learning_rate,
+            max_epochs=n_epochs,
+            standardize=standardize,
+            lvq2_epochs=lvq2_epochs,
+            random_state=seed_fit,
+        )
 
     metrics: dict[str, Any] = {"n_excluded_flagged": int((~keep).sum()), "n_samples": int(len(y))}
     chosen = epochs
@@ -88,23 +104,40 @@ def train_model(datasets: Sequence[Dataset], *, n_prototypes: int = 30, learning
         held = scores[chosen][1]
         metrics["epoch_scores"] = {str(e): v[0] for e, v in scores.items()}
         pred = held.predict(X[val])
-        metrics.update({"accuracy": float(accuracy(y[val], pred)),
-                        "confusion": np.asarray(confusion_matrix(y[val], pred)).tolist(),
-                        "per_class_recall": np.asarray(per_class_recall(y[val], pred)).tolist(),
-                        "n_train": int((~val).sum()), "n_validation": int(val.sum())})
+        metrics.update(
+            {
+                "accuracy": float(accuracy(y[val], pred)),
+                "confusion": np.asarray(confusion_matrix(y[val], pred)).tolist(),
+                "per_class_recall": np.asarray(per_class_recall(y[val], pred)).tolist(),
+                "n_train": int((~val).sum()),
+                "n_validation": int(val.sum()),
+            }
+        )
     if on_progress:
         on_progress(0.8, "fitting on all samples")
     model = make(chosen).fit(X, y)
     train_pred = model.predict(X)
     metrics["train_accuracy"] = float(accuracy(y, train_pred))
     if validation_fraction == 0:
-        metrics.update({"accuracy": metrics["train_accuracy"],
-                        "confusion": np.asarray(confusion_matrix(y, train_pred)).tolist(),
-                        "per_class_recall": np.asarray(per_class_recall(y, train_pred)).tolist(),
-                        "n_train": int(len(y)), "n_validation": 0})
-    metrics["params"] = {"n_prototypes": n_prototypes, "learning_rate": learning_rate, "epochs": epochs,
-                         "seed": seed, "exclude_flagged": exclude_flagged, "standardize": standardize,
-                         "lvq2_epochs": lvq2_epochs, "epochs_selected": chosen}
+        metrics.update(
+            {
+                "accuracy": metrics["train_accuracy"],
+                "confusion": np.asarray(confusion_matrix(y, train_pred)).tolist(),
+                "per_class_recall": np.asarray(per_class_recall(y, train_pred)).tolist(),
+                "n_train": int(len(y)),
+                "n_validation": 0,
+            }
+        )
+    metrics["params"] = {
+        "n_prototypes": n_prototypes,
+        "learning_rate": learning_rate,
+        "epochs": epochs,
+        "seed": seed,
+        "exclude_flagged": exclude_flagged,
+        "standardize": standardize,
+        "lvq2_epochs": lvq2_epochs,
+        "epochs_selected": chosen,
+    }
     if on_progress:
         on_progress(1.0, "done")
     return TrainResult(model=model, metrics=metrics)
@@ -115,5 +148,9 @@ def evaluate(model, dataset: Dataset, *, exclude_flagged: bool = True) -> dict[s
     keep = ~dataset.flagged if exclude_flagged else np.ones(len(dataset), dtype=bool)
     pred = model.predict(dataset.X[keep])
     y = dataset.y[keep]
-    return {"accuracy": float(accuracy(y, pred)), "confusion": np.asarray(confusion_matrix(y, pred)).tolist(),
-            "per_class_recall": np.asarray(per_class_recall(y, pred)).tolist(), "n": int(len(y))}
+    return {
+        "accuracy": float(accuracy(y, pred)),
+        "confusion": np.asarray(confusion_matrix(y, pred)).tolist(),
+        "per_class_recall": np.asarray(per_class_recall(y, pred)).tolist(),
+        "n": int(len(y)),
+    }

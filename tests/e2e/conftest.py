@@ -21,9 +21,17 @@ from server.api import create_app
 from tests.web.support import make_services, store_model
 
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                  "--disable-quic", "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
 
@@ -43,15 +51,17 @@ def stack(tmp_path_factory) -> Iterator[dict]:
     services = make_services(tmp_path_factory.mktemp("e2e"))
     model_id = store_model(services)
     api_port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(services=services), host="127.0.0.1", port=api_port,
-                                           log_level="warning"))
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(services=services), host="127.0.0.1", port=api_port, log_level="warning")
+    )
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     while not server.started:
         time.sleep(0.05)
     # Software WebGL on a shared 2-core machine: a lower scene rate keeps the pages responsive.
-    studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=1.5, countdown_s=2.0,
-                    run_max_time_s=4.0, frame_rate_hz=10.0).start()
+    studio = Studio(
+        services, host="127.0.0.1", port=0, take_duration_s=1.5, countdown_s=2.0, run_max_time_s=4.0, frame_rate_hz=10.0
+    ).start()
     try:
         yield {"services": services, "studio": studio, "api": f"http://127.0.0.1:{api_port}", "model_id": model_id}
     finally:

@@ -54,8 +54,11 @@ def test_autonomous_run_shows_its_result_banner(open_studio, stack):
     take_control(page)
     page.get_by_role("tab", name="Autonomous").click()
     page.get_by_role("button", name="Refresh models and runs").click()
-    wait_for(lambda: stack["model_id"] in stack["studio"].autonomous.model_dropdown.value, timeout_s=30,
-             what="the model in the dropdown")
+    wait_for(
+        lambda: stack["model_id"] in stack["studio"].autonomous.model_dropdown.value,
+        timeout_s=30,
+        what="the model in the dropdown",
+    )
     page.get_by_role("button", name="Run insertion").click()
     page.get_by_text("Running").first.wait_for(timeout=30_000)
     page.wait_for_timeout(1500)

@@ -22,17 +22,20 @@ def class_pattern(label: int) -> np.ndarray:
     """Noise-free (Fx, Fy, Fz, Mx, Mz) per unit load magnitude of class ``label``."""
     dx, dz, dphi = motion_of(label)
     lateral = (abs(dx) + abs(dz)) / 2
-    return np.array([
-        0.8 * dx,
-        -(0.5 + 0.3 * lateral),
-        0.8 * dz + 0.2 * dphi,
-        LEVER_M * (0.5 * dz + 0.7 * dphi),
-        LEVER_M * (-0.8 * dx),
-    ])
+    return np.array(
+        [
+            0.8 * dx,
+            -(0.5 + 0.3 * lateral),
+            0.8 * dz + 0.2 * dphi,
+            LEVER_M * (0.5 * dz + 0.7 * dphi),
+            LEVER_M * (-0.8 * dx),
+        ]
+    )
 
 
-def synthetic_probe(n_per_class: int, *, magnitude_N: float = 5.0, rng, transient_share: float = 0.03,
-                    noise_N: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
+def synthetic_probe(
+    n_per_class: int, *, magnitude_N: float = 5.0, rng, transient_share: float = 0.03, noise_N: float = 0.15
+) -> tuple[np.ndarray, np.ndarray]:
     """Features X (18·n, 5) [N, N·m] and labels y (18·n,) of a synthetic 18-case probe of one line."""
     rng = np.random.default_rng(rng)
     rows, labels = [], []

@@ -233,5 +233,10 @@ def test_load_rejects_garbage_and_missing_files(tmp_path):
         Dataset.load(tmp_path / "missing")
     assert info.value.field == "manifest"
     with pytest.raises(InvalidInputError) as info:
-        Dataset.from_bytes(b"not a zip", json.dumps({"format": "liveline-dataset", "format_version": 1, "npz_sha256": safe_npz.sha256_hex(b"not a zip")}))
+        Dataset.from_bytes(
+            b"not a zip",
+            json.dumps(
+                {"format": "liveline-dataset", "format_version": 1, "npz_sha256": safe_npz.sha256_hex(b"not a zip")}
+            ),
+        )
     assert info.value.field == "npz"

@@ -33,7 +33,11 @@ def test_eighteen_cases_give_the_papers_5400_samples():
     assert 18 * window_features(np.zeros((20_000, 6))).shape[0] == 5400
 
 
-@given(n=st.integers(0, 5000), stream=st.sampled_from([1000.0, 500.0, 1024.0]), sample=st.sampled_from([15.0, 10.0, 7.0, 33.3]))
+@given(
+    n=st.integers(0, 5000),
+    stream=st.sampled_from([1000.0, 500.0, 1024.0]),
+    sample=st.sampled_from([15.0, 10.0, 7.0, 33.3]),
+)
 def test_windows_tile_the_stream_without_gaps(n, stream, sample):
     b = window_bounds(n, stream_rate_hz=stream, sample_rate_hz=sample)
     if b.size:

@@ -65,11 +65,14 @@ def test_zero_wrench_has_zero_ratios_and_a_class(rule_base):
     assert set(out.classes.tolist()) <= set(CLASSES)
 
 
-@pytest.mark.parametrize("bad, field", [
-    (np.full((2, 5), np.nan), "X"),
-    (np.ones((2, 4)), "X"),
-    (np.ones((2, 5, 1)), "X"),
-])
+@pytest.mark.parametrize(
+    "bad, field",
+    [
+        (np.full((2, 5), np.nan), "X"),
+        (np.ones((2, 4)), "X"),
+        (np.ones((2, 5, 1)), "X"),
+    ],
+)
 def test_ratios_reject_malformed_features(bad, field):
     with pytest.raises(InvalidInputError) as err:
         wrench_ratios(bad)
@@ -199,7 +202,7 @@ def _probe_points(rule_base, measured):
         segment = np.array(segment) / np.linalg.norm(segment, axis=1, keepdims=True)
         log_w = rule_base.log_firing_strengths(segment)
         tie = int(np.argmin(np.abs(log_w[:, a] - log_w[:, b])))
-        points.extend(segment[max(tie - 3, 0):tie + 4:3])
+        points.extend(segment[max(tie - 3, 0) : tie + 4 : 3])
     points = np.array(points)
     # The direct path multiplies interpolated grades; far from every rule they underflow to zero.
     strongest = np.exp(rule_base.log_firing_strengths(points).max(axis=1))

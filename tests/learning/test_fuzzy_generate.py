@@ -113,17 +113,23 @@ def test_virtual_data_teach_a_classifier_the_target_line():
     target_X, target_y = synthetic_probe(60, rng=22, magnitude_N=6.0 * 0.2)
     virtual_X, virtual_y = generate_virtual(source_X, source_y, scale=0.2, rng=3)
     source_only = KNeighborsClassifier(1).fit(source_X, source_y).score(target_X, target_y)
-    with_virtual = KNeighborsClassifier(1).fit(np.vstack([source_X, virtual_X]),
-                                                np.concatenate([source_y, virtual_y])).score(target_X, target_y)
+    with_virtual = (
+        KNeighborsClassifier(1)
+        .fit(np.vstack([source_X, virtual_X]), np.concatenate([source_y, virtual_y]))
+        .score(target_X, target_y)
+    )
     assert with_virtual >= source_only + 0.2
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"scale": 0.0}, "scale"),
-    ({"scale": float("nan")}, "scale"),
-    ({"scale": 1.0, "n_samples": 17}, "n_samples"),
-    ({"scale": 1.0, "jitter": -1.0}, "jitter"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"scale": 0.0}, "scale"),
+        ({"scale": float("nan")}, "scale"),
+        ({"scale": 1.0, "n_samples": 17}, "n_samples"),
+        ({"scale": 1.0, "jitter": -1.0}, "jitter"),
+    ],
+)
 def test_generation_rejects_bad_arguments(measured, rule_base, kwargs, field):
     with pytest.raises(InvalidInputError) as err:
         generate_virtual(*measured, rng=0, rule_base=rule_base, **kwargs)

@@ -32,10 +32,15 @@ def test_plot_of_a_given_sample_and_rule(rule_base, tmp_path):
     assert path.read_bytes().startswith(PNG_SIGNATURE)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"label": 19}, "label"), ({"label": "7"}, "label"), ({"label": True}, "label"),
-    ({"sample": np.ones((2, 5))}, "sample"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"label": 19}, "label"),
+        ({"label": "7"}, "label"),
+        ({"label": True}, "label"),
+        ({"sample": np.ones((2, 5))}, "sample"),
+    ],
+)
 def test_plot_rejects_a_bad_rule_or_sample(rule_base, tmp_path, kwargs, field):
     with pytest.raises(InvalidInputError) as err:
         plot_membership_functions(rule_base, tmp_path / "x.png", **kwargs)

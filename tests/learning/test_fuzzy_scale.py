@@ -11,13 +11,28 @@ from learning.errors import InvalidInputError
 from learning.fuzzy import calibrate_scale, force_scale
 from tests.learning.fuzzy_data import synthetic_probe
 
-TYPE_A = {"name": "A", "outer_diameter_mm": 18.0, "bending_stiffness_Nm2": 12.0, "linear_density_kg_m": 0.75,
-          "friction": 0.3, "clearance_mm": 1.0, "sleeve_length_mm": 80.0}
-TYPE_B = {"name": "B", "outer_diameter_mm": 14.0, "bending_stiffness_Nm2": 2.5, "linear_density_kg_m": 0.45,
-          "friction": 0.3, "clearance_mm": 1.0, "sleeve_length_mm": 70.0}
+TYPE_A = {
+    "name": "A",
+    "outer_diameter_mm": 18.0,
+    "bending_stiffness_Nm2": 12.0,
+    "linear_density_kg_m": 0.75,
+    "friction": 0.3,
+    "clearance_mm": 1.0,
+    "sleeve_length_mm": 80.0,
+}
+TYPE_B = {
+    "name": "B",
+    "outer_diameter_mm": 14.0,
+    "bending_stiffness_Nm2": 2.5,
+    "linear_density_kg_m": 0.45,
+    "friction": 0.3,
+    "clearance_mm": 1.0,
+    "sleeve_length_mm": 70.0,
+}
 
-lines = st.builds(lambda ei, c: dict(TYPE_A, bending_stiffness_Nm2=ei, clearance_mm=c),
-                  st.floats(0.05, 2000.0), st.floats(0.05, 5.0))
+lines = st.builds(
+    lambda ei, c: dict(TYPE_A, bending_stiffness_Nm2=ei, clearance_mm=c), st.floats(0.05, 2000.0), st.floats(0.05, 5.0)
+)
 
 
 @pytest.fixture(scope="module")
@@ -59,12 +74,15 @@ def test_scale_grows_with_stiffness_and_shrinks_with_clearance(source, target, s
     assert force_scale(source, looser) <= base
 
 
-@pytest.mark.parametrize("line, field", [
-    ({k: v for k, v in TYPE_B.items() if k != "bending_stiffness_Nm2"}, "target.bending_stiffness_Nm2"),
-    (dict(TYPE_B, clearance_mm=-1.0), "target.clearance_mm"),
-    (dict(TYPE_B, bending_stiffness_Nm2="stiff"), "target.bending_stiffness_Nm2"),
-    ("B", "target"),
-])
+@pytest.mark.parametrize(
+    "line, field",
+    [
+        ({k: v for k, v in TYPE_B.items() if k != "bending_stiffness_Nm2"}, "target.bending_stiffness_Nm2"),
+        (dict(TYPE_B, clearance_mm=-1.0), "target.clearance_mm"),
+        (dict(TYPE_B, bending_stiffness_Nm2="stiff"), "target.bending_stiffness_Nm2"),
+        ("B", "target"),
+    ],
+)
 def test_scale_names_the_bad_line_field(line, field):
     with pytest.raises(InvalidInputError) as err:
         force_scale(TYPE_A, line)
@@ -90,8 +108,11 @@ def test_unlabelled_calibration_compares_magnitude_quantiles(measured):
 def test_calibration_on_a_fresh_recording_of_a_weaker_line(measured):
     X, y = measured
     recording, labels = synthetic_probe(15, rng=32, magnitude_N=5.0 * 0.25)
-    for estimate in (calibrate_scale(X, recording, source_y=y, calibration_y=labels),
-                     calibrate_scale(X, recording, source_y=y), calibrate_scale(X, recording)):
+    for estimate in (
+        calibrate_scale(X, recording, source_y=y, calibration_y=labels),
+        calibrate_scale(X, recording, source_y=y),
+        calibrate_scale(X, recording),
+    ):
         assert estimate == pytest.approx(0.25, rel=0.25)
 
 

@@ -24,7 +24,9 @@ def paper_like(n_per_class=60, seed=0, noise=0.7):
     rng = np.random.default_rng(seed)
     m = MOTIONS.astype(float)
     dx, dz, dphi = m[:, 0], m[:, 1], m[:, 2]
-    centres = np.stack([4 * dx, -8 - 1.5 * abs(dx) - 1.5 * abs(dz), 4 * dz, 2 * dz + 2.5 * dphi, 2 * dx - 1.5 * dphi], 1)
+    centres = np.stack(
+        [4 * dx, -8 - 1.5 * abs(dx) - 1.5 * abs(dz), 4 * dz, 2 * dz + 2.5 * dphi, 2 * dx - 1.5 * dphi], 1
+    )
     y = np.repeat(np.arange(1, 19), n_per_class)
     X = centres[y - 1] * rng.lognormal(0, 0.2, (y.size, 1)) + rng.normal(0, noise, (y.size, 5))
     return X, y
@@ -66,7 +68,10 @@ def test_fitted_layers_match_the_allocation():
     model = LVQClassifier(random_state=0, max_epochs=2).fit(X, y)
     assert model.prototypes_.shape == (30, 5) and model.W2_.shape == (18, 30)
     assert np.all(model.W2_.sum(axis=0) == 1) and set(np.unique(model.W2_)) == {0.0, 1.0}
-    assert model.prototype_classes_.tolist() == np.repeat(np.arange(1, 19), allocate_neurons(np.full(18, 1 / 18), 30)).tolist()
+    assert (
+        model.prototype_classes_.tolist()
+        == np.repeat(np.arange(1, 19), allocate_neurons(np.full(18, 1 / 18), 30)).tolist()
+    )
     assert np.array_equal(model.classes_[np.argmax(model.W2_, axis=0)], model.prototype_classes_)
 
 

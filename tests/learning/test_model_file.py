@@ -6,8 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from learning import LVQClassifier, load_model, load_model_bytes, save_model
-from learning import safe_npz
+from learning import LVQClassifier, load_model, load_model_bytes, safe_npz, save_model
 from learning.errors import InvalidInputError
 
 
@@ -27,8 +26,12 @@ def model(request, data):
 
 def test_round_trip_predicts_identically(tmp_path, model, data):
     X, _ = data
-    path = save_model(model, tmp_path / "m", metrics={"accuracy": np.float64(0.9), "confusion": np.eye(2, dtype=int)},
-                      provenance={"datasets": ["probe-A"], "seed": 3})
+    path = save_model(
+        model,
+        tmp_path / "m",
+        metrics={"accuracy": np.float64(0.9), "confusion": np.eye(2, dtype=int)},
+        provenance={"datasets": ["probe-A"], "seed": 3},
+    )
     assert path == tmp_path / "m.npz"
     loaded, manifest = load_model(tmp_path / "m.json")
     assert np.array_equal(loaded.prototypes_, model.prototypes_)
@@ -49,8 +52,18 @@ def test_round_trip_predicts_identically(tmp_path, model, data):
 def test_manifest_has_the_documented_fields(tmp_path, model):
     save_model(model, tmp_path / "m")
     manifest = json.loads((tmp_path / "m.json").read_text())
-    for key in ("format", "format_version", "parameters", "classes", "normalization", "metrics", "provenance",
-                "code_version", "npz_sha256", "created_utc"):
+    for key in (
+        "format",
+        "format_version",
+        "parameters",
+        "classes",
+        "normalization",
+        "metrics",
+        "provenance",
+        "code_version",
+        "npz_sha256",
+        "created_utc",
+    ):
         assert key in manifest
     assert manifest["classes"] == list(range(1, 19))
     assert manifest["npz_sha256"] == safe_npz.sha256_hex((tmp_path / "m.npz").read_bytes())
@@ -137,7 +150,10 @@ def test_malformed_raw_model_names_the_entry(tmp_path, data, mutate, field):
     [
         (lambda a, m: a.pop("scale"), "npz[scale]"),
         (lambda a, m: a.update(scale=-a["scale"]), "manifest.normalization.scale"),
-        (lambda a, m: (a.update(scale=-a["scale"]), m["normalization"].update(scale=a["scale"].tolist())), "npz[scale]"),
+        (
+            lambda a, m: (a.update(scale=-a["scale"]), m["normalization"].update(scale=a["scale"].tolist())),
+            "npz[scale]",
+        ),
         (lambda a, m: a.update(mean=a["mean"][:3]), "npz[mean]"),
         (lambda a, m: m["normalization"].update(mean=[0.0] * 5), "manifest.normalization.mean"),
         (lambda a, m: m["normalization"].update(mean=["x"] * 5), "manifest.normalization.mean"),

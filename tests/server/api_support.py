@@ -1,30 +1,32 @@
 """Fixtures for the SERVER tests: services and an app on a temporary SQLite (never ./data).
 
-Test modules import the fixtures they use from here. Jobs run on the in-process thread executor
+Jobs run on the in-process thread executor
 (``LIVELINE_DASK_SCHEDULER=threads``) so no Dask cluster starts.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 from fastapi.testclient import TestClient
 
 from learning.dataset import Dataset
-from server.api import create_app
-from server.db.migrate import upgrade
 from server.services import Services
 from server.settings import Settings
 
 
 def make_settings(tmp_path: Path, **overrides) -> Settings:
     """Settings on ``tmp_path`` that ignore the developer's LIVELINE_* environment."""
-    values = {"data_dir": tmp_path / "data", "dask_scheduler": "threads", "database_url": "", "api_token": "",
-              "cors_origins": [], **overrides}
+    values = {
+        "data_dir": tmp_path / "data",
+        "dask_scheduler": "threads",
+        "database_url": "",
+        "api_token": "",
+        "cors_origins": [],
+        **overrides,
+    }
     return Settings(_env_file=None, **values)
 
 
@@ -36,9 +38,15 @@ def synthetic_dataset(*, per_class: int = 12, seed: int = 0, line: str = "A") ->
     X = centres[y - 1] + rng.normal(0.0, 0.2, size=(len(y), 5))
     from sim.catalog import builtin_lines
 
-    return Dataset.from_arrays(X, y, line=line, recording=np.repeat([f"rec{k}" for k in range(1, 19)], per_class),
-                               case=y, time_s=np.tile(np.arange(per_class) / 15.0, 18),
-                               meta={"name": "synthetic", "line": builtin_lines()[line].to_dict()})
+    return Dataset.from_arrays(
+        X,
+        y,
+        line=line,
+        recording=np.repeat([f"rec{k}" for k in range(1, 19)], per_class),
+        case=y,
+        time_s=np.tile(np.arange(per_class) / 15.0, 18),
+        meta={"name": "synthetic", "line": builtin_lines()[line].to_dict()},
+    )
 
 
 def wait_job(services: Services, job_id: str, timeout_s: float = 120.0):
@@ -55,26 +63,3 @@ def wait_http_job(client: TestClient, job_id: str, timeout_s: float = 120.0) -> 
             return job
         time.sleep(0.05)
     raise AssertionError(f"job {job_id} did not finish in {timeout_s} s")
-
-
-@pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    return make_settings(tmp_path)
-
-
-@pytest.fixture
-def services(settings: Settings) -> Iterator[Services]:
-    services = Services(settings)
-    upgrade(services.db.engine)
-    services.start()
-    try:
-        yield services
-    finally:
-        services.close()
-
-
-@pytest.fixture
-def client(services: Services) -> Iterator[TestClient]:
-    app = create_app(services.settings, services=services)
-    with TestClient(app) as test_client:
-        yield test_client

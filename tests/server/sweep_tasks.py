@@ -29,4 +29,3 @@ def seeded_run(*, seed: int, n: int, delay_s: float = 0.0, marker_dir: str | Non
     if marker is not None:
         marker.with_suffix(".done").touch()
     return {"seed": seed, "value": value, "pid": os.getpid()}
-

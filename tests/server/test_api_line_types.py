@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
-from tests.server.api_support import client, services, settings  # noqa: F401
-
-CUSTOM = {"name": "C-20", "outer_diameter_mm": 20.0, "bending_stiffness_Nm2": 15.0, "linear_density_kg_m": 0.8,
-          "friction": 0.25, "clearance_mm": 1.2, "sleeve_length_mm": 90.0}
+CUSTOM = {
+    "name": "C-20",
+    "outer_diameter_mm": 20.0,
+    "bending_stiffness_Nm2": 15.0,
+    "linear_density_kg_m": 0.8,
+    "friction": 0.25,
+    "clearance_mm": 1.2,
+    "sleeve_length_mm": 90.0,
+}
 
 
 def test_builtins_are_listed_and_read_only(client):
@@ -35,8 +40,9 @@ def test_cross_field_rules_of_line_type_are_enforced(client):
     short = client.post("/api/line-types", json=dict(CUSTOM, sleeve_length_mm=30.0))
     assert short.status_code == 422
     assert short.json()["field"] == "sleeve_length_mm" and ">= 40" in short.json()["allowed"]
-    loose = client.post("/api/line-types", json=dict(CUSTOM, outer_diameter_mm=6.0, clearance_mm=4.0,
-                                                     sleeve_length_mm=40.0))
+    loose = client.post(
+        "/api/line-types", json=dict(CUSTOM, outer_diameter_mm=6.0, clearance_mm=4.0, sleeve_length_mm=40.0)
+    )
     assert loose.status_code == 422 and loose.json()["field"] == "clearance_mm"
     bad_patch = client.patch("/api/line-types/nope", json={"friction": 0.1})
     assert bad_patch.status_code == 404

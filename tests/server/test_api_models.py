@@ -12,13 +12,16 @@ import pyarrow.parquet as pq
 
 from learning.dataset import Dataset
 from learning.model_file import load_model_bytes
-from tests.server.api_support import client, services, settings, synthetic_dataset, wait_http_job  # noqa: F401
+from tests.server.api_support import synthetic_dataset, wait_http_job
 
 
 def _upload_dataset(client, dataset: Dataset, tmp_path) -> dict:
     dataset.save(tmp_path / "up")
-    body = {"npz_base64": base64.b64encode((tmp_path / "up.npz").read_bytes()).decode(),
-            "manifest": json.loads((tmp_path / "up.json").read_text()), "name": "synthetic A"}
+    body = {
+        "npz_base64": base64.b64encode((tmp_path / "up.npz").read_bytes()).decode(),
+        "manifest": json.loads((tmp_path / "up.json").read_text()),
+        "name": "synthetic A",
+    }
     response = client.post("/api/datasets/upload", json=body)
     assert response.status_code == 201, response.text
     return response.json()
@@ -53,8 +56,10 @@ def test_upload_train_and_inspect_a_model(client, tmp_path):
     loaded, _ = load_model_bytes(npz, manifest)
     assert loaded.predict(dataset.X[:5]).shape == (5,)
 
-    upload = client.post("/api/models/upload", json={"npz_base64": base64.b64encode(npz).decode(),
-                                                      "manifest": json.loads(manifest), "name": "copy"})
+    upload = client.post(
+        "/api/models/upload",
+        json={"npz_base64": base64.b64encode(npz).decode(), "manifest": json.loads(manifest), "name": "copy"},
+    )
     assert upload.status_code == 201, upload.text
     assert client.get("/api/models").json()["total"] == 2
 
@@ -99,9 +104,11 @@ def test_uploads_are_validated_and_nothing_is_stored_on_error(client, tmp_path):
     npz = (tmp_path / "d.npz").read_bytes()
     tampered = bytearray(npz)
     tampered[len(tampered) // 2] ^= 0xFF
-    for body in ({"npz_base64": "!!!not base64!!!", "manifest": manifest},
-                 {"npz_base64": base64.b64encode(bytes(tampered)).decode(), "manifest": manifest},
-                 {"npz_base64": base64.b64encode(npz).decode(), "manifest": {"format": "pickle"}}):
+    for body in (
+        {"npz_base64": "!!!not base64!!!", "manifest": manifest},
+        {"npz_base64": base64.b64encode(bytes(tampered)).decode(), "manifest": manifest},
+        {"npz_base64": base64.b64encode(npz).decode(), "manifest": {"format": "pickle"}},
+    ):
         response = client.post("/api/datasets/upload", json=body)
         assert response.status_code == 422, response.text
         assert response.json()["field"]
@@ -113,10 +120,12 @@ def test_uploads_are_validated_and_nothing_is_stored_on_error(client, tmp_path):
 
 def test_training_parameters_out_of_range_name_the_field(client, tmp_path):
     dataset_id = _upload_dataset(client, synthetic_dataset(per_class=2), tmp_path)["id"]
-    for body, field in (({"dataset_ids": [dataset_id], "epochs": 10**6}, "body.epochs"),
-                        ({"dataset_ids": [dataset_id], "learning_rate": -1}, "body.learning_rate"),
-                        ({"dataset_ids": [dataset_id], "n_prototypes": 3}, "body.n_prototypes"),
-                        ({"dataset_ids": []}, "body.dataset_ids")):
+    for body, field in (
+        ({"dataset_ids": [dataset_id], "epochs": 10**6}, "body.epochs"),
+        ({"dataset_ids": [dataset_id], "learning_rate": -1}, "body.learning_rate"),
+        ({"dataset_ids": [dataset_id], "n_prototypes": 3}, "body.n_prototypes"),
+        ({"dataset_ids": []}, "body.dataset_ids"),
+    ):
         response = client.post("/api/training-jobs", json=body)
         assert response.status_code == 422 and response.json()["field"] == field, response.text
         assert response.json()["allowed"]
@@ -127,8 +136,9 @@ def test_training_parameters_out_of_range_name_the_field(client, tmp_path):
 
 def test_generation_job_makes_a_virtual_dataset_for_the_target_line(client, tmp_path):
     source_id = _upload_dataset(client, synthetic_dataset(per_class=10), tmp_path)["id"]
-    response = client.post("/api/generation-jobs", json={"source_dataset_id": source_id, "target_line": "B",
-                                                         "n_samples": 180, "seed": 2})
+    response = client.post(
+        "/api/generation-jobs", json={"source_dataset_id": source_id, "target_line": "B", "n_samples": 180, "seed": 2}
+    )
     assert response.status_code == 202, response.text
     job = wait_http_job(client, response.json()["id"])
     assert job["state"] == "succeeded", job

@@ -12,7 +12,6 @@ from server.db.models import Recording
 from server.errors import Conflict, Invalid
 from server.jobs.owner import current_owner
 from sim.protocol import case_signs
-from tests.server.api_support import client, services, settings  # noqa: F401
 
 
 def _stream(n: int, case: int, *, start_s: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
@@ -21,8 +20,13 @@ def _stream(n: int, case: int, *, start_s: float = 0.0, seed: int = 0) -> dict[s
     rng = np.random.default_rng(seed)
     wrench = rng.normal(0.0, 0.1, size=(n, 6)) + np.array([dx, -1.0, dz, 0.1, 0.0, 0.05])
     offset = np.tile([dx * 0.002, 0.0, dz * 0.002], (n, 1))
-    return {"time_s": start_s + np.arange(n) / 1000.0, "wrench": wrench, "line_offset_m": offset,
-            "sleeve_roll_rad": np.full(n, np.radians(3.0) * dphi), "tip_pos_m": np.zeros((n, 3))}
+    return {
+        "time_s": start_s + np.arange(n) / 1000.0,
+        "wrench": wrench,
+        "line_offset_m": offset,
+        "sleeve_roll_rad": np.full(n, np.radians(3.0) * dphi),
+        "tip_pos_m": np.zeros((n, 3)),
+    }
 
 
 def test_live_take_in_chunks_becomes_samples_and_a_dataset(services, client):
@@ -106,8 +110,12 @@ def test_discard_removes_row_samples_and_files(services, client):
 
 
 def test_recording_job_requests_are_validated(client):
-    for body, field in (({"line": "nope"}, "line"), ({"line": "A", "cases": [0]}, "body.cases"),
-                        ({"line": "A", "cases": [1] * 19}, "body.cases"), ({"line": "A", "seed": -1}, "body.seed")):
+    for body, field in (
+        ({"line": "nope"}, "line"),
+        ({"line": "A", "cases": [0]}, "body.cases"),
+        ({"line": "A", "cases": [1] * 19}, "body.cases"),
+        ({"line": "A", "seed": -1}, "body.seed"),
+    ):
         response = client.post("/api/recordings", json=body)
         assert response.status_code == 422, response.text
         assert response.json()["field"].startswith(field), response.json()
@@ -135,8 +143,10 @@ def test_finish_takes_samples_windowed_by_the_caller(services):
     take = services.recordings.start("A", 7)
     services.recordings.append_chunk(take.id, _stream(1000, 7))
     X = np.arange(10.0).reshape(2, 5)
-    done = services.recordings.finish(take.id, samples={"X": X, "time_s": np.array([0.4, 0.9]),
-                                                        "flagged": np.array([True, False])},
-                                      audit_reasons=["ramp", ""])
+    done = services.recordings.finish(
+        take.id,
+        samples={"X": X, "time_s": np.array([0.4, 0.9]), "flagged": np.array([True, False])},
+        audit_reasons=["ramp", ""],
+    )
     assert done.n_samples == 2 and done.n_flagged == 1 and done.meta["audit_reasons"] == ["ramp"]
     assert np.array_equal(services.recordings.samples(take.id)["X"], X)

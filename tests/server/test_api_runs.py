@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from sim.conditions import PAPER_CONDITIONS
-from tests.server.api_support import (client, services, settings, synthetic_dataset,  # noqa: F401
-                                      wait_http_job, wait_job)
+from tests.server.api_support import synthetic_dataset, wait_http_job, wait_job
 
 
 @pytest.fixture
@@ -22,8 +21,15 @@ def model_id(services) -> str:
 
 def test_headless_run_and_sweep_store_their_results(client, services, model_id):
     # A short custom sleeve keeps the insertion time budget (and so the test) short.
-    short = {"name": "short", "outer_diameter_mm": 8.0, "bending_stiffness_Nm2": 0.5, "linear_density_kg_m": 0.2,
-             "friction": 0.3, "clearance_mm": 1.0, "sleeve_length_mm": 20.0}
+    short = {
+        "name": "short",
+        "outer_diameter_mm": 8.0,
+        "bending_stiffness_Nm2": 0.5,
+        "linear_density_kg_m": 0.2,
+        "friction": 0.3,
+        "clearance_mm": 1.0,
+        "sleeve_length_mm": 20.0,
+    }
     assert client.post("/api/line-types", json=short).status_code == 201
     response = client.post("/api/runs", json={"model_id": model_id, "line": "short", "condition": 1, "seed": 4})
     assert response.status_code == 202, response.text
@@ -37,8 +43,10 @@ def test_headless_run_and_sweep_store_their_results(client, services, model_id):
     trace = np.load(io.BytesIO(client.get(f"/api/runs/{run['id']}/trace").content), allow_pickle=False)
     assert trace["wrench"].shape[1] == 6
 
-    response = client.post("/api/sweeps", json={"model_ids": [model_id], "lines": ["short"],
-                                                "conditions": [{"x_offset_mm": 1.0}], "seeds": [4, 5]})
+    response = client.post(
+        "/api/sweeps",
+        json={"model_ids": [model_id], "lines": ["short"], "conditions": [{"x_offset_mm": 1.0}], "seeds": [4, 5]},
+    )
     assert response.status_code == 202, response.text
     sweep = response.json()
     assert sweep["n_tasks"] == 2
@@ -53,11 +61,16 @@ def test_headless_run_and_sweep_store_their_results(client, services, model_id):
 def test_live_runs_are_stored_through_the_services(services, model_id):
     from server.workflows.insertion import InsertionResult
 
-    result = InsertionResult(success=True, event="inserted", insertion_time_s=4.2, final_depth_m=0.08,
-                             max_force_N=3.5, timeline=[{"time_s": 0.0, "kind": "state", "detail": "approach"}],
-                             decisions=[{"time_s": 0.1, "label": 7, "line_offset_m": [0, 0, 0],
-                                         "sleeve_roll_rad": 0.0}],
-                             trace={"time_s": np.arange(3.0), "wrench": np.zeros((3, 6))})
+    result = InsertionResult(
+        success=True,
+        event="inserted",
+        insertion_time_s=4.2,
+        final_depth_m=0.08,
+        max_force_N=3.5,
+        timeline=[{"time_s": 0.0, "kind": "state", "detail": "approach"}],
+        decisions=[{"time_s": 0.1, "label": 7, "line_offset_m": [0, 0, 0], "sleeve_roll_rad": 0.0}],
+        trace={"time_s": np.arange(3.0), "wrench": np.zeros((3, 6))},
+    )
     row = services.runs.store_live(model_id, "B", {"x_offset_mm": -1.0}, 9, result)
     assert row.mode == "live" and row.success and row.insertion_time_s == 4.2
     assert services.runs.trace(row.id)["wrench"].shape == (3, 6)
@@ -65,17 +78,21 @@ def test_live_runs_are_stored_through_the_services(services, model_id):
 
 
 def test_run_requests_are_validated(client, model_id):
-    cases = (({"model_id": "mdl_nope", "line": "A", "condition": 1}, 404, "model_id"),
-             ({"model_id": model_id, "line": "nope", "condition": 1}, 422, "line"),
-             ({"model_id": model_id, "line": "A", "condition": 4}, 422, "body.condition"),
-             ({"model_id": model_id, "line": "A", "condition": {"x_offset_mm": 99}}, 422, "body.condition"),
-             ({"model_id": model_id, "line": "A", "condition": 1, "seed": 2**40}, 422, "body.seed"))
+    cases = (
+        ({"model_id": "mdl_nope", "line": "A", "condition": 1}, 404, "model_id"),
+        ({"model_id": model_id, "line": "nope", "condition": 1}, 422, "line"),
+        ({"model_id": model_id, "line": "A", "condition": 4}, 422, "body.condition"),
+        ({"model_id": model_id, "line": "A", "condition": {"x_offset_mm": 99}}, 422, "body.condition"),
+        ({"model_id": model_id, "line": "A", "condition": 1, "seed": 2**40}, 422, "body.seed"),
+    )
     for body, status, field in cases:
         response = client.post("/api/runs", json=body)
         assert response.status_code == status, response.text
         assert response.json()["field"].startswith(field), response.json()
-    huge = client.post("/api/sweeps", json={"model_ids": [model_id], "lines": ["A"] * 50,
-                                            "conditions": [1, 2, 3] * 10, "seeds": list(range(1000))})
+    huge = client.post(
+        "/api/sweeps",
+        json={"model_ids": [model_id], "lines": ["A"] * 50, "conditions": [1, 2, 3] * 10, "seeds": list(range(1000))},
+    )
     assert huge.status_code == 422 and huge.json()["allowed"].startswith("a grid of at most")
     assert client.get("/api/runs").json()["total"] == 0
     assert client.get("/api/sweeps").json()["total"] == 0

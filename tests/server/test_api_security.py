@@ -9,7 +9,7 @@ from server.api import create_app
 from server.cli.serve import is_loopback
 from server.db.migrate import upgrade
 from server.services import Services
-from tests.server.api_support import client, make_settings, services, settings  # noqa: F401
+from tests.server.api_support import make_settings
 from tests.server.test_api_line_types import CUSTOM
 
 
@@ -44,8 +44,9 @@ def test_token_guards_mutations_only(make_client):
 def test_oversized_bodies_are_refused_and_nothing_is_stored(make_client):
     with make_client(max_body_bytes=2048) as client:
         big = dict(CUSTOM, name="x" * 10)
-        response = client.post("/api/line-types", content=b'{"name": "' + b"x" * 5000 + b'"}',
-                               headers={"content-type": "application/json"})
+        response = client.post(
+            "/api/line-types", content=b'{"name": "' + b"x" * 5000 + b'"}', headers={"content-type": "application/json"}
+        )
         assert response.status_code == 413 and response.json()["error"] == "too_large"
         assert response.json()["allowed"] == "<= 2048 bytes"
 
@@ -81,10 +82,21 @@ def test_malformed_json_and_wrong_types_are_clear_422s(client):
     assert response.json()["allowed"] == "<= 500"
 
 
-@pytest.mark.parametrize("path", ["/api/datasets/ds_nope", "/api/models/mdl_nope", "/api/runs/run_nope",
-                                  "/api/sweeps/swp_nope", "/api/jobs/job_nope", "/api/recordings/rec_nope",
-                                  "/api/line-types/nope", "/api/models/mdl_nope/confusion",
-                                  "/api/datasets/ds_nope/export", "/api/runs/run_nope/trace"])
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/api/datasets/ds_nope",
+        "/api/models/mdl_nope",
+        "/api/runs/run_nope",
+        "/api/sweeps/swp_nope",
+        "/api/jobs/job_nope",
+        "/api/recordings/rec_nope",
+        "/api/line-types/nope",
+        "/api/models/mdl_nope/confusion",
+        "/api/datasets/ds_nope/export",
+        "/api/runs/run_nope/trace",
+    ],
+)
 def test_unknown_ids_are_404_naming_the_field(client, path):
     response = client.get(path)
     assert response.status_code == 404 and response.json()["field"], response.text

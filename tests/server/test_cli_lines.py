@@ -18,9 +18,19 @@ def test_lines_list_table_and_json(capsys):
 
 def test_lines_check_good_and_bad(tmp_path, capsys):
     good = tmp_path / "good.json"
-    good.write_text(json.dumps(dict(name="G", outer_diameter_mm=12, bending_stiffness_Nm2=3,
-                                    linear_density_kg_m=0.4, friction=0.3, clearance_mm=1,
-                                    sleeve_length_mm=60)))
+    good.write_text(
+        json.dumps(
+            dict(
+                name="G",
+                outer_diameter_mm=12,
+                bending_stiffness_Nm2=3,
+                linear_density_kg_m=0.4,
+                friction=0.3,
+                clearance_mm=1,
+                sleeve_length_mm=60,
+            )
+        )
+    )
     assert main(["lines", "check", str(good)]) == 0
     assert "valid line type" in capsys.readouterr().out
     bad = tmp_path / "bad.json"

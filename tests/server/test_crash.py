@@ -56,9 +56,14 @@ class Server:
         env = {**os.environ, "LIVELINE_DATA_DIR": str(self.data_dir), "LIVELINE_DASK_SCHEDULER": "threads"}
         env.pop("LIVELINE_DATABASE_URL", None)
         with open(self.log, "a") as log:
-            self.proc = subprocess.Popen([str(LIVELINE), "serve", "--no-studio", "--host", "127.0.0.1",
-                                          "--port", str(self.port)], stdout=log, stderr=subprocess.STDOUT,
-                                         env=env, cwd=ROOT, start_new_session=True)
+            self.proc = subprocess.Popen(
+                [str(LIVELINE), "serve", "--no-studio", "--host", "127.0.0.1", "--port", str(self.port)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                cwd=ROOT,
+                start_new_session=True,
+            )
         client = httpx.Client(base_url=self.url, timeout=30)
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while time.monotonic() < deadline:
@@ -86,11 +91,15 @@ def upload_dataset(client: httpx.Client, tmp_path: Path) -> str:
     rng = np.random.default_rng(5)
     y = np.repeat(np.arange(1, 19), 2500)
     X = rng.normal(size=(y.size, 5)) + y[:, None] * 0.1
-    dataset = Dataset.from_arrays(X, y, line="A", recording="synthetic", case=y,
-                                  time_s=np.arange(y.size) / 15.0, meta={"name": "crash-test"})
+    dataset = Dataset.from_arrays(
+        X, y, line="A", recording="synthetic", case=y, time_s=np.arange(y.size) / 15.0, meta={"name": "crash-test"}
+    )
     dataset.save(tmp_path / "upload")
-    body = {"npz_base64": base64.b64encode((tmp_path / "upload.npz").read_bytes()).decode(),
-            "manifest": json.loads((tmp_path / "upload.json").read_text()), "name": "crash-test"}
+    body = {
+        "npz_base64": base64.b64encode((tmp_path / "upload.npz").read_bytes()).decode(),
+        "manifest": json.loads((tmp_path / "upload.json").read_text()),
+        "name": "crash-test",
+    }
     response = client.post("/api/datasets/upload", json=body)
     assert response.status_code == 201, response.text
     return response.json()["id"]
@@ -129,18 +138,19 @@ def test_kill_9_mid_job_leaves_a_consistent_store(tmp_path):
     try:
         client = server.start()
         dataset_id = upload_dataset(client, tmp_path)
-        training = client.post("/api/training-jobs", json={"dataset_ids": [dataset_id], "epochs": 2000,
-                                                           "n_prototypes": 60, "seed": 1})
+        training = client.post(
+            "/api/training-jobs", json={"dataset_ids": [dataset_id], "epochs": 2000, "n_prototypes": 60, "seed": 1}
+        )
         assert training.status_code == 202, training.text
         recording = client.post("/api/recordings", json={"line": "A", "cases": [1, 2, 3], "seed": 0})
         assert recording.status_code == 202, recording.text
         job_ids = [training.json()["id"], recording.json()["id"]]
         wait_running(client, job_ids)
-        time.sleep(1.0)                        # let the take write part of its data
+        time.sleep(1.0)  # let the take write part of its data
         server.kill()
         client.close()
 
-        client = server.start()               # same data dir: the reconciler runs at start-up
+        client = server.start()  # same data dir: the reconciler runs at start-up
         for job_id in job_ids:
             job = client.get(f"/api/jobs/{job_id}").json()
             assert job["state"] == "failed", job

@@ -42,8 +42,9 @@ class Processes:
     def start(self, name: str, *args: str) -> subprocess.Popen:
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         log = open(self.log_dir / f"{name}.log", "w")
-        proc = subprocess.Popen([str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, env=env,
-                                cwd=ROOT, start_new_session=True)
+        proc = subprocess.Popen(
+            [str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT, start_new_session=True
+        )
         log.close()
         self.procs.append(proc)
         return proc
@@ -68,16 +69,39 @@ def cluster(tmp_path):
     procs = Processes(tmp_path)
     scheduler_file = tmp_path / "scheduler.json"
     try:
-        procs.start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                    "--scheduler-file", str(scheduler_file))
+        procs.start(
+            "scheduler",
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+        )
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while not scheduler_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         address = json.loads(scheduler_file.read_text())["address"]
         workers = {
-            name: procs.start(name, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                              "--no-nanny", "--no-dashboard", "--name", name, "--memory-limit", "0",
-                              "--death-timeout", "60")
+            name: procs.start(
+                name,
+                "worker",
+                address,
+                "--host",
+                "127.0.0.1",
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--name",
+                name,
+                "--memory-limit",
+                "0",
+                "--death-timeout",
+                "60",
+            )
             for name in ("worker-a", "worker-b")
         }
         yield address, workers
@@ -108,8 +132,11 @@ def running_on(marker_dir: Path, pid: int, min_left_s: float) -> list[int]:
             continue
         seed, marker_pid, _ = path.name.split("-")
         started_s_ago = now - path.stat().st_mtime
-        if (int(marker_pid) == pid and not path.with_suffix(".done").exists()
-                and started_s_ago < TASK_DELAY_S - min_left_s):
+        if (
+            int(marker_pid) == pid
+            and not path.with_suffix(".done").exists()
+            and started_s_ago < TASK_DELAY_S - min_left_s
+        ):
             seeds.append(int(seed))
     return seeds
 
@@ -125,8 +152,9 @@ def test_sweep_survives_a_killed_worker_and_stores_each_result_once(cluster, tmp
 
     def sweep(ctx, *, seeds):
         tasks = {f"run/s{seed}": {"seed": seed} for seed in seeds}
-        return ctx.map_tasks(seeded_run, tasks,
-                             shared={"n": 1000, "delay_s": TASK_DELAY_S, "marker_dir": str(marker_dir)})
+        return ctx.map_tasks(
+            seeded_run, tasks, shared={"n": 1000, "delay_s": TASK_DELAY_S, "marker_dir": str(marker_dir)}
+        )
 
     with sqlite_database(tmp_path) as db:
         jobs = JobManager(db, executor=executor, heartbeat_s=0.5, lease_s=30)
@@ -141,7 +169,7 @@ def test_sweep_survives_a_killed_worker_and_stores_each_result_once(cluster, tmp
                 pending = running_on(marker_dir, victim.pid, min_left_s=0.2)
                 if len(done) >= 3 and pending:
                     in_flight = pending[0]
-                    Processes.kill(victim)      # SIGKILL while the victim runs task `in_flight`
+                    Processes.kill(victim)  # SIGKILL while the victim runs task `in_flight`
                 time.sleep(0.02)
             assert in_flight is not None, "the victim worker never started a task"
             info = jobs.wait(job.id, timeout_s=90)
@@ -152,12 +180,11 @@ def test_sweep_survives_a_killed_worker_and_stores_each_result_once(cluster, tmp
         results = jobs.store.task_results(job.id)
         assert sorted(results) == sorted(f"run/s{seed}" for seed in range(N_TASKS))
         with db.read() as session:
-            rows = session.scalar(select(func.count()).select_from(JobTaskResult)
-                                  .where(JobTaskResult.job_id == job.id))
+            rows = session.scalar(select(func.count()).select_from(JobTaskResult).where(JobTaskResult.job_id == job.id))
         assert rows == N_TASKS
         for seed in range(N_TASKS):
             expected = seeded_run(seed=seed, n=1000)["value"]
-            assert results[f"run/s{seed}"]["value"] == expected      # reproducible from the seed alone
+            assert results[f"run/s{seed}"]["value"] == expected  # reproducible from the seed alone
         # The task killed in flight was rerun by the survivor, and its result is the survivor's.
         assert (in_flight, victim.pid) in markers(marker_dir)
         assert results[f"run/s{in_flight}"]["pid"] == survivor.pid
@@ -173,8 +200,9 @@ def test_embedded_local_cluster_starts_lazily_on_loopback(tmp_path):
         result = ctx.run_task(seeded_run, seed=seed, n=50)
         shape.update(executor.client().scheduler_info(n_workers=-1))
         pids = {os.getpid(), *(p.pid for p in psutil.Process().children(recursive=True))}
-        listening.extend(c.laddr.ip for c in psutil.net_connections(kind="inet")
-                         if c.status == psutil.CONN_LISTEN and c.pid in pids)
+        listening.extend(
+            c.laddr.ip for c in psutil.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN and c.pid in pids
+        )
         return result
 
     try:
@@ -182,19 +210,19 @@ def test_embedded_local_cluster_starts_lazily_on_loopback(tmp_path):
             jobs = JobManager(db, executor=executor, heartbeat_s=0.5, lease_s=30)
             jobs.register("one", one)
             jobs.start()
-            assert not executor.started                 # nothing started before the first task
+            assert not executor.started  # nothing started before the first task
             try:
                 info = jobs.wait(jobs.submit("one", {"seed": 7}).id, timeout_s=STARTUP_TIMEOUT_S)
             finally:
-                jobs.shutdown(wait_s=1)                 # closes the client and the cluster
+                jobs.shutdown(wait_s=1)  # closes the client and the cluster
         assert not executor.started
         assert info.state is JobState.SUCCEEDED, info.error
         assert info.result["value"] == seeded_run(seed=7, n=50)["value"]
-        assert info.result["pid"] != os.getpid()       # ran in a worker process
+        assert info.result["pid"] != os.getpid()  # ran in a worker process
         assert shape["address"].startswith("tcp://127.0.0.1:")
         workers = shape["workers"]
         assert len(workers) == 2 and all(w["nthreads"] == 1 for w in workers.values())
         assert all(address.startswith("tcp://127.0.0.1:") for address in workers)
-        assert listening and all(ip == "127.0.0.1" for ip in listening)    # nothing beyond loopback
+        assert listening and all(ip == "127.0.0.1" for ip in listening)  # nothing beyond loopback
     finally:
         executor.close()

@@ -63,17 +63,24 @@ def seeded_sum(*, seed: int, n: int) -> dict:
 # ------------------------------------------------------------------------------------------ state machine
 def test_transition_table_matches_the_documented_machine():
     allowed = {(a.value, b.value) for a, targets in TRANSITIONS.items() for b in targets}
-    assert allowed == {("queued", "running"), ("queued", "cancelled"), ("queued", "failed"),
-                       ("running", "succeeded"), ("running", "failed"), ("running", "cancelled"),
-                       ("running", "queued")}
+    assert allowed == {
+        ("queued", "running"),
+        ("queued", "cancelled"),
+        ("queued", "failed"),
+        ("running", "succeeded"),
+        ("running", "failed"),
+        ("running", "cancelled"),
+        ("running", "queued"),
+    }
     for state in TERMINAL_STATES:
         assert not TRANSITIONS[state]
         with pytest.raises(Conflict, match="terminal"):
             check_transition(state, JobState.RUNNING)
 
 
-OPERATIONS = st.lists(st.sampled_from(["claim", "succeed", "fail", "cancel", "lose", "progress"]),
-                      min_size=1, max_size=8)
+OPERATIONS = st.lists(
+    st.sampled_from(["claim", "succeed", "fail", "cancel", "lose", "progress"]), min_size=1, max_size=8
+)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -87,8 +94,13 @@ def test_any_operation_sequence_follows_the_state_machine(db, ops):
         if op == "claim":
             store.claim(job.id, owner, lease_s=60)
         elif op in ("succeed", "fail"):
-            store.finish(job.id, owner, JobState.SUCCEEDED if op == "succeed" else JobState.FAILED,
-                         result={"ok": True}, error="x" if op == "fail" else None)
+            store.finish(
+                job.id,
+                owner,
+                JobState.SUCCEEDED if op == "succeed" else JobState.FAILED,
+                result={"ok": True},
+                error="x" if op == "fail" else None,
+            )
         elif op == "cancel":
             try:
                 store.request_cancel(job.id)
@@ -181,7 +193,7 @@ def test_non_json_result_fails_the_job(manager):
 def test_cancel_queued_job_never_runs(manager):
     ran = []
     manager.register("never", lambda ctx: ran.append(1) or {})
-    job = manager.submit("never")          # not started yet: stays queued
+    job = manager.submit("never")  # not started yet: stays queued
     cancelled = manager.cancel(job.id)
     assert cancelled.state is JobState.CANCELLED
     manager.start()
@@ -261,7 +273,7 @@ def test_reconciler_fails_a_job_whose_lease_expired_with_the_reason(db):
     store = JobStore(db)
     job = store.create("training", {"seed": 1})
     assert store.claim(job.id, REMOTE_OWNER, lease_s=5)
-    assert reconcile(store).total == 0                       # lease still valid: left alone
+    assert reconcile(store).total == 0  # lease still valid: left alone
     report = reconcile(store, now=utcnow() + timedelta(seconds=6))
     assert report.failed == [job.id]
     info = store.get(job.id)
@@ -299,7 +311,7 @@ def test_lost_job_with_pending_cancel_ends_cancelled(db):
 def test_owner_liveness_uses_pid_and_start_time():
     me = current_owner()
     assert not owner_is_dead(str(me))
-    assert not owner_is_dead(REMOTE_OWNER)                   # other hosts only expire by lease
+    assert not owner_is_dead(REMOTE_OWNER)  # other hosts only expire by lease
     child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
         start_ms = int(round(psutil.Process(child.pid).create_time() * 1000))
@@ -334,7 +346,7 @@ def test_lease_taken_over_stops_the_old_runner(manager):
         time.sleep(0.05)
     assert manager.running_ids() == []
     info = manager.get(job.id)
-    assert info.state is JobState.FAILED and "lease expired" in info.error   # not overwritten
+    assert info.state is JobState.FAILED and "lease expired" in info.error  # not overwritten
 
 
 def test_start_runs_queued_and_requeued_jobs_and_fails_unknown_kinds(db):
@@ -416,8 +428,7 @@ def test_killed_server_process_leaves_no_running_job(tmp_path):
     with sqlite_database(tmp_path) as db:
         url = db.url
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    child = subprocess.Popen([sys.executable, "-c", CHILD, url], stdout=subprocess.PIPE, text=True, env=env,
-                             cwd=ROOT)
+    child = subprocess.Popen([sys.executable, "-c", CHILD, url], stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     try:
         job_id = child.stdout.readline().strip()
         assert job_id.startswith("job_"), f"child printed {job_id!r}"
@@ -450,7 +461,7 @@ def test_task_result_is_written_once_per_task_id(db):
     assert not store.record_task_result(job.id, "m/A/c1/s0", {"v": 2.0})
     assert store.task_results(job.id) == {"m/A/c1/s0": {"v": 1.0}}
     other = store.create("sweep", {})
-    assert store.record_task_result(other.id, "m/A/c1/s0", {"v": 3.0})    # unique per job, not globally
+    assert store.record_task_result(other.id, "m/A/c1/s0", {"v": 3.0})  # unique per job, not globally
 
 
 def test_fan_out_resumes_without_rerunning_written_tasks(manager):
@@ -473,5 +484,5 @@ def test_fan_out_resumes_without_rerunning_written_tasks(manager):
     assert info.state is JobState.SUCCEEDED
     assert sorted(calls) == [2, 3, 4]
     assert info.result["s1"]["sum"] == 123.0
-    assert info.result["s3"] == seeded_sum(seed=3, n=100)          # seeds reproduce results
+    assert info.result["s3"] == seeded_sum(seed=3, n=100)  # seeds reproduce results
     assert len(manager.task_results(job.id)) == 5

@@ -32,20 +32,29 @@ def test_grid_is_the_full_product_with_unique_deterministic_ids():
     assert first.task_id == f"m1/{LINE_A['name']}/{condition_key(COND[0])}/s0" and first.seed == 0
 
 
-@given(st.dictionaries(st.sampled_from(["x_offset_mm", "z_offset_mm", "sleeve_roll_deg"]),
-                       st.floats(-5, 5, allow_nan=False), min_size=3, max_size=3))
+@given(
+    st.dictionaries(
+        st.sampled_from(["x_offset_mm", "z_offset_mm", "sleeve_roll_deg"]),
+        st.floats(-5, 5, allow_nan=False),
+        min_size=3,
+        max_size=3,
+    )
+)
 def test_condition_key_ignores_key_order(condition):
     reordered = dict(reversed(list(condition.items())))
     assert condition_key(condition) == condition_key(reordered)
     assert task_id("m", "A", condition, 3) == task_id("m", "A", reordered, 3)
 
 
-@pytest.mark.parametrize("field, args", [
-    ("model_ids", ([], [LINE_A], COND, [0])),
-    ("seeds", (["m"], [LINE_A], COND, [-1])),
-    ("seeds", (["m"], [LINE_A], COND, [True])),
-    ("lines", (["m", "m"], [LINE_A], COND, [0])),
-])
+@pytest.mark.parametrize(
+    "field, args",
+    [
+        ("model_ids", ([], [LINE_A], COND, [0])),
+        ("seeds", (["m"], [LINE_A], COND, [-1])),
+        ("seeds", (["m"], [LINE_A], COND, [True])),
+        ("lines", (["m", "m"], [LINE_A], COND, [0])),
+    ],
+)
 def test_bad_grids_are_rejected_naming_the_field(field, args):
     with pytest.raises(Invalid) as err:
         build_grid(*args)
@@ -54,9 +63,11 @@ def test_bad_grids_are_rejected_naming_the_field(field, args):
 
 def test_success_table_counts_and_averages_per_cell():
     runs = build_grid(["m"], [LINE_A], COND[:1], [0, 1, 2])
-    results = {runs[0].task_id: {"success": True, "insertion_time_s": 4.0},
-               runs[1].task_id: {"success": False, "insertion_time_s": 9.0},
-               runs[2].task_id: {"success": True, "insertion_time_s": 6.0}}
+    results = {
+        runs[0].task_id: {"success": True, "insertion_time_s": 4.0},
+        runs[1].task_id: {"success": False, "insertion_time_s": 9.0},
+        runs[2].task_id: {"success": True, "insertion_time_s": 6.0},
+    }
     (row,) = summarize(runs, results)
     assert (row["n"], row["successes"]) == (3, 2)
     assert row["success_rate"] == pytest.approx(2 / 3) and row["mean_insertion_time_s"] == pytest.approx(5.0)
@@ -66,19 +77,26 @@ def test_success_table_counts_and_averages_per_cell():
 def test_real_insertion_sweep_stores_every_run_once_and_reproduces(tmp_path):
     rng = np.random.default_rng(0)
     model = LVQClassifier(n_prototypes=36, max_epochs=3, random_state=0).fit(
-        rng.standard_normal((360, 5)), np.repeat(np.arange(1, 19), 20))
+        rng.standard_normal((360, 5)), np.repeat(np.arange(1, 19), 20)
+    )
     save_model(model, tmp_path / "model")
     files = ((tmp_path / "model.npz").read_bytes(), (tmp_path / "model.json").read_text())
     stored = []
     with sqlite_database(tmp_path) as db:
         jobs = JobManager(db, executor=ThreadExecutor(2), heartbeat_s=0.5, lease_s=30)
-        jobs.register("sweep", make_sweep_job(lambda model_id: files,
-                                              on_result=lambda ctx, run, result: stored.append(run.task_id)),
-                      idempotent=True)
+        jobs.register(
+            "sweep",
+            make_sweep_job(lambda model_id: files, on_result=lambda ctx, run, result: stored.append(run.task_id)),
+            idempotent=True,
+        )
         jobs.start()
         try:
-            info = jobs.wait(jobs.submit("sweep", {"model_ids": ["m"], "lines": [LINE_A],
-                                                   "conditions": COND[:1], "seeds": [0, 1]}).id, timeout_s=300)
+            info = jobs.wait(
+                jobs.submit(
+                    "sweep", {"model_ids": ["m"], "lines": [LINE_A], "conditions": COND[:1], "seeds": [0, 1]}
+                ).id,
+                timeout_s=300,
+            )
             results = jobs.task_results(info.id)
         finally:
             jobs.shutdown()

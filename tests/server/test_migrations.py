@@ -5,11 +5,11 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
-from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect
 
+from alembic import command
 from server.db.migrate import alembic_config, current_revision, head_revision, upgrade
 from server.db.models import Base
 from server.db.session import Database
@@ -30,8 +30,7 @@ def test_models_and_migrations_agree(tmp_path):
     db = _db(tmp_path)
     upgrade(db.engine)
     with db.engine.connect() as connection:
-        context = MigrationContext.configure(connection, opts={"compare_type": True,
-                                                               "compare_server_default": True})
+        context = MigrationContext.configure(connection, opts={"compare_type": True, "compare_server_default": True})
         diff = compare_metadata(context, Base.metadata)
     assert diff == [], f"models differ from the migrations: {diff}"
 

@@ -18,8 +18,10 @@ from tests.server import test_storage
 URL = os.environ.get("LIVELINE_TEST_DATABASE_URL", "")
 if not URL:
     print("tests/server/test_postgres.py: skipped, LIVELINE_TEST_DATABASE_URL is not set")
-pytestmark = [pytest.mark.postgres,
-              pytest.mark.skipif(not URL, reason="LIVELINE_TEST_DATABASE_URL is not set (see .ci/run)")]
+pytestmark = [
+    pytest.mark.postgres,
+    pytest.mark.skipif(not URL, reason="LIVELINE_TEST_DATABASE_URL is not set (see .ci/run)"),
+]
 
 
 @pytest.fixture
@@ -50,13 +52,15 @@ def db():
 
 store = test_storage.store
 
-test_put_bytes_records_sha256_and_size_and_leaves_no_temp_files = \
+test_put_bytes_records_sha256_and_size_and_leaves_no_temp_files = (
     test_storage.test_put_bytes_records_sha256_and_size_and_leaves_no_temp_files
+)
 test_names_are_generated_server_side = test_storage.test_names_are_generated_server_side
 test_tampered_file_fails_its_checksum = test_storage.test_tampered_file_fails_its_checksum
 test_arrays_round_trip_and_object_arrays_are_refused = test_storage.test_arrays_round_trip_and_object_arrays_are_refused
-test_failed_transaction_leaves_only_an_orphan_file_never_a_row_without_file = \
+test_failed_transaction_leaves_only_an_orphan_file_never_a_row_without_file = (
     test_storage.test_failed_transaction_leaves_only_an_orphan_file_never_a_row_without_file
+)
 test_timestamps_come_back_timezone_aware_utc = test_storage.test_timestamps_come_back_timezone_aware_utc
 test_concurrent_writers_serialise_without_deadlock = test_storage.test_concurrent_writers_serialise_without_deadlock
 

@@ -14,8 +14,12 @@ from pathlib import Path
 
 import schemathesis
 from hypothesis import HealthCheck, Phase, settings
-from schemathesis.checks import (content_type_conformance, not_a_server_error, response_schema_conformance,
-                                 status_code_conformance)
+from schemathesis.checks import (
+    content_type_conformance,
+    not_a_server_error,
+    response_schema_conformance,
+    status_code_conformance,
+)
 
 from server.api import create_app
 from server.db.migrate import upgrade
@@ -39,8 +43,10 @@ _services, schema = _build()
 
 
 @schema.parametrize()
-@settings(max_examples=3, deadline=None, phases=[Phase.explicit, Phase.generate],
-          suppress_health_check=list(HealthCheck))
+@settings(
+    max_examples=3, deadline=None, phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck)
+)
 def test_api_conforms(case):
-    case.call_and_validate(checks=[not_a_server_error, response_schema_conformance, content_type_conformance,
-                                   status_code_conformance])
+    case.call_and_validate(
+        checks=[not_a_server_error, response_schema_conformance, content_type_conformance, status_code_conformance]
+    )

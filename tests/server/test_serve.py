@@ -27,8 +27,13 @@ def test_serve_upgrades_and_answers(tmp_path):
     env.pop("LIVELINE_API_TOKEN", None)
     env.pop("LIVELINE_DATABASE_URL", None)
     command = [sys.executable, "-c", "import sys; from server.cli import main; sys.exit(main())"]
-    process = subprocess.Popen(command + ["serve", "--port", str(port), "--no-studio"],
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        command + ["serve", "--port", str(port), "--no-studio"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 90
         health = None

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -49,17 +49,16 @@ def test_names_are_generated_server_side(db, store):
     with db.write() as session:
         artifact = store.put_bytes(session, "figure", ".png", b"\x89PNG")
     assert artifact.relpath.startswith("figure/") and artifact.id in artifact.relpath
-    with pytest.raises(Invalid):
-        with db.write() as session:
-            store.put_bytes(session, "../etc", ".png", b"x")
-    with pytest.raises(Invalid):
-        with db.write() as session:
-            store.put_bytes(session, "figure", "/../../x", b"x")
+    with pytest.raises(Invalid), db.write() as session:
+        store.put_bytes(session, "../etc", ".png", b"x")
+    with pytest.raises(Invalid), db.write() as session:
+        store.put_bytes(session, "figure", "/../../x", b"x")
 
 
 def test_relpath_escaping_the_store_is_refused(store):
-    rogue = Artifact(id="art_rogue", kind="export", relpath="../../etc/passwd", media_type="text/csv",
-                     size_bytes=1, sha256="0" * 64)
+    rogue = Artifact(
+        id="art_rogue", kind="export", relpath="../../etc/passwd", media_type="text/csv", size_bytes=1, sha256="0" * 64
+    )
     with pytest.raises(Conflict):
         store.path_of(rogue)
 
@@ -82,16 +81,14 @@ def test_arrays_round_trip_and_object_arrays_are_refused(db, store):
         artifact = store.put_arrays(session, "trace", arrays)
     loaded = store.load_arrays(artifact)
     assert set(loaded) == set(arrays) and np.array_equal(loaded["wrench"], arrays["wrench"])
-    with pytest.raises(Invalid, match="object"):
-        with db.write() as session:
-            store.put_arrays(session, "trace", {"bad": np.array([{"a": 1}], dtype=object)})
+    with pytest.raises(Invalid, match="object"), db.write() as session:
+        store.put_arrays(session, "trace", {"bad": np.array([{"a": 1}], dtype=object)})
 
 
 def test_failed_transaction_leaves_only_an_orphan_file_never_a_row_without_file(db, store):
-    with pytest.raises(RuntimeError):
-        with db.write() as session:
-            store.put_bytes(session, "export", ".csv", b"a,b\n")
-            raise RuntimeError("crash before commit")
+    with pytest.raises(RuntimeError), db.write() as session:
+        store.put_bytes(session, "export", ".csv", b"a,b\n")
+        raise RuntimeError("crash before commit")
     with db.read() as session:
         rows = session.scalars(select(Artifact)).all()
     assert rows == []
@@ -101,9 +98,8 @@ def test_failed_transaction_leaves_only_an_orphan_file_never_a_row_without_file(
 def test_adopt_moves_only_scratch_files(db, store, tmp_path):
     outside = tmp_path / "outside.json"
     outside.write_text("{}")
-    with pytest.raises(Invalid):
-        with db.write() as session:
-            store.adopt(session, "dataset", outside)
+    with pytest.raises(Invalid), db.write() as session:
+        store.adopt(session, "dataset", outside)
     with store.scratch_dir() as scratch:
         (scratch / "d.json").write_text('{"a": 1}')
         with db.write() as session:
@@ -113,29 +109,44 @@ def test_adopt_moves_only_scratch_files(db, store, tmp_path):
 
 def test_timestamps_come_back_timezone_aware_utc(db):
     with db.write() as session:
-        row = LineTypeRow(name="tz", outer_diameter_mm=18, bending_stiffness_Nm2=1, linear_density_kg_m=0.5,
-                          friction=0.3, clearance_mm=1, sleeve_length_mm=80)
+        row = LineTypeRow(
+            name="tz",
+            outer_diameter_mm=18,
+            bending_stiffness_Nm2=1,
+            linear_density_kg_m=0.5,
+            friction=0.3,
+            clearance_mm=1,
+            sleeve_length_mm=80,
+        )
         session.add(row)
     with db.read() as session:
         stored = session.scalar(select(LineTypeRow).where(LineTypeRow.name == "tz"))
     assert stored.created_at.tzinfo is not None
-    assert abs((datetime.now(timezone.utc) - stored.created_at).total_seconds()) < 60
+    assert abs((datetime.now(UTC) - stored.created_at).total_seconds()) < 60
 
 
 def test_concurrent_writers_serialise_without_deadlock(db):
     """Read-then-write transactions from many threads queue (BEGIN IMMEDIATE on SQLite, the row lock of
     SELECT ... FOR UPDATE on PostgreSQL); none fails and no update is lost."""
     with db.write() as session:
-        session.add(LineTypeRow(name="counter", outer_diameter_mm=18, bending_stiffness_Nm2=0.0 + 1,
-                                linear_density_kg_m=0.5, friction=0.0, clearance_mm=1, sleeve_length_mm=80))
+        session.add(
+            LineTypeRow(
+                name="counter",
+                outer_diameter_mm=18,
+                bending_stiffness_Nm2=0.0 + 1,
+                linear_density_kg_m=0.5,
+                friction=0.0,
+                clearance_mm=1,
+                sleeve_length_mm=80,
+            )
+        )
     errors: list[BaseException] = []
 
     def bump() -> None:
         try:
             for _ in range(10):
                 with db.write() as session:
-                    row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == "counter")
-                                         .with_for_update())
+                    row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == "counter").with_for_update())
                     row.friction = row.friction + 0.01
         except BaseException as exc:  # collected and asserted below
             errors.append(exc)

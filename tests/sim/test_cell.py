@@ -31,8 +31,11 @@ def test_every_catalog_line_builds_and_settles(line):
     assert np.all(np.abs(obs.wrench[:3]) < 0.3 + 0.25 * weight_N)
     # At rest: arm joints barely move (they may hunt within an encoder count) and so do the line vertices.
     assert np.abs(ep.data.qvel[:12]).max() < 0.1
-    dofs = [ep.model.body_dofadr[ep.model.body(f"line_{i}").id] + k
-            for i in range(ep.cell.disc.n_vertices) for k in range(3)]
+    dofs = [
+        ep.model.body_dofadr[ep.model.body(f"line_{i}").id] + k
+        for i in range(ep.cell.disc.n_vertices)
+        for k in range(3)
+    ]
     assert np.abs(ep.data.qvel[dofs]).max() < 0.05  # ~0.1 mm of residual vibration at the line's first mode
     assert ep.model.nu == 12 and ep.model.opt.timestep == 0.001
     names = {ep.model.body(i).name for i in range(ep.model.nbody)}
@@ -60,9 +63,17 @@ def test_line_that_cannot_be_discretised_names_the_diameter():
     assert err.value.field == "outer_diameter_mm"
 
 
-@pytest.mark.parametrize("field, value", [("timestep_s", 0.0), ("timestep_s", 0.01), ("force_limit_N", -1.0),
-                                          ("stall_time_s", float("nan")), ("max_offset_m", float("inf")),
-                                          ("max_line_vertices", 3)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("timestep_s", 0.0),
+        ("timestep_s", 0.01),
+        ("force_limit_N", -1.0),
+        ("stall_time_s", float("nan")),
+        ("max_offset_m", float("inf")),
+        ("max_line_vertices", 3),
+    ],
+)
 def test_bad_cell_config_names_the_field(field, value):
     with pytest.raises(InvalidParameterError) as err:
         CellConfig(**{field: value})

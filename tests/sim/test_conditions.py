@@ -31,8 +31,15 @@ def test_out_of_range_names_field(field):
     assert err.value.field == field and "allowed" in str(err.value)
 
 
-@pytest.mark.parametrize("text,field", [("{", "json"), ('{"x_offset_mm": "a"}', "x_offset_mm"),
-                                        ('{"yaw_deg": 1}', "yaw_deg"), ('{"z_offset_mm": NaN}', "z_offset_mm")])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ("{", "json"),
+        ('{"x_offset_mm": "a"}', "x_offset_mm"),
+        ('{"yaw_deg": 1}', "yaw_deg"),
+        ('{"z_offset_mm": NaN}', "z_offset_mm"),
+    ],
+)
 def test_bad_condition_json(text, field):
     with pytest.raises(InvalidParameterError) as err:
         InitialCondition.from_json(text)

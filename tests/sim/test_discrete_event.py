@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from learning.classes import motion_of
 from learning.features import window_features
-from sim.discrete_event import ControllerConfig, CorrectionTable, DiscreteEventController
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
+from sim.discrete_event import ControllerConfig, CorrectionTable, DiscreteEventController
 from sim.episode import Episode, Observation
 from sim.errors import InvalidParameterError
 
@@ -42,9 +42,19 @@ class FixedOne(Fixed):
 
 
 def obs(t, wrench=(3.0, 1.0, -2.0, 0.0, 0.0, 0.0), depth=0.01, event=None, roll=0.0, entrance=math.nan):
-    return Observation(time_s=t, wrench=np.asarray(wrench, dtype=float), tip_pos_m=np.array([0.0, -depth, 0.0]),
-                       insertion_depth_m=depth, sleeve_length_m=0.08, sleeve_roll_rad=roll,
-                       line_offset_m=np.zeros(3), in_contact=True, event=event, entrance_distance_m=entrance)
+    return Observation(
+        time_s=t,
+        wrench=np.asarray(wrench, dtype=float),
+        tip_pos_m=np.array([0.0, -depth, 0.0]),
+        insertion_depth_m=depth,
+        sleeve_length_m=0.08,
+        sleeve_roll_rad=roll,
+        line_offset_m=np.zeros(3),
+        in_contact=True,
+        event=event,
+        entrance_distance_m=entrance,
+    )
+
 
 #: The paper's literal roll rule (the class's roll sign through the table's roll column).
 CLASS_ROLL = {"roll_source": "class"}
@@ -63,9 +73,11 @@ def run(controller, n_steps, **kw):
 def test_fixed_class_gives_the_documented_restoring_correction(label):
     steps = dict(step_x_mm=0.3, step_z_mm=0.2, step_roll_deg=0.1)
     roll0 = math.radians(2.0)
-    ctrl = DiscreteEventController(Fixed(label), table=CorrectionTable.restoring(**steps),
-                                   config=ControllerConfig(rate_hz=10.0, max_offset_mm=50.0 / 10, max_roll_deg=10,
-                                                           **CLASS_ROLL))
+    ctrl = DiscreteEventController(
+        Fixed(label),
+        table=CorrectionTable.restoring(**steps),
+        config=ControllerConfig(rate_hz=10.0, max_offset_mm=50.0 / 10, max_roll_deg=10, **CLASS_ROLL),
+    )
     first = ctrl.reset(obs(0.0, roll=roll0))
     assert first.sleeve_roll_rad == pytest.approx(roll0)  # holds the measured roll, does not snap to 0
     decisions = run(ctrl, 1000, roll=roll0)
@@ -82,9 +94,11 @@ def test_fixed_class_gives_the_documented_restoring_correction(label):
 
 
 def test_corrections_are_clamped():
-    ctrl = DiscreteEventController(Fixed(17), table=CorrectionTable.restoring(step_x_mm=1.0, step_z_mm=1.0),
-                                   config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0,
-                                                           **CLASS_ROLL))
+    ctrl = DiscreteEventController(
+        Fixed(17),
+        table=CorrectionTable.restoring(step_x_mm=1.0, step_z_mm=1.0),
+        config=ControllerConfig(rate_hz=50.0, max_offset_mm=2.0, max_roll_deg=1.0, **CLASS_ROLL),
+    )
     ctrl.reset(obs(0.0))
     last = run(ctrl, 2000)[-1]
     np.testing.assert_allclose(last.line_offset_m, [-2e-3, 0.0, -2e-3])
@@ -94,8 +108,9 @@ def test_corrections_are_clamped():
 def test_custom_table_row_is_applied_verbatim():
     rows = [(0.0, 0.0, 0.0)] * 18
     rows[4] = (0.5, -0.25, 0.75)  # class 5
-    ctrl = DiscreteEventController(Fixed(5), table=CorrectionTable(rows=tuple(rows)),
-                                   config=ControllerConfig(rate_hz=15.0, **CLASS_ROLL))
+    ctrl = DiscreteEventController(
+        Fixed(5), table=CorrectionTable(rows=tuple(rows)), config=ControllerConfig(rate_hz=15.0, **CLASS_ROLL)
+    )
     ctrl.reset(obs(0.0))
     d = run(ctrl, 67)  # one window
     assert len(d) == 1
@@ -181,20 +196,35 @@ def test_confusion_table_weights_the_correction_by_the_posterior():
 
 
 def entrance_roll_decisions(label, wrench, *, depth=0.01, entrance=0.18, **config):
-    ctrl = DiscreteEventController(Fixed(label), table=CorrectionTable.restoring(step_x_mm=0.3, step_z_mm=0.3),
-                                   config=ControllerConfig(rate_hz=10.0, max_roll_deg=10.0, **config))
+    ctrl = DiscreteEventController(
+        Fixed(label),
+        table=CorrectionTable.restoring(step_x_mm=0.3, step_z_mm=0.3),
+        config=ControllerConfig(rate_hz=10.0, max_roll_deg=10.0, **config),
+    )
     ctrl.reset(obs(0.0, wrench=wrench, depth=depth, entrance=entrance))
     return run(ctrl, 300, wrench=wrench, depth=depth, entrance=entrance)
 
 
 @settings(max_examples=40, deadline=None)
-@given(fz=st.floats(-8.0, 8.0), mx=st.floats(-1.5, 1.5), entrance=st.floats(0.05, 0.3),
-       gain=st.floats(0.5, 20.0), cap=st.floats(0.05, 1.0))
+@given(
+    fz=st.floats(-8.0, 8.0),
+    mx=st.floats(-1.5, 1.5),
+    entrance=st.floats(0.05, 0.3),
+    gain=st.floats(0.5, 20.0),
+    cap=st.floats(0.05, 1.0),
+)
 def test_entrance_moment_turns_the_roll_against_the_moment_about_the_entrance(fz, mx, entrance, gain, cap):
     # Class 17 asks for x−, z− and roll −: x and z follow it, the roll follows the moment about the entrance.
     wrench = (2.0, 0.5, fz, mx, 0.0, 0.0)
-    decisions = entrance_roll_decisions(17, wrench, entrance=entrance, roll_gain_deg_per_Nm=gain,
-                                        roll_step_max_deg=cap, roll_moment_deadband_Nm=0.01, hold_moment_Nm=0.0)
+    decisions = entrance_roll_decisions(
+        17,
+        wrench,
+        entrance=entrance,
+        roll_gain_deg_per_Nm=gain,
+        roll_step_max_deg=cap,
+        roll_moment_deadband_Nm=0.01,
+        hold_moment_Nm=0.0,
+    )
     moment = mx + entrance * fz
     step_deg = 0.0 if abs(moment) <= 0.01 else -float(np.clip(gain * moment, -cap, cap))
     assert len(decisions) == 3
@@ -230,8 +260,9 @@ def test_entrance_moment_rolls_inside_the_lateral_deadband_and_holds_the_push_wh
         ctrl.step(obs(i * 0.001, wrench=free, entrance=0.18))
     assert ctrl.command().advance and ctrl.timeline[-1].kind == "hold" and ctrl.timeline[-1].detail == "off"
     # The paper's class rule never holds and never rolls without a class.
-    literal = DiscreteEventController(Fixed(9), config=ControllerConfig(rate_hz=10.0, hold_moment_Nm=0.05,
-                                                                          **CLASS_ROLL))
+    literal = DiscreteEventController(
+        Fixed(9), config=ControllerConfig(rate_hz=10.0, hold_moment_Nm=0.05, **CLASS_ROLL)
+    )
     literal.reset(obs(0.0, wrench=couple, entrance=0.18))
     assert run(literal, 300, wrench=couple, entrance=0.18)[-1].sleeve_roll_rad == 0.0
     assert literal.command().advance

@@ -5,8 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from sim import (PAPER_CONDITIONS, CellConfig, Command, Episode, InitialCondition, InvalidParameterError,
-                 LineType, Observation, get_line)
+from sim import (
+    PAPER_CONDITIONS,
+    CellConfig,
+    Command,
+    Episode,
+    InitialCondition,
+    InvalidParameterError,
+    LineType,
+    Observation,
+    get_line,
+)
 from sim.episode import EVENTS
 
 
@@ -129,9 +138,14 @@ def test_offset_command_is_limited_and_reported():
     assert obs.line_offset_m == pytest.approx([0.008, 0.0, -0.008])
 
 
-@pytest.mark.parametrize("kwargs, field", [({"line_offset_m": (0.0, float("nan"), 0.0)}, "line_offset_m"),
-                                           ({"line_offset_m": (0.0, 0.0)}, "line_offset_m"),
-                                           ({"sleeve_roll_rad": float("inf")}, "sleeve_roll_rad")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"line_offset_m": (0.0, float("nan"), 0.0)}, "line_offset_m"),
+        ({"line_offset_m": (0.0, 0.0)}, "line_offset_m"),
+        ({"sleeve_roll_rad": float("inf")}, "sleeve_roll_rad"),
+    ],
+)
 def test_malformed_command_is_refused(kwargs, field):
     with pytest.raises(InvalidParameterError) as err:
         Command(**kwargs)
@@ -168,6 +182,7 @@ def test_nan_state_is_reported_as_diverged_not_raised():
 
 def test_unstable_controller_is_reported_as_diverged():
     from sim.impedance import ImpedanceGains
+
     wild = ImpedanceGains(stiffness=(1e7, 1e7, 1e7, 1e5, 1e5, 1e5))
     ep = Episode(get_line("A"), InitialCondition(), config=CellConfig(left_gains=wild))
     obs = ep.reset()

@@ -7,8 +7,15 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.hydraulics import (ARM_ACTUATORS, SUPPLY_PRESSURE_PA, JointActuator, actuator_mjcf, quantize_command,
-                            torque_limits_Nm, valve_time_constant_s)
+from sim.hydraulics import (
+    ARM_ACTUATORS,
+    SUPPLY_PRESSURE_PA,
+    JointActuator,
+    actuator_mjcf,
+    quantize_command,
+    torque_limits_Nm,
+    valve_time_constant_s,
+)
 
 
 def test_torque_limit_is_pressure_times_geometry():

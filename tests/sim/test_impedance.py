@@ -28,8 +28,15 @@ def _arm_with_wall():
       </worldbody><actuator>{actuators_mjcf("left/")}</actuator></mujoco>"""
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
-    solve_ik(model, data, "left/ft", "left/", np.zeros(3), np.array([1.0, 0, 0, 0]),
-             np.array([0.0, -0.6, 1.2, 0.0, -0.6, 0.0]))
+    solve_ik(
+        model,
+        data,
+        "left/ft",
+        "left/",
+        np.zeros(3),
+        np.array([1.0, 0, 0, 0]),
+        np.array([0.0, -0.6, 1.2, 0.0, -0.6, 0.0]),
+    )
     mujoco.mj_forward(model, data)
     return model, data
 

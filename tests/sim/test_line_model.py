@@ -3,7 +3,6 @@
 import math
 
 import mujoco
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -48,8 +47,10 @@ def test_clamped_rod_bends_like_euler_bernoulli_cantilever():
     disc = discretise(line, 0.18, 10)
     rod = flexcomp_mjcf(line, disc, (0.0, 0.18, 0.0), damping_s=0.002, timestep_s=0.001)
     rod = rod.replace("<edge", f'<pin id="{disc.n_vertices - 2} {disc.n_vertices - 1}"/><edge')
-    xml = (f'<mujoco><option timestep="0.001" integrator="discrete" solver="Newton" gravity="0 0 0"/>'
-           f"<worldbody>{rod}</worldbody></mujoco>")
+    xml = (
+        f'<mujoco><option timestep="0.001" integrator="discrete" solver="Newton" gravity="0 0 0"/>'
+        f"<worldbody>{rod}</worldbody></mujoco>"
+    )
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     force = 2.0

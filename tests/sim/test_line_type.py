@@ -6,14 +6,22 @@ import json
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sim.catalog import builtin_lines, get_line
 from sim.errors import InvalidParameterError, SimError
 from sim.line_type import FIELD_RANGES, LineType
 
-GOOD = dict(name="T", outer_diameter_mm=16.0, bending_stiffness_Nm2=7.0, linear_density_kg_m=0.6,
-            friction=0.3, clearance_mm=1.0, sleeve_length_mm=70.0)
+GOOD = dict(
+    name="T",
+    outer_diameter_mm=16.0,
+    bending_stiffness_Nm2=7.0,
+    linear_density_kg_m=0.6,
+    friction=0.3,
+    clearance_mm=1.0,
+    sleeve_length_mm=70.0,
+)
 
 
 def test_builtins_have_paper_lines_and_sixteen_kinds():
@@ -29,10 +37,12 @@ def test_builtins_have_paper_lines_and_sixteen_kinds():
 
 
 def test_catalog_stiffness_grows_roughly_with_d4():
-    covered = sorted((l for l in builtin_lines().values() if l.name.startswith(("OC", "OE"))),
-                     key=lambda l: l.outer_diameter_mm)
+    covered = sorted(
+        (l for l in builtin_lines().values() if l.name.startswith(("OC", "OE"))), key=lambda l: l.outer_diameter_mm
+    )
     slope = math.log(covered[-1].bending_stiffness_Nm2 / covered[0].bending_stiffness_Nm2) / math.log(
-        covered[-1].outer_diameter_mm / covered[0].outer_diameter_mm)
+        covered[-1].outer_diameter_mm / covered[0].outer_diameter_mm
+    )
     assert 3.5 < slope < 4.5
 
 
@@ -88,7 +98,14 @@ def test_get_line_by_name_file_and_error(tmp_path):
 
 @given(d=st.floats(5.0, 40.0), clearance=st.floats(0.01, 2.4), ei=st.floats(0.05, 2000.0))
 def test_every_in_range_line_validates_and_derives_si(d, clearance, ei):
-    line = LineType.from_dict(dict(GOOD, outer_diameter_mm=d, clearance_mm=clearance,
-                                   bending_stiffness_Nm2=ei, sleeve_length_mm=max(20.0, 2 * d)))
+    line = LineType.from_dict(
+        dict(
+            GOOD,
+            outer_diameter_mm=d,
+            clearance_mm=clearance,
+            bending_stiffness_Nm2=ei,
+            sleeve_length_mm=max(20.0, 2 * d),
+        )
+    )
     assert line.sleeve_inner_radius_m > line.radius_m
     assert math.isclose(2 * (line.sleeve_inner_radius_m - line.radius_m) * 1000, clearance, rel_tol=1e-9)

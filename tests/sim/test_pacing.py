@@ -2,7 +2,7 @@
 
 import pytest
 
-import sim.pacing as pacing
+from sim import pacing
 from sim.errors import InvalidParameterError
 
 
@@ -32,7 +32,7 @@ def test_sleeps_until_sim_time_is_due(clock):
     assert pacer.wait(0.0) == 0.0
     assert pacer.wait(1.0) == pytest.approx(0.5)  # twice real time: 1 s of sim takes 0.5 s
     clock.now += 0.7
-    assert pacer.wait(1.1) == 0.0                # behind: no sleep
+    assert pacer.wait(1.1) == 0.0  # behind: no sleep
 
 
 def test_reanchors_after_a_long_stall(clock):

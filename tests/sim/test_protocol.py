@@ -10,8 +10,17 @@ from hypothesis import strategies as st
 from learning.classes import MOTIONS, class_of, motion_of
 from learning.features import window_bounds, window_features
 from sim.errors import InvalidParameterError
-from sim.protocol import (CASE_SIGNS, N_CASES, ProbeProtocol, ScriptedOperator, case_number, case_signs,
-                          instruction, sample_bounds, window_means)
+from sim.protocol import (
+    CASE_SIGNS,
+    N_CASES,
+    ProbeProtocol,
+    ScriptedOperator,
+    case_number,
+    case_signs,
+    instruction,
+    sample_bounds,
+    window_means,
+)
 
 
 def test_case_table_is_the_learning_class_codec():
@@ -33,8 +42,7 @@ def test_paper_counts():
 @given(n=st.integers(0, 50000), sample=st.sampled_from([15.0, 10.0, 7.0, 30.0, 15.5]))
 @settings(max_examples=60, deadline=None)
 def test_sample_bounds_match_learning_windows(n, sample):
-    np.testing.assert_array_equal(sample_bounds(n, sample_rate_hz=sample),
-                                  window_bounds(n, sample_rate_hz=sample))
+    np.testing.assert_array_equal(sample_bounds(n, sample_rate_hz=sample), window_bounds(n, sample_rate_hz=sample))
 
 
 @pytest.mark.parametrize("n", [0, 65, 66, 67, 133, 134, 200, 19999, 20000])
@@ -110,11 +118,15 @@ def test_operator_amplitude_varies_between_takes_and_is_seeded():
 
 def test_audit_flags_contradicting_motion():
     p = ProbeProtocol(push_amplitude_mm=3.0, audit_fraction=0.35, sleeve_roll_deg=3.0)
-    motion = np.array([[3.0, 0.0],    # fine for case 15 (+x, hold z, roll +)
-                       [0.2, 0.0],    # not pushed in x
-                       [-3.0, 0.0],   # pushed the wrong way
-                       [3.0, 2.0],    # z pushed although held
-                       [3.0, 0.0]])   # roll wrong sign
+    motion = np.array(
+        [
+            [3.0, 0.0],  # fine for case 15 (+x, hold z, roll +)
+            [0.2, 0.0],  # not pushed in x
+            [-3.0, 0.0],  # pushed the wrong way
+            [3.0, 2.0],  # z pushed although held
+            [3.0, 0.0],
+        ]
+    )  # roll wrong sign
     roll = np.array([3.0, 3.0, 3.0, 3.0, -3.0])
     audit = p.audit(15, motion, roll)
     np.testing.assert_array_equal(audit.flagged, [False, True, True, True, True])

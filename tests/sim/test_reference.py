@@ -26,8 +26,11 @@ def test_advances_at_insertion_speed_and_holds():
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05), st.floats(-0.05, 0.05)),
-       st.floats(-1.0, 1.0), st.integers(1, 2000))
+@given(
+    st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05), st.floats(-0.05, 0.05)),
+    st.floats(-1.0, 1.0),
+    st.integers(1, 2000),
+)
 def test_offset_and_roll_are_limited_and_slewed(offset, roll, steps):
     ref = _ref()
     prev = ref.offset.copy()

@@ -35,7 +35,7 @@ def test_line_bore_contacts_use_the_designed_stiffness():
     assert data.ncon > 0, "the offset line never touched the sleeve"
     want_ref = [float(v) for v in CONTACT_SOLREF.split()]
     want_imp = [float(v) for v in CONTACT_SOLIMP.split()]
-    for contact in data.contact[:data.ncon]:
+    for contact in data.contact[: data.ncon]:
         np.testing.assert_allclose(contact.solref, want_ref)
         np.testing.assert_allclose(contact.solimp[:3], want_imp)
 

@@ -7,11 +7,8 @@ always stopped by the fixture.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
-
-import pytest
 
 from learning.dataset import Dataset
 from learning.lvq import LVQClassifier
@@ -48,19 +45,3 @@ def wait_for(predicate: Callable[[], bool], *, timeout_s: float = 60.0, what: st
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.05)
-
-
-@pytest.fixture
-def services(tmp_path: Path) -> Iterator[Services]:
-    services = make_services(tmp_path)
-    yield services
-    services.close()
-
-
-@pytest.fixture
-def studio(services: Services):
-    from web.studio import Studio
-
-    studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=1.0, countdown_s=0.2).start()
-    yield studio
-    studio.stop()

@@ -40,8 +40,8 @@ def test_listeners_see_every_change_of_holder():
     seen: list[int | None] = []
     lock.on_change(seen.append)
     lock.take(3)
-    lock.take(4)          # refused: no change
-    lock.release(4)       # not the holder: no change
+    lock.take(4)  # refused: no change
+    lock.release(4)  # not the holder: no change
     lock.drop_client(3)
     assert seen == [3, None]
 

@@ -46,7 +46,7 @@ def test_cylinder_and_capsule_volumes_and_extents(r, h):
     assert signed_volume(verts, faces) == pytest.approx(math.pi * r * r * 2 * h, rel=0.03)
     verts, faces = capsule_mesh(r, h)
     assert is_closed(faces)
-    expected = math.pi * r * r * 2 * h + 4 / 3 * math.pi * r ** 3
+    expected = math.pi * r * r * 2 * h + 4 / 3 * math.pi * r**3
     assert signed_volume(verts, faces) == pytest.approx(expected, rel=0.05)
     assert verts[:, 2].max() == pytest.approx(h + r, rel=1e-5)
     assert verts[:, 2].min() == pytest.approx(-h - r, rel=1e-5)
@@ -62,7 +62,8 @@ def test_ellipsoid_volume():
 def test_geom_mesh_follows_the_model_sizes_and_skips_planes():
     model = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><geom type='plane' size='1 1 .1'/><geom type='box' size='.1 .2 .3'/>"
-        "<geom type='capsule' size='.02 .1'/></worldbody></mujoco>")
+        "<geom type='capsule' size='.02 .1'/></worldbody></mujoco>"
+    )
     assert geom_mesh(model, 0) is None
     verts, _ = geom_mesh(model, 1)
     assert np.allclose(verts.max(axis=0), [0.1, 0.2, 0.3])

@@ -53,9 +53,13 @@ def test_operator_toggle_and_smooth_push():
 def test_summarize_never_lets_a_window_straddle_a_reseat():
     protocol = ProbeProtocol(duration_s=1.0)
     n = 1500
-    rows = {"segment": np.repeat([0, 1, 2], [400, 700, 400]), "time_s": np.arange(n) * 1e-3,
-            "wrench": np.zeros((n, 6)), "line_offset_m": np.zeros((n, 3)),
-            "sleeve_roll_rad": np.full(n, np.radians(3.0))}
+    rows = {
+        "segment": np.repeat([0, 1, 2], [400, 700, 400]),
+        "time_s": np.arange(n) * 1e-3,
+        "wrench": np.zeros((n, 6)),
+        "line_offset_m": np.zeros((n, 3)),
+        "sleeve_roll_rad": np.full(n, np.radians(3.0)),
+    }
     rows["wrench"][:, 0] = rows["segment"]  # Fx = segment id: a straddling window would average two ids
     result = summarize(9, rows, protocol)
     assert len(result.features) == protocol.samples_per_case
@@ -76,8 +80,7 @@ def test_take_streams_chunks_and_yields_the_case_samples_with_the_operators_moti
     op = OperatorInput(protocol.push_amplitude_mm / 1000)
     op.set_axis("x", 1)
     sink = ListSink()
-    job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1,
-                       chunk_s=0.25)
+    job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1, chunk_s=0.25)
     runner.submit(job)
     wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
     assert job.phase == "done", job.error
@@ -91,14 +94,14 @@ def test_take_streams_chunks_and_yields_the_case_samples_with_the_operators_moti
     roll = np.concatenate([c["sleeve_roll_rad"] for c in sink.chunks])
     assert np.allclose(roll, np.radians(protocol.case(15).sleeve_roll_deg)), "the case sets the sleeve roll"
     # Case 15 = push +x, hold z, roll +: the operator did that, so after the ramp nothing is flagged.
-    assert not result.flagged[len(result.flagged) // 2:].any()
+    assert not result.flagged[len(result.flagged) // 2 :].any()
     assert sink.aborted is None
 
 
 def test_take_against_the_case_is_flagged_by_the_audit(runner):
     protocol = ProbeProtocol(duration_s=1.0)
     op = OperatorInput(protocol.push_amplitude_mm / 1000)
-    op.set_axis("x", -1)          # case 15 wants +x
+    op.set_axis("x", -1)  # case 15 wants +x
     sink = ListSink()
     job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1)
     runner.submit(job)
@@ -110,8 +113,9 @@ def test_take_against_the_case_is_flagged_by_the_audit(runner):
 def test_a_take_stopped_mid_recording_is_aborted_never_finished(runner):
     protocol = ProbeProtocol(duration_s=30.0)
     sink = ListSink()
-    job = ProbeTakeJob(get_line("A"), 9, protocol=protocol, operator=OperatorInput(0.003), sink=sink,
-                       countdown_s=0.0, chunk_s=0.1)
+    job = ProbeTakeJob(
+        get_line("A"), 9, protocol=protocol, operator=OperatorInput(0.003), sink=sink, countdown_s=0.0, chunk_s=0.1
+    )
     runner.submit(job)
     wait_for(lambda: len(sink.chunks) >= 2, timeout_s=60, what="two chunks")
     runner.submit(IdleJob(runner.last_observation))

@@ -26,21 +26,32 @@ def server():
 
 
 def frame_of(episode: Episode, obs) -> CellFrame:
-    return CellFrame.capture(episode.data, episode.line_vertices_m(), obs.wrench,
-                             insertion_depth_m=obs.insertion_depth_m, sleeve_length_m=obs.sleeve_length_m,
-                             contact_label="7", time_s=obs.time_s)
+    return CellFrame.capture(
+        episode.data,
+        episode.line_vertices_m(),
+        obs.wrench,
+        insertion_depth_m=obs.insertion_depth_m,
+        sleeve_length_m=obs.sleeve_length_m,
+        contact_label="7",
+        time_s=obs.time_s,
+    )
 
 
 def test_every_moving_body_with_geoms_gets_one_frame_and_the_sleeve_is_transparent(server, episode):
     model = episode.model
     scene = CellScene(server.scene, model)
-    drawn_bodies = {int(model.geom_bodyid[g]) for g in range(model.ngeom)
-                    if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE and model.geom_group[g] < 3
-                    and model.geom_rgba[g][3] > 0} - {0}
+    drawn_bodies = {
+        int(model.geom_bodyid[g])
+        for g in range(model.ngeom)
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE and model.geom_group[g] < 3 and model.geom_rgba[g][3] > 0
+    } - {0}
     assert set(scene._frames) == drawn_bodies
     assert scene._sleeve_bodies, "the sleeve geoms were not recognised"
-    sleeve_meshes = [h for name, h in server.scene._handle_from_node_name.items()
-                     if name.startswith(f"/cell/b{scene._sleeve_bodies[0]}/g")]
+    sleeve_meshes = [
+        h
+        for name, h in server.scene._handle_from_node_name.items()
+        if name.startswith(f"/cell/b{scene._sleeve_bodies[0]}/g")
+    ]
     assert sleeve_meshes and all(h.opacity == SLEEVE_OPACITY for h in sleeve_meshes)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.protocol import N_CASES
-from tests.web.support import services, store_model, studio, synthetic_dataset, wait_for  # noqa: F401
+from tests.web.support import store_model, synthetic_dataset, wait_for
 from web.landing import render_landing
 from web.train_tab import confusion_html
 
@@ -15,8 +15,7 @@ def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
     job = probe.start_take(15)
     probe.operator.set_axis("x", 1)
     # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60,
-             what="the take to finish")
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take to finish")
     assert job.phase == "done", job.error
     case, recording_id, result = probe.pending_review
     stored = services.recordings.get(recording_id)
@@ -40,8 +39,7 @@ def test_discarded_take_is_deleted(studio, services):
     probe = studio.probe
     job = probe.start_take(3)
     # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60,
-             what="the take")
+    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
     assert job.phase == "done", job.error
     recording_id = probe.pending_review[1]
     probe.review("Discard")
@@ -57,7 +55,7 @@ def test_closing_mid_take_leaves_the_recording_incomplete(services):
         job = studio.probe.start_take(9)
         wait_for(lambda: job.sink.recording_id is not None, timeout_s=60, what="the first chunk")
         studio.ctx.control.lock.take(7)
-        studio.ctx.control.lock.drop_client(7)   # the operator's browser disconnects
+        studio.ctx.control.lock.drop_client(7)  # the operator's browser disconnects
         wait_for(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
     finally:
         studio.stop()
@@ -87,8 +85,9 @@ def test_training_job_from_the_tab_reports_accuracy_and_confusion(studio, servic
     tab.refresh()
     tab.epochs.value = 10
     tab.start_training([dataset_id])
-    wait_for(lambda: tab.model_id is not None or "failed" in tab.train_status.content, timeout_s=120,
-             what="the training job")
+    wait_for(
+        lambda: tab.model_id is not None or "failed" in tab.train_status.content, timeout_s=120, what="the training job"
+    )
     assert tab.model_id is not None, tab.train_status.content
     assert "accuracy" in tab.train_status.content and tab.train_progress.value == 100.0
     assert tab.confusion.content.count("<tr>") == N_CASES + 1
@@ -98,8 +97,8 @@ def test_confusion_table_shades_rows_by_share():
     matrix = np.zeros((18, 18))
     matrix[0, 0], matrix[0, 1] = 9, 1
     page = confusion_html(matrix)
-    assert "rgb(75,75,255)" in page        # 90 % on the diagonal
-    assert "rgb(255,235,235)" in page      # 10 % off the diagonal
+    assert "rgb(75,75,255)" in page  # 90 % on the diagonal
+    assert "rgb(255,235,235)" in page  # 10 % off the diagonal
 
 
 def test_landing_links_studio_docs_and_escapes_names(services):
@@ -115,8 +114,11 @@ def test_generation_job_from_the_tab_stores_virtual_data_and_shows_membership_fu
     tab.refresh()
     tab.n_samples.value = 180
     tab.start_generation(source, "B")
-    wait_for(lambda: tab.generated_dataset_id is not None or "failed" in tab.generate_status.content,
-             timeout_s=120, what="the generation job")
+    wait_for(
+        lambda: tab.generated_dataset_id is not None or "failed" in tab.generate_status.content,
+        timeout_s=120,
+        what="the generation job",
+    )
     assert tab.generated_dataset_id is not None, tab.generate_status.content
     generated = services.datasets.get(tab.generated_dataset_id)
     assert generated.n_virtual == 180 and generated.origin == "generation"

@@ -29,20 +29,25 @@ def decode_upload(body: UploadCreate) -> tuple[bytes, str]:
 
 
 @router.get("", response_model=PagePublic[DatasetPublic])
-def list_datasets(services: ServicesDep, paging: PagingDep,
-                  line: Annotated[str | None, Query(max_length=64)] = None,
-                  origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload)$")] = None,
-                  ) -> PagePublic[DatasetPublic]:
+def list_datasets(
+    services: ServicesDep,
+    paging: PagingDep,
+    line: Annotated[str | None, Query(max_length=64)] = None,
+    origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload)$")] = None,
+) -> PagePublic[DatasetPublic]:
     page = services.datasets.list(limit=paging.limit, offset=paging.offset, line=line, origin=origin)
-    return PagePublic(items=[DatasetPublic.model_validate(r) for r in page.items], total=page.total,
-                      limit=page.limit, offset=page.offset)
+    return PagePublic(
+        items=[DatasetPublic.model_validate(r) for r in page.items],
+        total=page.total,
+        limit=page.limit,
+        offset=page.offset,
+    )
 
 
 @router.post("", response_model=DatasetDetail, status_code=201)
 def create_dataset(body: DatasetCreate, services: ServicesDep) -> DatasetDetail:
     """An immutable measured dataset of complete recordings' feature samples."""
-    row = services.datasets.from_recordings(body.recording_ids, name=body.name,
-                                            include_flagged=body.include_flagged)
+    row = services.datasets.from_recordings(body.recording_ids, name=body.name, include_flagged=body.include_flagged)
     return DatasetDetail.model_validate(row)
 
 
@@ -59,8 +64,9 @@ def get_dataset(dataset_id: IdPath, services: ServicesDep) -> DatasetDetail:
 
 
 @router.get("/{dataset_id}/download", response_class=Response, responses=BINARY_RESPONSE)
-def download_dataset(dataset_id: IdPath, services: ServicesDep,
-                     file: Annotated[Literal["npz", "manifest"], Query()] = "npz") -> Response:
+def download_dataset(
+    dataset_id: IdPath, services: ServicesDep, file: Annotated[Literal["npz", "manifest"], Query()] = "npz"
+) -> Response:
     """The stored pair as written by ``Dataset.save``: ``file=npz`` or ``file=manifest``."""
     npz, manifest = services.datasets.files(dataset_id)
     if file == "manifest":
@@ -69,8 +75,11 @@ def download_dataset(dataset_id: IdPath, services: ServicesDep,
 
 
 @router.get("/{dataset_id}/export", response_class=Response, responses=BINARY_RESPONSE)
-def export_dataset(dataset_id: IdPath, services: ServicesDep,
-                   format: Annotated[Literal["parquet", "csv", "lerobot"], Query()] = "parquet") -> Response:
+def export_dataset(
+    dataset_id: IdPath,
+    services: ServicesDep,
+    format: Annotated[Literal["parquet", "csv", "lerobot"], Query()] = "parquet",
+) -> Response:
     """Parquet, CSV, or a zipped LeRobot-v3-style folder (parquet data + meta/info.json, stats.json, tasks.jsonl)."""
     row = services.datasets.get(dataset_id)
     content = export(services.datasets.load(dataset_id), format, name=row.name)
@@ -78,9 +87,13 @@ def export_dataset(dataset_id: IdPath, services: ServicesDep,
     return download(content, filename=f"{dataset_id}{suffix}", media_type=media_type)
 
 
-@router.get("/{dataset_id}/membership.png", response_class=Response,
-            responses={200: {"content": {"image/png": {}}, "description": "PNG figure"}})
-def membership_functions(dataset_id: IdPath, services: ServicesDep,
-                         label: Annotated[int, Query(ge=1, le=18)] = 7) -> Response:
+@router.get(
+    "/{dataset_id}/membership.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}, "description": "PNG figure"}},
+)
+def membership_functions(
+    dataset_id: IdPath, services: ServicesDep, label: Annotated[int, Query(ge=1, le=18)] = 7
+) -> Response:
     """Fuzzy membership functions designed from the dataset's measured samples (paper Fig. 14 analogue)."""
     return Response(services.datasets.membership_png(dataset_id, label=label), media_type="image/png")

@@ -12,8 +12,9 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 def download(content: bytes, *, filename: str, media_type: str) -> Response:
     """An attachment response; the name is built by the server from ids and sanitised anyway."""
     safe = _UNSAFE.sub("_", filename)[:120]
-    return Response(content=content, media_type=media_type,
-                    headers={"Content-Disposition": f'attachment; filename="{safe}"'})
+    return Response(
+        content=content, media_type=media_type, headers={"Content-Disposition": f'attachment; filename="{safe}"'}
+    )
 
 
 #: OpenAPI description of a binary download response.

@@ -22,9 +22,12 @@ def job_public(info: Any) -> JobPublic:
 
 
 @router.get("/jobs", response_model=PagePublic[JobPublic])
-def list_jobs(services: ServicesDep, paging: PagingDep,
-              kind: Annotated[str | None, Query(max_length=64)] = None,
-              state: Annotated[str | None, Query(pattern=f"^({STATES})$")] = None) -> PagePublic[JobPublic]:
+def list_jobs(
+    services: ServicesDep,
+    paging: PagingDep,
+    kind: Annotated[str | None, Query(max_length=64)] = None,
+    state: Annotated[str | None, Query(pattern=f"^({STATES})$")] = None,
+) -> PagePublic[JobPublic]:
     items = services.jobs.list(kind=kind, state=state, limit=paging.limit, offset=paging.offset)
     total = services.jobs.count(kind=kind, state=state)
     return PagePublic(items=[job_public(j) for j in items], total=total, limit=paging.limit, offset=paging.offset)
@@ -44,15 +47,28 @@ def cancel_job(job_id: JobIdPath, services: ServicesDep) -> JobPublic:
 @router.post("/training-jobs", response_model=JobPublic, status_code=202, tags=["models"])
 def start_training(body: TrainingJobCreate, services: ServicesDep) -> JobPublic:
     """Train an LVQ model on datasets; the job's result holds ``model_id``."""
-    return job_public(services.start_training(body.dataset_ids, n_prototypes=body.n_prototypes,
-                                              learning_rate=body.learning_rate, epochs=body.epochs,
-                                              seed=body.seed, name=body.name))
+    return job_public(
+        services.start_training(
+            body.dataset_ids,
+            n_prototypes=body.n_prototypes,
+            learning_rate=body.learning_rate,
+            epochs=body.epochs,
+            seed=body.seed,
+            name=body.name,
+        )
+    )
 
 
 @router.post("/generation-jobs", response_model=JobPublic, status_code=202, tags=["datasets"])
 def start_generation(body: GenerationJobCreate, services: ServicesDep) -> JobPublic:
     """Fuzzy virtual data for a target line type; the job's result holds ``dataset_id``."""
-    return job_public(services.start_generation(body.source_dataset_id, spec_value(body.target_line),
-                                                n_samples=body.n_samples, seed=body.seed,
-                                                calibration_dataset_id=body.calibration_dataset_id,
-                                                name=body.name))
+    return job_public(
+        services.start_generation(
+            body.source_dataset_id,
+            spec_value(body.target_line),
+            n_samples=body.n_samples,
+            seed=body.seed,
+            calibration_dataset_id=body.calibration_dataset_id,
+            name=body.name,
+        )
+    )

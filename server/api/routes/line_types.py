@@ -20,8 +20,9 @@ def _public(view: LineTypeView) -> LineTypePublic:
 
 
 @router.get("", response_model=PagePublic[LineTypePublic])
-def list_line_types(services: ServicesDep, paging: PagingDep,
-                    builtin: Annotated[bool | None, Query()] = None) -> PagePublic[LineTypePublic]:
+def list_line_types(
+    services: ServicesDep, paging: PagingDep, builtin: Annotated[bool | None, Query()] = None
+) -> PagePublic[LineTypePublic]:
     page = services.line_types.list(limit=paging.limit, offset=paging.offset, builtin=builtin)
     return PagePublic(items=[_public(v) for v in page.items], total=page.total, limit=page.limit, offset=page.offset)
 

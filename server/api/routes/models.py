@@ -22,8 +22,12 @@ IdPath = Annotated[str, Path(min_length=1, max_length=64)]
 @router.get("", response_model=PagePublic[ModelPublic])
 def list_models(services: ServicesDep, paging: PagingDep) -> PagePublic[ModelPublic]:
     page = services.models.list(limit=paging.limit, offset=paging.offset)
-    return PagePublic(items=[ModelPublic.model_validate(r) for r in page.items], total=page.total,
-                      limit=page.limit, offset=page.offset)
+    return PagePublic(
+        items=[ModelPublic.model_validate(r) for r in page.items],
+        total=page.total,
+        limit=page.limit,
+        offset=page.offset,
+    )
 
 
 @router.post("/upload", response_model=ModelDetail, status_code=201)
@@ -44,20 +48,29 @@ def get_confusion(model_id: IdPath, services: ServicesDep) -> ConfusionPublic:
     metrics = services.models.get(model_id).metrics
     matrix = metrics.get("confusion")
     if not matrix:
-        raise Conflict("the model has no confusion matrix (uploaded without metrics)", field="model_id",
-                       allowed="trained models")
+        raise Conflict(
+            "the model has no confusion matrix (uploaded without metrics)", field="model_id", allowed="trained models"
+        )
     recall = metrics.get("per_class_recall") or [None] * len(CLASSES)
     recall = [None if (r is None or r != r) else float(r) for r in recall]
-    return ConfusionPublic(classes=list(CLASSES), matrix=[[int(v) for v in row] for row in matrix],
-                           per_class_recall=recall, accuracy=metrics.get("accuracy"))
+    return ConfusionPublic(
+        classes=list(CLASSES),
+        matrix=[[int(v) for v in row] for row in matrix],
+        per_class_recall=recall,
+        accuracy=metrics.get("accuracy"),
+    )
 
 
 @router.get("/{model_id}/download", response_class=Response, responses=BINARY_RESPONSE)
-def download_model(model_id: IdPath, services: ServicesDep,
-                   file: Annotated[Literal["npz", "manifest"], Query()] = "npz") -> Response:
+def download_model(
+    model_id: IdPath, services: ServicesDep, file: Annotated[Literal["npz", "manifest"], Query()] = "npz"
+) -> Response:
     """``file=npz`` (arrays only) or ``file=manifest`` (JSON); together they reload with ``load_model``."""
     npz, manifest = services.models.files(model_id)
     if file == "manifest":
-        return download(json.dumps(json.loads(manifest), indent=2).encode(), filename=f"{model_id}.json",
-                        media_type="application/json")
+        return download(
+            json.dumps(json.loads(manifest), indent=2).encode(),
+            filename=f"{model_id}.json",
+            media_type="application/json",
+        )
     return download(npz, filename=f"{model_id}.npz", media_type="application/octet-stream")

@@ -29,8 +29,9 @@ def health(services: ServicesDep) -> HealthPublic:
     """Liveness plus a database round trip."""
     with services.db.read() as session:
         session.execute(text("SELECT 1"))
-    return HealthPublic(status="ok", database=services.db.engine.dialect.name,
-                        jobs_running=services.jobs.count(state="running"))
+    return HealthPublic(
+        status="ok", database=services.db.engine.dialect.name, jobs_running=services.jobs.count(state="running")
+    )
 
 
 @router.get("/version", response_model=VersionPublic)

@@ -15,8 +15,9 @@ class RecordingCreate(StrictModel):
     """Scripted probe takes: one case, a list, or the whole protocol (``cases`` omitted)."""
 
     line: LineSpec
-    cases: list[Annotated[int, Field(ge=1, le=18)]] | None = Field(None, min_length=1, max_length=18,
-                                                                   description="cases 1..18; all when omitted")
+    cases: list[Annotated[int, Field(ge=1, le=18)]] | None = Field(
+        None, min_length=1, max_length=18, description="cases 1..18; all when omitted"
+    )
     seed: int = SeedField
     build_dataset: bool | None = Field(None, description="build a dataset at the end (default: whole protocol)")
 

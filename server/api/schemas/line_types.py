@@ -6,7 +6,6 @@ from pydantic import BaseModel, Field
 
 from server.api.schemas.common import StrictModel
 
-
 #: Names are used in URLs (``/api/line-types/{name}``), so no slash.
 NAME_PATTERN = r"^[^/]+$"
 

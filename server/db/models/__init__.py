@@ -10,5 +10,17 @@ from server.db.models.recording import FeatureSample, Recording, RecordingChunk
 from server.db.models.run import Run
 from server.db.models.sweep import Sweep
 
-__all__ = ["Artifact", "Base", "DatasetRow", "FeatureSample", "Job", "JobTaskResult", "LineTypeRow",
-           "ModelRow", "Recording", "RecordingChunk", "Run", "Sweep"]
+__all__ = [
+    "Artifact",
+    "Base",
+    "DatasetRow",
+    "FeatureSample",
+    "Job",
+    "JobTaskResult",
+    "LineTypeRow",
+    "ModelRow",
+    "Recording",
+    "RecordingChunk",
+    "Run",
+    "Sweep",
+]

@@ -68,9 +68,7 @@ class Job(Base):
 
     __tablename__ = "jobs"
     __table_args__ = (
-        CheckConstraint(
-            "state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')", name="state_valid"
-        ),
+        CheckConstraint("state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')", name="state_valid"),
         CheckConstraint("progress >= 0 AND progress <= 1", name="progress_range"),
         Index("ix_jobs_state_kind", "state", "kind"),
         Index("ix_jobs_created_at", "created_at"),
@@ -111,9 +109,7 @@ class JobTaskResult(Base):
     __table_args__ = (UniqueConstraint("job_id", "task_id", name="uq_job_task_results_job_task"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    job_id: Mapped[str] = mapped_column(
-        String(ID_LENGTH), ForeignKey("jobs.id", ondelete="CASCADE"), nullable=False
-    )
+    job_id: Mapped[str] = mapped_column(String(ID_LENGTH), ForeignKey("jobs.id", ondelete="CASCADE"), nullable=False)
     task_id: Mapped[str] = mapped_column(String(TASK_ID_LENGTH), nullable=False)
     result: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False)
     created_at: Mapped[datetime] = created_at_column()

@@ -32,10 +32,15 @@ class LineTypeRow(Base):
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime(), nullable=False, default=utcnow, onupdate=utcnow)
 
     def to_line_type(self) -> LineType:
-        return LineType(name=self.name, outer_diameter_mm=self.outer_diameter_mm,
-                        bending_stiffness_Nm2=self.bending_stiffness_Nm2,
-                        linear_density_kg_m=self.linear_density_kg_m, friction=self.friction,
-                        clearance_mm=self.clearance_mm, sleeve_length_mm=self.sleeve_length_mm)
+        return LineType(
+            name=self.name,
+            outer_diameter_mm=self.outer_diameter_mm,
+            bending_stiffness_Nm2=self.bending_stiffness_Nm2,
+            linear_density_kg_m=self.linear_density_kg_m,
+            friction=self.friction,
+            clearance_mm=self.clearance_mm,
+            sleeve_length_mm=self.sleeve_length_mm,
+        )
 
     def assign(self, line: LineType) -> None:
         """Copy every field of a validated :class:`LineType` into the row."""

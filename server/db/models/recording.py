@@ -60,11 +60,12 @@ class Recording(Base):
     created_at: Mapped[datetime] = created_at_column()
     completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
-    samples: Mapped[list["FeatureSample"]] = relationship(
-        back_populates="recording", cascade="all, delete-orphan", passive_deletes=True,
-        order_by="FeatureSample.index")
-    chunks: Mapped[list["RecordingChunk"]] = relationship(
-        cascade="all, delete-orphan", passive_deletes=True, order_by="RecordingChunk.index")
+    samples: Mapped[list[FeatureSample]] = relationship(
+        back_populates="recording", cascade="all, delete-orphan", passive_deletes=True, order_by="FeatureSample.index"
+    )
+    chunks: Mapped[list[RecordingChunk]] = relationship(
+        cascade="all, delete-orphan", passive_deletes=True, order_by="RecordingChunk.index"
+    )
 
 
 class RecordingChunk(Base):

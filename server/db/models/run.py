@@ -46,8 +46,7 @@ class Run(Base):
     max_force_N: Mapped[float | None] = mapped_column(Float, nullable=True)
     timeline: Mapped[list[Any]] = mapped_column(JSON, nullable=False, default=list)
     trace_artifact_id: Mapped[str | None] = mapped_column(ForeignKey("artifacts.id"), nullable=True)
-    sweep_id: Mapped[str | None] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"), nullable=True,
-                                                 index=True)
+    sweep_id: Mapped[str | None] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"), nullable=True, index=True)
     task_key: Mapped[str | None] = mapped_column(String(200), nullable=True, unique=True)
     job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     code_version: Mapped[str] = mapped_column(String(32), nullable=False)

@@ -33,12 +33,23 @@ def model_file(tmp_path_factory):
     rng = np.random.default_rng(0)
     y = np.repeat(np.arange(1, 19), 30)
     s = MOTIONS.astype(float)[y - 1]
-    X = np.stack([-4 * s[:, 0], 1 + 0.3 * np.abs(s).sum(axis=1), -4 * s[:, 1] - s[:, 2],
-                  0.7 * s[:, 1] + 0.2 * s[:, 2], -0.7 * s[:, 0]], axis=1) + rng.normal(scale=0.2, size=(len(y), 5))
+    X = np.stack(
+        [
+            -4 * s[:, 0],
+            1 + 0.3 * np.abs(s).sum(axis=1),
+            -4 * s[:, 1] - s[:, 2],
+            0.7 * s[:, 1] + 0.2 * s[:, 2],
+            -0.7 * s[:, 0],
+        ],
+        axis=1,
+    ) + rng.normal(scale=0.2, size=(len(y), 5))
     data = Dataset.from_arrays(X, y, line="B-short", recording="synthetic", case=y, meta={"name": "synthetic"})
     trained = train_model([data], epochs=20, seed=0)
-    return save_model(trained.model, tmp_path_factory.mktemp("model") / "m",
-                      metrics={"accuracy": trained.metrics["accuracy"], "confusion": trained.metrics["confusion"]})
+    return save_model(
+        trained.model,
+        tmp_path_factory.mktemp("model") / "m",
+        metrics={"accuracy": trained.metrics["accuracy"], "confusion": trained.metrics["confusion"]},
+    )
 
 
 def test_grid_is_the_cartesian_product_in_order():
@@ -48,8 +59,9 @@ def test_grid_is_the_cartesian_product_in_order():
     assert all(c.z_offset_mm == 0.0 for c in grid)
 
 
-@pytest.mark.parametrize("args, field", [(([], [0.0], [0.0]), "x_offset_mm"),
-                                         (([0.0], [1.0, 1.0], [0.0]), "z_offset_mm")])
+@pytest.mark.parametrize(
+    "args, field", [(([], [0.0], [0.0]), "x_offset_mm"), (([0.0], [1.0, 1.0], [0.0]), "z_offset_mm")]
+)
 def test_grid_rejects_empty_and_repeated_axes(args, field):
     with pytest.raises(Invalid) as info:
         condition_grid(*args)
@@ -64,8 +76,11 @@ def test_grid_rejects_values_beyond_the_condition_limits():
 
 def test_bad_sweep_sizes_name_the_field(model_file):
     npz, manifest = read_pair(model_file)
-    for kwargs, field in (({"seeds": 0}, "seeds"), ({"seeds": 5000, "baseline": True}, "seeds"),
-                          ({"jitter_mm": -1.0}, "jitter_mm")):
+    for kwargs, field in (
+        ({"seeds": 0}, "seeds"),
+        ({"seeds": 5000, "baseline": True}, "seeds"),
+        ({"jitter_mm": -1.0}, "jitter_mm"),
+    ):
         with pytest.raises(Invalid) as info:
             run_condition_sweep(npz, manifest, SHORT_B, [InitialCondition()], **kwargs)
         assert info.value.field == field
@@ -78,7 +93,11 @@ def test_rows_are_paired_and_match_single_insertions(model_file, tmp_path):
     report = run_condition_sweep(npz, manifest, SHORT_B, grid, seeds=2, baseline=True, workers=2)
     assert report.varied == ("x_offset_mm",) and report.seeds == 2
     assert [(c.row, c.condition["x_offset_mm"]) for c in report.cells] == [
-        ("lvq", 0.0), ("lvq", 5.0), ("none", 0.0), ("none", 5.0)]
+        ("lvq", 0.0),
+        ("lvq", 5.0),
+        ("none", 0.0),
+        ("none", 5.0),
+    ]
     for cell in report.cells:
         assert cell.n == 2 and 0 <= cell.successes <= 2 and cell.success_rate == cell.successes / 2
         assert sum(cell.events.values()) == 2 == len(cell.outcomes) and cell.max_force_N > 0
@@ -90,8 +109,9 @@ def test_rows_are_paired_and_match_single_insertions(model_file, tmp_path):
     model, _ = load_model(model_file)
     for cell in report.cells:
         table = NO_CORRECTION if cell.row == "none" else CorrectionTable.restoring()
-        single = run_insertion(model, SHORT_B, InitialCondition(**cell.condition), seed=1000, table=table,
-                               trace_every=0)
+        single = run_insertion(
+            model, SHORT_B, InitialCondition(**cell.condition), seed=1000, table=table, trace_every=0
+        )
         assert cell.outcomes[0] == single.event
     # The straight push off-axis jams where the aligned one inserts: the grid measures something.
     none = {c.condition["x_offset_mm"]: c for c in report.cells if c.row == "none"}
@@ -105,9 +125,18 @@ def test_rows_are_paired_and_match_single_insertions(model_file, tmp_path):
 def test_plot_draws_a_heatmap_for_two_axes_and_nothing_for_none(tmp_path):
     from server.workflows.condition_sweep import SweepCell, SweepReport
 
-    cells = [SweepCell(row="lvq", condition=c.to_dict(), n=2, successes=i % 3, success_rate=(i % 3) / 2,
-                       mean_insertion_time_s=None, max_force_N=1.0)
-             for i, c in enumerate(condition_grid([0.0, 2.0], [0.0], [-1.0, 1.0]))]
+    cells = [
+        SweepCell(
+            row="lvq",
+            condition=c.to_dict(),
+            n=2,
+            successes=i % 3,
+            success_rate=(i % 3) / 2,
+            mean_insertion_time_s=None,
+            max_force_N=1.0,
+        )
+        for i, c in enumerate(condition_grid([0.0, 2.0], [0.0], [-1.0, 1.0]))
+    ]
     two = SweepReport(line="B", seeds=2, varied=("x_offset_mm", "sleeve_roll_deg"), cells=cells)
     assert plot_sweep(two, tmp_path / "two.png").stat().st_size > 10_000
     assert plot_sweep(SweepReport(line="B", seeds=2, varied=(), cells=cells[:1]), tmp_path / "none.png") is None
@@ -119,8 +148,26 @@ def test_cli_sweep_writes_table_json_and_figure(model_file, tmp_path, capsys):
     out = tmp_path / "sweep"
     line_file = tmp_path / "b-short.json"
     line_file.write_text(SHORT_B.to_json())
-    code = main(["sweep", "--model", str(model_file), "--line", str(line_file), "--roll-deg", "-1", "1", "--seeds", "1",
-                 "--workers", "2", "--out", str(out), "--step-roll-deg", "0.2"])
+    code = main(
+        [
+            "sweep",
+            "--model",
+            str(model_file),
+            "--line",
+            str(line_file),
+            "--roll-deg",
+            "-1",
+            "1",
+            "--seeds",
+            "1",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+            "--step-roll-deg",
+            "0.2",
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "| 0 | 0 | -1 |" in printed and "| 0 | 0 | 1 |" in printed

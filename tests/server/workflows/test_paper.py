@@ -24,18 +24,38 @@ def test_agreement_rule():
 
 
 def test_table_says_when_the_simulation_disagrees():
-    row = PaperRow(experiment="ii", label="same LVQ → insert B", model="LVQ(A)", line="B", condition="1", n=4,
-                   successes=4, success_rate=1.0, mean_insertion_time_s=7.5, max_force_N=12.0,
-                   events={"inserted": 4}, paper_outcome="fails (Fig. 12)", agrees=_agrees("ii", 1.0))
+    row = PaperRow(
+        experiment="ii",
+        label="same LVQ → insert B",
+        model="LVQ(A)",
+        line="B",
+        condition="1",
+        n=4,
+        successes=4,
+        success_rate=1.0,
+        mean_insertion_time_s=7.5,
+        max_force_N=12.0,
+        events={"inserted": 4},
+        paper_outcome="fails (Fig. 12)",
+        agrees=_agrees("ii", 1.0),
+    )
     text = PaperReport(rows=[row], models={}, audit={}).table_text()
     assert "4/4 (100 %)" in text and "fails (Fig. 12)" in text and "| NO |" in text
 
 
 @pytest.mark.slow
 def test_reduced_paper_run(tmp_path):
-    report = run_paper(seeds=1, out_dir=tmp_path, workers=2, progress=False, line_a=SHORT_A, line_b=SHORT_B,
-                       conditions=[InitialCondition(2.0, 0.0, 2.0)],
-                       protocol=ProbeProtocol(duration_s=5.0, ramp_s=0.2, max_take_s=3.0), n_virtual=360)
+    report = run_paper(
+        seeds=1,
+        out_dir=tmp_path,
+        workers=2,
+        progress=False,
+        line_a=SHORT_A,
+        line_b=SHORT_B,
+        conditions=[InitialCondition(2.0, 0.0, 2.0)],
+        protocol=ProbeProtocol(duration_s=5.0, ramp_s=0.2, max_take_s=3.0),
+        n_virtual=360,
+    )
     experiments = [r.experiment for r in report.rows]
     assert experiments == ["none-A", "none-B", "i", "ii", "iii", "abl", "oracle"]
     for row in report.rows:
@@ -45,8 +65,9 @@ def test_reduced_paper_run(tmp_path):
     assert set(report.models) == {"LVQ(A)", "LVQ(A+fuzzy B)", "LVQ(A+rescaled A)", "LVQ(B oracle)"}
     for path in report.figures.values():
         assert (tmp_path / path.split("/")[-1]).stat().st_size > 1000
-    assert {"fig8_probe_case", "fig11_A_on_A", "fig12_A_model_on_B", "fig15_fuzzy_on_B",
-            "fig14_membership"} <= set(report.figures)
+    assert {"fig8_probe_case", "fig11_A_on_A", "fig12_A_model_on_B", "fig15_fuzzy_on_B", "fig14_membership"} <= set(
+        report.figures
+    )
     saved = json.loads((tmp_path / "paper.json").read_text())
     assert len(saved["rows"]) == 7 and saved["settings"]["line_a"]["name"] == "A-short"
     assert (tmp_path / "table.md").read_text().count("\n") == 2 + 7

@@ -81,8 +81,14 @@ def test_train_generate_insert(probe, tmp_path):
     assert 0.0 <= evaluate(both.model, probe.dataset)["accuracy"] <= 1.0
 
     ticks = []
-    result = run_insertion(trained.model, SHORT_A, InitialCondition(2.0, 0.0, 2.0), seed=0, trace_every=5,
-                           on_tick=lambda obs, d: ticks.append(d))
+    result = run_insertion(
+        trained.model,
+        SHORT_A,
+        InitialCondition(2.0, 0.0, 2.0),
+        seed=0,
+        trace_every=5,
+        on_tick=lambda obs, d: ticks.append(d),
+    )
     assert result.event in ("inserted", "jammed", "escaped", "diverged", "timeout")
     assert result.success == (result.event == "inserted")
     assert result.timeline[0]["detail"] == "approach"
@@ -113,10 +119,19 @@ def _separable_probe(line: LineType, n_per_class: int = 40) -> Dataset:
     signs = MOTIONS.astype(float)
     y = np.repeat(np.arange(1, 19), n_per_class)
     s = signs[y - 1]
-    X = np.stack([-6 * s[:, 0], 2 + 0.5 * np.abs(s).sum(axis=1), -6 * s[:, 1] - 1.5 * s[:, 2],
-                  s[:, 1] + 0.4 * s[:, 2], -s[:, 0]], axis=1) + rng.normal(scale=0.2, size=(len(y), 5))
-    return Dataset.from_arrays(X, y, line=line.name, recording="synthetic", case=y,
-                               meta={"name": "synthetic", "line": line.to_dict()})
+    X = np.stack(
+        [
+            -6 * s[:, 0],
+            2 + 0.5 * np.abs(s).sum(axis=1),
+            -6 * s[:, 1] - 1.5 * s[:, 2],
+            s[:, 1] + 0.4 * s[:, 2],
+            -s[:, 0],
+        ],
+        axis=1,
+    ) + rng.normal(scale=0.2, size=(len(y), 5))
+    return Dataset.from_arrays(
+        X, y, line=line.name, recording="synthetic", case=y, meta={"name": "synthetic", "line": line.to_dict()}
+    )
 
 
 def test_generation_and_rescaling_use_the_line_physics():
@@ -129,8 +144,7 @@ def test_generation_and_rescaling_use_the_line_physics():
     rescaled = rescale_for_line(source, SHORT_B)
     np.testing.assert_allclose(rescaled.X, source.X * virtual.meta["scale"])
     np.testing.assert_array_equal(rescaled.y, source.y)
-    calibrated = generate_for_line(source, SHORT_B, n_samples=360, seed=2,
-                                   calibration=source.subset(source.y <= 18))
+    calibrated = generate_for_line(source, SHORT_B, n_samples=360, seed=2, calibration=source.subset(source.y <= 18))
     assert calibrated.meta["calibrated"] and calibrated.meta["scale"] == pytest.approx(1.0, rel=0.05)
     with pytest.raises(LearningError):
         generate_for_line(Dataset.from_arrays(source.X, source.y, line="A", recording="r"), SHORT_B)
@@ -149,12 +163,17 @@ def test_cli_train_and_insert(probe, tmp_path, capsys):
     line.write_text(SHORT_A.to_json())
     cond = tmp_path / "cond.json"
     cond.write_text('{"x_offset_mm": 1.0, "sleeve_roll_deg": 1.0}')
-    assert main(["train", "--data", str(data), "--out", str(tmp_path / "model"), "--epochs", "10",
-                 "--seed", "2", "--json"]) == 0
+    assert (
+        main(
+            ["train", "--data", str(data), "--out", str(tmp_path / "model"), "--epochs", "10", "--seed", "2", "--json"]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert 0.0 <= out["accuracy"] <= 1.0
-    code = main(["insert", "--model", str(tmp_path / "model.npz"), "--line", str(line), "--condition", str(cond),
-                 "--json"])
+    code = main(
+        ["insert", "--model", str(tmp_path / "model.npz"), "--line", str(line), "--condition", str(cond), "--json"]
+    )
     result = json.loads(capsys.readouterr().out)
     assert code == (0 if result["success"] else 1)
     assert result["timeline"][0]["detail"] == "approach"
