@@ -38,7 +38,7 @@ def store_model(services: Services) -> str:
     return services.models.store(model, name="test lvq", origin="training", metrics={"accuracy": 1.0}).id
 
 
-def wait_for(predicate: Callable[[], bool], *, timeout_s: float = 60.0, what: str = "condition") -> None:
+def wait_until(predicate: Callable[[], bool], *, timeout_s: float = 60.0, what: str = "condition") -> None:
     """Poll ``predicate`` (a functional wait, not a timing assertion)."""
     deadline = time.monotonic() + timeout_s
     while not predicate():

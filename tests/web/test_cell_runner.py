@@ -10,7 +10,7 @@ import pytest
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Command, Episode
-from tests.web.support import wait_for
+from tests.wait import wait_until
 from web.cell_runner import CellRunner, IdleJob
 
 
@@ -51,7 +51,7 @@ def test_idle_cell_publishes_frames_of_the_episode(runner):
     frames = []
     runner.on_frame(lambda frame, model: frames.append((frame, model)))
     runner.start()
-    wait_for(lambda: len(frames) >= 3, timeout_s=30, what="three frames")
+    wait_until(lambda: len(frames) >= 3, timeout_s=30, what="three frames")
     frame, model = frames[-1]
     assert model is runner.episode.model
     assert frame.body_pos_m.shape == (model.nbody, 3) and frame.body_quat.shape == (model.nbody, 4)
@@ -63,7 +63,7 @@ def test_a_job_runs_to_completion_then_the_cell_idles(runner):
     runner.start()
     job = CountingJob(300)
     runner.submit(job)
-    wait_for(lambda: job.done_steps == 300 and runner.current_job == "idle", timeout_s=30, what="the job")
+    wait_until(lambda: job.done_steps == 300 and runner.current_job == "idle", timeout_s=30, what="the job")
     assert not job.stopped
     assert runner.last_observation is not None and runner.last_observation.time_s > 0.25
 
@@ -72,10 +72,10 @@ def test_submitting_a_job_stops_the_running_one(runner):
     runner.start()
     long_job = CountingJob(10**7)
     runner.submit(long_job)
-    wait_for(lambda: long_job.done_steps > 10, timeout_s=30, what="the long job to step")
+    wait_until(lambda: long_job.done_steps > 10, timeout_s=30, what="the long job to step")
     short = CountingJob(5)
     runner.submit(short)
-    wait_for(lambda: short.done_steps == 5, timeout_s=30, what="the replacement job")
+    wait_until(lambda: short.done_steps == 5, timeout_s=30, what="the replacement job")
     assert long_job.stopped
 
 
@@ -84,7 +84,7 @@ def test_a_failing_job_leaves_the_cell_running(runner):
     runner.submit(FailingJob())
     after = CountingJob(20)
     runner.submit(after)
-    wait_for(lambda: after.done_steps == 20, timeout_s=30, what="the job after the failure")
+    wait_until(lambda: after.done_steps == 20, timeout_s=30, what="the job after the failure")
 
 
 def test_idle_reset_to_a_new_condition_rebuilds_the_model_and_frames_follow(runner):

@@ -9,7 +9,7 @@ from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Episode
 from sim.protocol import ProbeProtocol
-from tests.web.support import wait_for
+from tests.wait import wait_until
 from web.cell_runner import CellRunner, IdleJob
 from web.probe_take import OperatorInput, ProbeTakeJob, summarize
 
@@ -82,7 +82,7 @@ def test_take_streams_chunks_and_yields_the_case_samples_with_the_operators_moti
     sink = ListSink()
     job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1, chunk_s=0.25)
     runner.submit(job)
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
+    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
     assert job.phase == "done", job.error
     result = sink.finished
     assert result is job.result and result.case == 15
@@ -105,7 +105,7 @@ def test_take_against_the_case_is_flagged_by_the_audit(runner):
     sink = ListSink()
     job = ProbeTakeJob(get_line("A"), 15, protocol=protocol, operator=op, sink=sink, countdown_s=0.1)
     runner.submit(job)
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
+    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
     assert job.result.status == "flagged" and job.result.flagged.all()
     assert "case wants push +x" in next(r for r in job.result.reasons if r)
 
@@ -117,7 +117,7 @@ def test_a_take_stopped_mid_recording_is_aborted_never_finished(runner):
         get_line("A"), 9, protocol=protocol, operator=OperatorInput(0.003), sink=sink, countdown_s=0.0, chunk_s=0.1
     )
     runner.submit(job)
-    wait_for(lambda: len(sink.chunks) >= 2, timeout_s=60, what="two chunks")
+    wait_until(lambda: len(sink.chunks) >= 2, timeout_s=60, what="two chunks")
     runner.submit(IdleJob(runner.last_observation))
-    wait_for(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
+    wait_until(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
     assert sink.finished is None and "stopped while recording" in sink.aborted

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from sim.protocol import N_CASES
-from tests.web.support import store_model, synthetic_dataset, wait_for
+from tests.wait import wait_until
+from tests.web.support import store_model, synthetic_dataset
 from web.landing import render_landing
 from web.train_tab import confusion_html
 
@@ -15,7 +16,7 @@ def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
     job = probe.start_take(15)
     probe.operator.set_axis("x", 1)
     # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take to finish")
+    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take to finish")
     assert job.phase == "done", job.error
     case, recording_id, result = probe.pending_review
     stored = services.recordings.get(recording_id)
@@ -39,7 +40,7 @@ def test_discarded_take_is_deleted(studio, services):
     probe = studio.probe
     job = probe.start_take(3)
     # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_for(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
+    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
     assert job.phase == "done", job.error
     recording_id = probe.pending_review[1]
     probe.review("Discard")
@@ -53,10 +54,10 @@ def test_closing_mid_take_leaves_the_recording_incomplete(services):
     studio = Studio(services, port=0, take_duration_s=60.0, countdown_s=0.0).start()
     try:
         job = studio.probe.start_take(9)
-        wait_for(lambda: job.sink.recording_id is not None, timeout_s=60, what="the first chunk")
+        wait_until(lambda: job.sink.recording_id is not None, timeout_s=60, what="the first chunk")
         studio.ctx.control.lock.take(7)
         studio.ctx.control.lock.drop_client(7)  # the operator's browser disconnects
-        wait_for(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
+        wait_until(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
     finally:
         studio.stop()
     assert services.recordings.get(job.sink.recording_id).status == "incomplete"
@@ -68,9 +69,9 @@ def test_autonomous_run_shows_a_banner_and_is_stored(studio, services):
     tab.refresh()
     tab.speed_dropdown.value = "as fast as possible"
     job = tab.start_run(model_id=model_id, max_time_s=2.0)
-    wait_for(lambda: job.result is not None or job.error is not None, timeout_s=120, what="the run")
+    wait_until(lambda: job.result is not None or job.error is not None, timeout_s=120, what="the run")
     assert job.error is None
-    wait_for(lambda: tab.last_run_id is not None, timeout_s=10, what="the stored run")
+    wait_until(lambda: tab.last_run_id is not None, timeout_s=10, what="the stored run")
     run = services.runs.get(tab.last_run_id)
     assert run.mode == "live" and run.event == job.result.event and run.model_id == model_id
     assert ("INSERTED" if job.result.success else job.result.event.upper()) in tab.banner.content
@@ -85,7 +86,7 @@ def test_training_job_from_the_tab_reports_accuracy_and_confusion(studio, servic
     tab.refresh()
     tab.epochs.value = 10
     tab.start_training([dataset_id])
-    wait_for(
+    wait_until(
         lambda: tab.model_id is not None or "failed" in tab.train_status.content, timeout_s=120, what="the training job"
     )
     assert tab.model_id is not None, tab.train_status.content
@@ -114,7 +115,7 @@ def test_generation_job_from_the_tab_stores_virtual_data_and_shows_membership_fu
     tab.refresh()
     tab.n_samples.value = 180
     tab.start_generation(source, "B")
-    wait_for(
+    wait_until(
         lambda: tab.generated_dataset_id is not None or "failed" in tab.generate_status.content,
         timeout_s=120,
         what="the generation job",
