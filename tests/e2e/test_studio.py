@@ -18,12 +18,12 @@ DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "studio.png"
 
 def take_control(page) -> None:
     page.get_by_role("button", name="Take control").click()
-    page.get_by_text("You operate the cell.").wait_until(timeout=30_000)
+    page.get_by_text("You operate the cell.").wait_for(timeout=30_000)
 
 
 def release(page) -> None:
     page.get_by_role("button", name="Release").click()
-    page.get_by_text("Nobody operates the cell.").wait_until(timeout=30_000)
+    page.get_by_text("Nobody operates the cell.").wait_for(timeout=30_000)
 
 
 def test_record_a_probe_case_with_hotkeys_and_see_it_through_the_api(open_studio, stack):
@@ -33,11 +33,11 @@ def test_record_a_probe_case_with_hotkeys_and_see_it_through_the_api(open_studio
     # Case 1 = push −x, push −z: A and S, pressed during the countdown.
     page.keyboard.press("a")
     page.keyboard.press("s")
-    page.get_by_text("push x: −").first.wait_until(timeout=30_000)
-    page.get_by_text("Keep, discard or re-record?").wait_until(timeout=90_000)
+    page.get_by_text("push x: −").first.wait_for(timeout=30_000)
+    page.get_by_text("Keep, discard or re-record?").wait_for(timeout=90_000)
     shot(page, "probe_review")
     page.get_by_role("button", name="Keep").click()
-    page.get_by_text("1/18").first.wait_until(timeout=30_000)
+    page.get_by_text("1/18").first.wait_for(timeout=30_000)
     listing = httpx.get(f"{stack['api']}/api/recordings", params={"case": 1}).json()
     items = listing["items"] if isinstance(listing, dict) else listing
     human = [r for r in items if r["operator"] == "human" and r["status"] == "complete"]
@@ -60,13 +60,13 @@ def test_autonomous_run_shows_its_result_banner(open_studio, stack):
         what="the model in the dropdown",
     )
     page.get_by_role("button", name="Run insertion").click()
-    page.get_by_text("Running").first.wait_until(timeout=30_000)
+    page.get_by_text("Running").first.wait_for(timeout=30_000)
     page.wait_for_timeout(1500)
     path = shot(page, "autonomous_running")
     if os.environ.get("LIVELINE_UPDATE_DOCS") == "1":  # refresh the README picture only when asked
         shutil.copyfile(path, DOCS_SCREENSHOT)
     banner = page.get_by_text("run stored as")
-    banner.wait_until(timeout=90_000)
+    banner.wait_for(timeout=90_000)
     shot(page, "autonomous_result")
     run_id = stack["studio"].autonomous.last_run_id
     run = httpx.get(f"{stack['api']}/api/runs/{run_id}").json()
@@ -79,13 +79,13 @@ def test_autonomous_run_shows_its_result_banner(open_studio, stack):
 def test_second_browser_is_view_only_while_the_first_holds_control(open_studio, stack):
     first, second = open_studio(), open_studio()
     take_control(first)
-    second.get_by_text("View only").first.wait_until(timeout=30_000)
+    second.get_by_text("View only").first.wait_for(timeout=30_000)
     assert second.get_by_role("button", name="Take control").is_disabled()
     jobs_before = stack["studio"].runner.current_job
     second.get_by_role("button", name="Record case").click()
-    second.get_by_text("Take control first").first.wait_until(timeout=30_000)
+    second.get_by_text("Take control first").first.wait_for(timeout=30_000)
     shot(second, "watcher_view_only")
     assert stack["studio"].runner.current_job == jobs_before == "idle"
     release(first)
-    second.get_by_role("button", name="Take control").wait_until(timeout=30_000)
+    second.get_by_role("button", name="Take control").wait_for(timeout=30_000)
     assert not second.get_by_role("button", name="Take control").is_disabled()
