@@ -1,27 +1,23 @@
-"""The ``liveline`` command line.
+"""The server's command line (``python -m server.cli``), and the parser the ``liveline`` command extends.
 
-Each command group lives in its own module with a ``register(subparsers)`` function; ``main`` wires them
-together. Errors raised on purpose by the packages (``SimError``, ``LearningError``, ``ServerError``) are
-printed as one line on stderr with exit code 2; anything else is a bug and shows its traceback.
+Each command group lives in its own module with a ``register(subparsers)`` function; :func:`build_parser`
+wires them together. The server never imports the studio: the composition root (``web.cli``) passes a
+``start_studio`` to :func:`main` so that ``liveline serve`` opens the studio next to the API.
+Errors raised on purpose by the packages (``SimError``, ``LearningError``, ``ServerError``) are printed as
+one line on stderr with exit code 2; anything else is a bug and shows its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
 
-#: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = (
-    "server.cli.lines",
-    "server.cli.experiments",
-    "server.cli.serve",
-    "server.cli.bench",
-)
+from server.cli import bench, experiments, lines, serve
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse.ArgumentParser:
+    """The ``liveline`` parser; ``start_studio`` is what ``serve`` calls to open the studio (None: API only)."""
     parser = argparse.ArgumentParser(
         prog="liveline",
         description="LiveLine Studio: simulated live-line insertion cell, LVQ contact-state learning "
@@ -29,27 +25,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    # In the order ``--help`` lists them.
+    lines.register(sub)
+    experiments.register(sub)
+    serve.register(sub, start_studio=start_studio)
+    bench.register(sub)
     return parser
 
 
 def _expected_errors() -> tuple[type[BaseException], ...]:
+    """Errors raised on purpose. Imported when a command ran: ``learning`` loads scikit-learn."""
     from learning.errors import LearningError
+    from server.errors import ServerError
     from sim.errors import SimError
 
-    errors: list[type[BaseException]] = [SimError, LearningError]
-    try:
-        from server.errors import ServerError
-    except ImportError:  # the server package may be absent in a trimmed install
-        pass
-    else:
-        errors.append(ServerError)
-    return tuple(errors)
+    return (SimError, LearningError, ServerError)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+def main(argv: Sequence[str] | None = None, *, start_studio: serve.StudioStarter | None = None) -> int:
+    """Run one command; returns the exit code (2 for an expected error, 130 on Ctrl-C)."""
+    parser = build_parser(start_studio=start_studio)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
@@ -59,7 +54,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

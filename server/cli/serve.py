@@ -1,13 +1,39 @@
-"""``liveline serve``: upgrade the database, run the REST API (uvicorn) and the viser studio in one process."""
+"""``liveline serve``: upgrade the database, run the REST API (uvicorn) and, when given one, the studio.
+
+The server package never imports the studio: the composition root (``web.cli``, the ``liveline`` console
+script) hands :func:`register` a :data:`StudioStarter`. Without one (``python -m server.cli serve``) only
+the API runs and a line on stderr says so.
+"""
 
 from __future__ import annotations
 
 import argparse
+import functools
 import ipaddress
 import socket
 import sys
+from typing import TYPE_CHECKING, Protocol
 
 from server.errors import Invalid
+
+if TYPE_CHECKING:  # the services and settings load when ``serve`` runs, not for every command
+    from server.services import Services
+    from server.settings import Settings
+
+
+class RunningStudio(Protocol):
+    """What ``serve`` needs of a started studio: its address and a way to stop it."""
+
+    @property
+    def url(self) -> str: ...
+
+    def stop(self) -> None: ...
+
+
+class StudioStarter(Protocol):
+    """Start a studio over ``services`` bound to ``host:port`` and return it running."""
+
+    def __call__(self, services: Services, *, host: str, port: int) -> RunningStudio: ...
 
 
 def is_loopback(host: str) -> bool:
@@ -20,10 +46,18 @@ def is_loopback(host: str) -> bool:
         addresses = {info[4][0] for info in socket.getaddrinfo(host, None)}
     except socket.gaierror:
         return False
-    return bool(addresses) and all(ipaddress.ip_address(a.split("%")[0]).is_loopback for a in addresses)
+    return bool(addresses) and all(ipaddress.ip_address(str(a).split("%")[0]).is_loopback for a in addresses)
 
 
-def _serve(args: argparse.Namespace) -> int:
+def studio_host(settings: Settings) -> str:
+    """The studio's bind address: the API's when that is loopback, else 127.0.0.1.
+
+    The studio has no token check, so it stays on loopback even when the API is exposed with a token.
+    """
+    return settings.host if is_loopback(settings.host) else "127.0.0.1"
+
+
+def _serve(args: argparse.Namespace, *, start_studio: StudioStarter | None) -> int:
     import uvicorn
 
     from server.api import create_app
@@ -45,10 +79,15 @@ def _serve(args: argparse.Namespace) -> int:
     services = Services(settings)
     upgrade(services.db.engine)
     services.start()
-    studio = None
+    studio: RunningStudio | None = None
     try:
-        if not args.no_studio:
-            studio = _start_studio(services, settings)
+        if args.no_studio:
+            pass
+        elif start_studio is None:
+            print("liveline: studio not started (run the `liveline` command to serve it)", file=sys.stderr)
+        else:
+            studio = start_studio(services, host=studio_host(settings), port=settings.studio_port)
+            print(f"liveline: studio on {studio.url}", file=sys.stderr)
         app = create_app(settings, services=services)
         print(
             f"liveline: API on http://{settings.host}:{settings.port} (docs /docs), data in "
@@ -63,21 +102,10 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _start_studio(services, settings):
-    try:
-        from web.studio import Studio
-    except ImportError as exc:
-        print(f"liveline: studio not started ({exc})", file=sys.stderr)
-        return None
-    # The studio has no token check, so it stays on loopback even when the API is exposed with a token.
-    host = settings.host if is_loopback(settings.host) else "127.0.0.1"
-    studio = Studio(services, host=host, port=settings.studio_port)
-    studio.start()
-    print(f"liveline: studio on http://{host}:{settings.studio_port}", file=sys.stderr)
-    return studio
-
-
-def register(sub: argparse._SubParsersAction) -> None:
+def register(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser], *, start_studio: StudioStarter | None = None
+) -> None:
+    """Add ``serve``; ``start_studio`` (from the composition root) starts the studio next to the API."""
     parser = sub.add_parser(
         "serve",
         help="run the REST API and the browser studio",
@@ -92,4 +120,4 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--studio-port", type=int, default=None, help="studio port (default 8080 or LIVELINE_STUDIO_PORT)"
     )
     parser.add_argument("--no-studio", action="store_true", help="serve the API only")
-    parser.set_defaults(func=_serve)
+    parser.set_defaults(func=functools.partial(_serve, start_studio=start_studio))

@@ -1,4 +1,5 @@
-"""``liveline serve`` as a real process: upgrades the database, answers on 127.0.0.1, stops on SIGINT."""
+"""``liveline serve`` as a real process: upgrades the database, serves the API and the studio on 127.0.0.1,
+stops on SIGINT; and the server package never loads the studio."""
 
 from __future__ import annotations
 
@@ -21,33 +22,49 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_serve_upgrades_and_answers(tmp_path):
-    port = _free_port()
+def _wait_for_json(url: str, process: subprocess.Popen, timeout_s: float = 90.0) -> object:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and process.poll() is None:
+        try:
+            return httpx.get(url, timeout=2).json()
+        except httpx.HTTPError:
+            time.sleep(0.3)
+    return None
+
+
+def test_serve_upgrades_and_answers_with_the_studio_next_to_the_api(tmp_path):
+    port, studio_port = _free_port(), _free_port()
     env = dict(os.environ, LIVELINE_DATA_DIR=str(tmp_path / "data"), LIVELINE_DASK_SCHEDULER="threads")
     env.pop("LIVELINE_API_TOKEN", None)
     env.pop("LIVELINE_DATABASE_URL", None)
-    command = [sys.executable, "-c", "import sys; from server.cli import main; sys.exit(main())"]
-    process = subprocess.Popen(
-        command + ["serve", "--port", str(port), "--no-studio"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    # The ``liveline`` console script's entry point (the composition root of API and studio).
+    command = [sys.executable, "-m", "web.cli", "serve", "--port", str(port), "--studio-port", str(studio_port)]
+    process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 90
-        health = None
-        while time.monotonic() < deadline and process.poll() is None:
-            try:
-                health = httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).json()
-                break
-            except httpx.HTTPError:
-                time.sleep(0.3)
+        health = _wait_for_json(f"http://127.0.0.1:{port}/api/health", process)
         assert health == {"status": "ok", "database": "sqlite", "jobs_running": 0}, process.stderr.read()
         assert httpx.get(f"http://127.0.0.1:{port}/api/line-types").json()["total"] == 18
+        landing = httpx.get(f"http://127.0.0.1:{port}/").text
+        assert f"href='http://127.0.0.1:{studio_port}/'" in landing
+        studio = httpx.get(f"http://127.0.0.1:{studio_port}/", timeout=10)
+        assert studio.status_code == 200 and "<html" in studio.text.lower()
     finally:
         process.send_signal(signal.SIGINT)
         process.wait(timeout=60)
     db = Database(f"sqlite:///{tmp_path / 'data' / 'liveline.sqlite3'}")
     assert current_revision(db.engine) == head_revision()
     db.dispose()
+
+
+def test_the_server_cli_and_api_never_import_the_studio(tmp_path):
+    script = (
+        "import sys\n"
+        "from server.api import create_app\n"
+        "from server.cli import build_parser\n"
+        "from server.settings import Settings\n"
+        "build_parser().parse_args(['serve', '--no-studio'])\n"
+        f"create_app(Settings(_env_file=None, data_dir={str(tmp_path)!r}))\n"
+        "print(sorted(m for m in sys.modules if m == 'web' or m.startswith('web.') or m == 'viser'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from server.api.landing import render_landing
 from sim.protocol import N_CASES
 from tests.wait import wait_until
 from tests.web.support import store_model, synthetic_dataset
-from web.landing import render_landing
 from web.train_tab import confusion_html
 
 
