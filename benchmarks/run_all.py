@@ -15,6 +15,8 @@ from pathlib import Path
 
 BENCHMARKS = ("sim", "lvq", "fuzzy", "server", "studio")
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
+#: The source checkout the benchmarks are imported from (``python -m benchmarks.<name>`` runs there).
+SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
 
 def _parse_json(stdout: str) -> object:
@@ -35,7 +37,11 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         print(f"benchmark {name} ...", file=sys.stderr, flush=True)
         proc = subprocess.run(
-            [sys.executable, "-m", f"benchmarks.bench_{name}", "--json"], capture_output=True, text=True
+            [sys.executable, "-m", f"benchmarks.bench_{name}", "--json"],
+            cwd=SOURCE_ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
         )
         elapsed = time.perf_counter() - started
         if proc.returncode != 0:

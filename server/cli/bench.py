@@ -1,46 +1,59 @@
 """``liveline bench``: performance benchmarks from the command line (JSON on stdout).
 
-The benchmark scripts live in the repository's ``benchmarks/`` package (not installed with the wheel);
-this command finds it next to the installed ``server`` package, i.e. in a source checkout.
+The benchmarks are the repository's ``benchmarks`` package (not installed with the wheel), run as
+``python -m benchmarks.<name>`` in a child process from the source checkout that holds this ``server``
+package, so that nothing is added to this process's import path and the benchmark's process is its own.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import json
+import subprocess
 import sys
 from pathlib import Path
 
+#: The source checkout: the directory holding the ``server`` and ``benchmarks`` packages.
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
-def _benchmark_module(name: str):
-    root = Path(__file__).resolve().parents[2]
-    if not (root / "benchmarks" / f"{name}.py").is_file():
-        raise FileNotFoundError(f"benchmarks/{name}.py not found under {root}: run from a source checkout")
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    return importlib.import_module(f"benchmarks.{name}")
+
+def run_benchmark(name: str, arguments: list[str]) -> int:
+    """Run ``python -m benchmarks.<name> *arguments`` from the checkout; its stdout is printed here.
+
+    Returns the benchmark's exit code, or 2 with a message on stderr when the checkout has no such benchmark.
+    """
+    if not (SOURCE_ROOT / "benchmarks" / f"{name}.py").is_file():
+        print(
+            f"liveline bench: error: benchmarks/{name}.py not found under {SOURCE_ROOT}: run from a source checkout",
+            file=sys.stderr,
+        )
+        return 2
+    proc = subprocess.run(
+        [sys.executable, "-m", f"benchmarks.{name}", *arguments],
+        cwd=SOURCE_ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        check=False,
+    )
+    print(proc.stdout, end="")
+    return proc.returncode
 
 
 def _sim(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         print("liveline bench sim: error: --repeats must be >= 1", file=sys.stderr)
         return 2
-    try:
-        bench = _benchmark_module("bench_sim")
-    except FileNotFoundError as exc:
-        print(f"liveline bench sim: error: {exc}", file=sys.stderr)
-        return 2
-    result = bench.run(args.repeats, args.line)
-    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
-    return 0
+    # The child runs in the checkout: a line-type file named relative to the caller's directory is resolved here.
+    line = str(Path(args.line).resolve()) if Path(args.line).is_file() else args.line
+    arguments = ["--repeats", str(args.repeats), "--line", line] + (["--json"] if args.json else [])
+    return run_benchmark("bench_sim", arguments)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = sub.add_parser(
         "bench",
         help="run performance benchmarks (JSON output)",
-        description="Performance benchmarks; medians over repeats, baselines in the same run.",
+        description="Performance benchmarks from a source checkout; medians over repeats, baselines in the "
+        "same run (every benchmark: make bench).",
     )
     bench_sub = parser.add_subparsers(dest="bench_command", metavar="BENCHMARK")
     bench_sub.required = True
