@@ -1,7 +1,7 @@
 """Autonomous tab: a discrete-event insertion live in the cell, and replay of stored runs and recordings.
 
 Pick a model, a line type and an initial condition (paper 1-3 or custom offsets) and a speed; "Run"
-hands the live episode to ``server.workflows.insertion.run_insertion`` in the physics thread, paced to
+hands the live episode to ``services.runs.insert_live`` in the physics thread, paced to
 real time (or a multiple, or as fast as possible). The LVQ class and the correction it chose are shown
 as they happen, with the F/T plot and the tip depth against the sleeve end; a banner gives the result
 and the run is stored through ``services.runs.store_live``. Replay loads any stored run or recording's
@@ -18,7 +18,6 @@ import numpy as np
 import viser
 import viser.uplot
 
-from server.workflows.insertion import InsertionResult, run_insertion
 from sim.catalog import builtin_lines
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.discrete_event import Decision
@@ -29,6 +28,7 @@ from web.context import StudioContext
 from web.probe_tab import LivePlot, force_plot_series
 from web.probe_take import FEATURE_COLUMNS
 from web.scene import ARROW_M_PER_N, CellFrame
+from web.services_port import InsertionResult, RunsPort
 
 #: Speed choices: label → rate factor (None = as fast as possible).
 SPEEDS: dict[str, float | None] = {
@@ -53,6 +53,8 @@ class InsertionJob:
 
     def __init__(
         self,
+        runs: RunsPort,
+        model_id: str,
         model: Any,
         line: LineType,
         condition: InitialCondition,
@@ -62,6 +64,8 @@ class InsertionJob:
         on_done: Callable[[InsertionJob], None],
         max_time_s: float | None = None,
     ) -> None:
+        self._runs = runs
+        self.model_id = model_id
         self.model, self.line, self.condition, self.seed = model, line, condition, int(seed)
         self.max_time_s = max_time_s
         self.rate_factor = rate_factor
@@ -84,7 +88,7 @@ class InsertionJob:
             ctx.tick(observation)
 
         try:
-            self.result = run_insertion(
+            self.result = self._runs.insert_live(
                 self.model,
                 self.line,
                 self.condition,
@@ -111,7 +115,6 @@ class AutonomousTab:
         self.max_time_s = max_time_s
         self.job: InsertionJob | None = None
         self.last_run_id: str | None = None
-        self._model_id: str | None = None
         self._replay: dict[str, np.ndarray] | None = None
         gui = ctx.server.gui
         with tab:
@@ -223,8 +226,9 @@ class AutonomousTab:
             raise RuntimeError("no model: train one in the Train tab (or upload one through the API)")
         model = self.ctx.services.models.load(model_id)
         line = self.ctx.services.line_types.resolve(self.line_dropdown.value)
-        self._model_id = model_id
         job = InsertionJob(
+            self.ctx.services.runs,
+            model_id,
             model,
             line,
             self.condition(),
@@ -250,7 +254,7 @@ class AutonomousTab:
         run_id = None
         try:
             run_id = self.ctx.services.runs.store_live(
-                self._model_id, job.line.to_dict(), job.condition.to_dict(), job.seed, result
+                job.model_id, job.line.to_dict(), job.condition.to_dict(), job.seed, result
             ).id
             stored = f"stored as `{run_id}`"
         except Exception as exc:

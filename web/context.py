@@ -12,6 +12,7 @@ from sim.conditions import InitialCondition
 from sim.line_type import LineType
 from web.cell_runner import CellRunner, IdleJob
 from web.control import ControlPanel
+from web.services_port import StudioServices
 
 
 @dataclass
@@ -22,7 +23,8 @@ class StudioContext:
         server: the viser server (its ``gui`` is shared by every browser; callbacks check ``control``).
         runner: the live cell (physics + display threads).
         control: operator ownership; every mutating callback calls ``control.allows(event.client)``.
-        services: the ``server.services.Services`` facade; every stored action goes through it.
+        services: the service layer (:class:`web.services_port.StudioServices`); every stored action goes
+            through it.
         take_duration_s: recorded time per probe case, s (20 in the paper; tests shorten it).
         countdown_s: countdown before a take records, s.
     """
@@ -30,7 +32,7 @@ class StudioContext:
     server: viser.ViserServer
     runner: CellRunner
     control: ControlPanel
-    services: Any
+    services: StudioServices
     take_duration_s: float = 20.0
     countdown_s: float = 3.0
 

@@ -1,4 +1,4 @@
-"""The LiveLine studio: one entry object, like viser's, over ``server.services.Services``.
+"""The LiveLine studio: one entry object, like viser's, over the service layer (``server.services.Services``).
 
 ``Studio(services, host="127.0.0.1", port=8080).start()`` opens a viser server with the live 3D cell
 (stepped at 1 kHz in a background thread, drawn at >= 30 Hz), the control panel (one operator, everyone
@@ -9,7 +9,6 @@ and the server. Nothing is built at import time.
 from __future__ import annotations
 
 import threading
-from typing import Any
 
 import mujoco
 import viser
@@ -23,6 +22,7 @@ from web.context import StudioContext
 from web.control import ControlLock, ControlPanel
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
+from web.services_port import StudioServices
 from web.train_tab import TrainTab
 
 #: Camera on the +x side, slightly above, centred left of the GUI panel so both arms are in view (+y is
@@ -35,7 +35,7 @@ class Studio:
     """The browser studio.
 
     Args:
-        services: the ``Services`` facade (recordings, datasets, models, runs, line types, jobs).
+        services: the service layer (``server.services.Services``), as :class:`web.services_port.StudioServices`.
         host: bind address; loopback by default (viser has no authentication).
         port: HTTP/websocket port of the studio.
         line: line type the cell starts with.
@@ -47,7 +47,7 @@ class Studio:
 
     def __init__(
         self,
-        services: Any,
+        services: StudioServices,
         *,
         host: str = "127.0.0.1",
         port: int = 8080,

@@ -12,13 +12,13 @@ from __future__ import annotations
 import base64
 import html
 import threading
-from typing import Any
 
 import numpy as np
 import viser
 
 from sim.catalog import builtin_lines
 from web.context import StudioContext
+from web.services_port import JobInfo
 
 #: Seconds between job status polls.
 POLL_S = 0.5
@@ -117,7 +117,7 @@ class TrainTab:
         self._datasets = {f"{r.name} ({r.id}, {r.n_samples} samples)": r.id for r in rows}
         options = list(self._datasets) or ["(no dataset yet)"]
         self.dataset_dropdown.options = options
-        measured = [k for k, r in zip(self._datasets, rows) if r.n_measured > 0]
+        measured = [k for k, r in zip(self._datasets, rows, strict=True) if r.n_measured > 0]
         self.source_dropdown.options = measured or ["(no dataset yet)"]
         custom = [v.name for v in self.ctx.services.line_types.list(limit=100, builtin=False).items]
         self.target_dropdown.options = list(builtin_lines()) + [n for n in custom if n not in builtin_lines()]
@@ -197,7 +197,7 @@ class TrainTab:
                     status = self.train_status if kind == "training" else self.generate_status
                     status.content = f"Polling failed: {type(exc).__name__}: {exc}"
 
-    def _follow(self, kind: str, info: Any) -> None:
+    def _follow(self, kind: str, info: JobInfo) -> None:
         bar = self.train_progress if kind == "training" else self.generate_progress
         status = self.train_status if kind == "training" else self.generate_status
         state = str(getattr(info.state, "value", info.state))
@@ -213,9 +213,10 @@ class TrainTab:
             status.content = f"Job `{info.id}` **{state}**: {info.error or ''}"
             return
         bar.value = 100.0
+        result = info.result or {}
         # The new id is published last, once the status shows the result (other threads watch the id).
         if kind == "training":
-            model_id = info.result["model_id"]
+            model_id = result["model_id"]
             model = self.ctx.services.models.get(model_id)
             accuracy = model.metrics.get("accuracy", model.accuracy)
             status.content = f"Model `{model_id}`: training accuracy **{float(accuracy):.1%}**"
@@ -223,7 +224,7 @@ class TrainTab:
                 self.confusion.content = confusion_html(np.asarray(model.metrics["confusion"]))
             self.model_id = model_id
         else:
-            dataset_id = info.result["dataset_id"]
-            status.content = f"Virtual dataset `{dataset_id}` ({info.result.get('n_samples', '?')} samples)"
+            dataset_id = result["dataset_id"]
+            status.content = f"Virtual dataset `{dataset_id}` ({result.get('n_samples', '?')} samples)"
             self.generated_dataset_id = dataset_id
         self.refresh()
