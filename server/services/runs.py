@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -13,7 +13,11 @@ from server.errors import Conflict, Invalid
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
+from server.workflows.insertion import InsertionResult, run_insertion
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
+from sim.discrete_event import Decision
+from sim.episode import Episode, Observation
+from sim.line_type import LineType
 
 #: Largest seed accepted (seeds are stored as 32-bit integers).
 MAX_SEED = 2**31 - 1
@@ -126,6 +130,36 @@ class RunService:
                 row.error = error[:1000] if error else None
                 if status in ("succeeded", "failed"):
                     row.finished_at = utcnow()
+
+    def insert_live(
+        self,
+        model: Any,
+        line: LineType,
+        condition: InitialCondition,
+        *,
+        seed: int,
+        episode: Episode,
+        on_tick: Callable[[Observation, Decision | None], None],
+        stop: Callable[[], bool],
+        trace_every: int,
+        max_time_s: float | None = None,
+    ) -> InsertionResult:
+        """Run one insertion on the caller's live ``episode`` (the studio's cell); nothing is stored.
+
+        ``on_tick``, ``stop``, ``trace_every`` and ``max_time_s`` (s, None: the line's budget) are those of
+        :func:`server.workflows.insertion.run_insertion`; :meth:`store_live` stores the result.
+        """
+        return run_insertion(
+            model,
+            line,
+            condition,
+            seed=seed,
+            on_tick=on_tick,
+            stop=stop,
+            episode=episode,
+            trace_every=trace_every,
+            max_time_s=max_time_s,
+        )
 
     def store_live(
         self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], seed: int, result: Any
