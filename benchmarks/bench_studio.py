@@ -171,7 +171,7 @@ def measure_latency(studio, page, presses: int) -> dict[str, float]:
         total.append(op.moved_at - t0)
         server_side.append(op.moved_at - op.changed_at)
         time.sleep(0.2)
-    studio.ctx.back_to_idle()
+    studio.context.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
     return {
         "keypress_to_motion_ms_median": 1e3 * statistics.median(total),
@@ -194,8 +194,8 @@ def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
         _wait(lambda: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"), 600, "take")
         studio.probe.review("Discard")
         run = tab.start_run(model_id=model_id, max_time_s=3.0)
-        _wait(lambda: tab.job is run and (run.result is not None or run.error is not None), 600, "run")
-        _wait(lambda: studio.runner.current_job == "idle", 60, "idle")
+        _wait(lambda: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
+        _wait(lambda: studio.runner.current_task == "idle", 60, "idle")
         cycles += 1
         rss = process.memory_info().rss / 2**20
         rss_max = max(rss_max, rss)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from concurrent.futures import Future
 from typing import Any
 
 import numpy as np
@@ -46,8 +47,8 @@ def describe_class(label: int | None) -> str:
     return "— (force deadband)" if label is None else f"{label}: {instruction(int(label))}"
 
 
-class InsertionJob:
-    """A :class:`web.cell_runner.CellJob` running one discrete-event insertion on the live episode."""
+class InsertionTask:
+    """A :class:`web.cell_runner.CellTask` running one discrete-event insertion on the live episode."""
 
     name = "autonomous"
 
@@ -61,7 +62,7 @@ class InsertionJob:
         *,
         seed: int,
         rate_factor: float | None,
-        on_done: Callable[[InsertionJob], None],
+        on_done: Callable[[InsertionTask], None],
         max_time_s: float | None = None,
     ) -> None:
         self._runs = runs
@@ -76,7 +77,7 @@ class InsertionJob:
         self.result: InsertionResult | None = None
         self.error: str | None = None
 
-    def run(self, ctx: CellContext) -> None:
+    def run(self, cell: CellContext) -> None:
         last: list[Any] = [None]
 
         def on_tick(observation: Any, decision: Decision | None) -> None:
@@ -84,8 +85,8 @@ class InsertionJob:
             self.depth_m = float(observation.insertion_depth_m)
             if decision is not None:
                 self.decision = decision
-                ctx.contact_label = f"LVQ class {describe_class(decision.label)}"
-            ctx.tick(observation)
+                cell.contact_label = f"LVQ class {describe_class(decision.label)}"
+            cell.tick(observation)
 
         try:
             self.result = self._runs.insert_live(
@@ -94,8 +95,8 @@ class InsertionJob:
                 self.condition,
                 seed=self.seed,
                 on_tick=on_tick,
-                stop=ctx.should_stop,
-                episode=ctx.episode,
+                stop=cell.should_stop,
+                episode=cell.episode,
                 trace_every=TRACE_EVERY,
                 max_time_s=self.max_time_s,
             )
@@ -103,20 +104,22 @@ class InsertionJob:
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
             if last[0] is not None:
-                ctx.remember(last[0])
+                cell.remember(last[0])
             self._on_done(self)
 
 
 class AutonomousTab:
     """GUI and state of the autonomous tab."""
 
-    def __init__(self, ctx: StudioContext, tab: viser.GuiTabHandle, *, max_time_s: float | None = None) -> None:
-        self.ctx = ctx
+    def __init__(self, context: StudioContext, tab: viser.GuiTabHandle, *, max_time_s: float | None = None) -> None:
+        self.context = context
         self.max_time_s = max_time_s
-        self.job: InsertionJob | None = None
+        self.task: InsertionTask | None = None
+        #: Completes when the last started run's task has ended: banner shown, run stored (or not).
+        self.run_done: Future[None] | None = None
         self.last_run_id: str | None = None
         self._replay: dict[str, np.ndarray] | None = None
-        gui = ctx.server.gui
+        gui = context.server.gui
         with tab:
             self.model_dropdown = gui.add_dropdown("Model", ["(no model yet)"])
             self.refresh_button = gui.add_button("Refresh models and runs")
@@ -166,8 +169,8 @@ class AutonomousTab:
                     height=160,
                     scales={"x": viser.uplot.Scale(time=False)},
                 )
-        self._tip = ctx.server.scene.add_icosphere("/replay/tip", radius=0.004, color=(250, 200, 0), visible=False)
-        self._arrow = ctx.server.scene.add_arrows(
+        self._tip = context.server.scene.add_icosphere("/replay/tip", radius=0.004, color=(250, 200, 0), visible=False)
+        self._arrow = context.server.scene.add_arrows(
             "/replay/force",
             np.zeros((1, 2, 3)),
             (250, 120, 0),
@@ -176,7 +179,7 @@ class AutonomousTab:
             head_length=0.01,
             visible=False,
         )
-        ctx.operator_only(
+        context.operator_only(
             self.model_dropdown,
             self.line_dropdown,
             self.condition_dropdown,
@@ -188,8 +191,8 @@ class AutonomousTab:
             lambda _e: setattr(self.custom, "visible", self.condition_dropdown.value == "custom")
         )
         self.refresh_button.on_click(lambda _e: self.refresh())
-        self.run_button.on_click(ctx.guarded(lambda _e: self.start_run()))
-        self.stop_button.on_click(ctx.guarded(lambda _e: self.ctx.back_to_idle()))
+        self.run_button.on_click(context.guarded(lambda _e: self.start_run()))
+        self.stop_button.on_click(context.guarded(lambda _e: self.context.back_to_idle()))
         self.replay_load.on_click(lambda e: self._load_replay_clicked(e.client))
         self.scrubber.on_update(lambda _e: self.show_replay_time(self.scrubber.value))
         self.refresh()
@@ -197,7 +200,7 @@ class AutonomousTab:
     # ---- lists -----------------------------------------------------------------------------------
     def refresh(self) -> None:
         """Reload the model, line-type and replay lists from Services."""
-        services = self.ctx.services
+        services = self.context.services
         models = services.models.list(limit=100).items
         self._models = {f"{m.name} ({m.id})": m.id for m in models}
         self.model_dropdown.options = list(self._models) or ["(no model yet)"]
@@ -214,20 +217,22 @@ class AutonomousTab:
         return PAPER_CONDITIONS[int(self.condition_dropdown.value)]
 
     # ---- live run --------------------------------------------------------------------------------
-    def start_run(self, *, model_id: str | None = None, max_time_s: float | None = None) -> InsertionJob:
+    def start_run(self, *, model_id: str | None = None, max_time_s: float | None = None) -> InsertionTask:
         """Start the insertion with the panel's choices (``model_id`` overrides the dropdown).
+
+        :attr:`run_done` completes once the run has ended and its banner and :attr:`last_run_id` are set.
 
         ``max_time_s`` caps the run's simulated time (default: the workflow's budget for the line).
         """
-        if self.job is not None and self.job.result is None and self.job.error is None:
+        if self.task is not None and self.task.result is None and self.task.error is None:
             raise RuntimeError("a run is in progress")
         model_id = model_id or self._models.get(self.model_dropdown.value)
         if model_id is None:
             raise RuntimeError("no model: train one in the Train tab (or upload one through the API)")
-        model = self.ctx.services.models.load(model_id)
-        line = self.ctx.services.line_types.resolve(self.line_dropdown.value)
-        job = InsertionJob(
-            self.ctx.services.runs,
+        model = self.context.services.models.load(model_id)
+        line = self.context.services.line_types.resolve(self.line_dropdown.value)
+        task = InsertionTask(
+            self.context.services.runs,
             model_id,
             model,
             line,
@@ -237,24 +242,24 @@ class AutonomousTab:
             on_done=self._run_done,
             max_time_s=max_time_s if max_time_s is not None else self.max_time_s,
         )
-        self.job = job
+        self.task = task
         self.force_plot.clear()
         self.depth_plot.clear()
         self.banner.content = "### Running…"
         self.run_button.visible, self.stop_button.visible = False, True
-        self.ctx.runner.submit(job)
-        return job
+        self.run_done = self.context.runner.submit(task)
+        return task
 
-    def _run_done(self, job: InsertionJob) -> None:
+    def _run_done(self, task: InsertionTask) -> None:
         self.run_button.visible, self.stop_button.visible = True, False
-        if job.error is not None or job.result is None:
-            self.banner.content = f"### Run failed: {job.error}"
+        if task.error is not None or task.result is None:
+            self.banner.content = f"### Run failed: {task.error}"
             return
-        result = job.result
+        result = task.result
         run_id = None
         try:
-            run_id = self.ctx.services.runs.store_live(
-                job.model_id, job.line.to_dict(), job.condition.to_dict(), job.seed, result
+            run_id = self.context.services.runs.store_live(
+                task.model_id, task.line.to_dict(), task.condition.to_dict(), task.seed, result
             ).id
             stored = f"stored as `{run_id}`"
         except Exception as exc:
@@ -269,12 +274,12 @@ class AutonomousTab:
             self.last_run_id = run_id  # published once the banner shows the result (other threads watch it)
 
     def on_frame(self, frame: CellFrame) -> None:
-        job = self.job
-        if job is None or job.result is not None or job.error is not None:
+        task = self.task
+        if task is None or task.result is not None or task.error is not None:
             return
         self.force_plot.add(frame.time_s, frame.wrench[list(FEATURE_COLUMNS)])
         self.depth_plot.add(frame.time_s, np.array([frame.insertion_depth_m * 1e3, frame.sleeve_length_m * 1e3]))
-        decision = job.decision
+        decision = task.decision
         if decision is None:
             chosen = "waiting for the first discrete event"
         else:
@@ -294,15 +299,15 @@ class AutonomousTab:
         try:
             self.load_replay(self.replay_dropdown.value)
         except Exception as exc:
-            self.ctx.notify(client, "Replay", f"{type(exc).__name__}: {exc}", color="red")
+            self.context.notify(client, "Replay", f"{type(exc).__name__}: {exc}", color="red")
 
     def load_replay(self, choice: str) -> dict[str, np.ndarray]:
         """Load the trace of ``"run <id>"`` or ``"recording <id>"`` and enable the scrubber."""
         kind, _, item_id = choice.partition(" ")
         if kind == "run":
-            trace = self.ctx.services.runs.trace(item_id)
+            trace = self.context.services.runs.trace(item_id)
         elif kind == "recording":
-            trace = self.ctx.services.recordings.trace(item_id)
+            trace = self.context.services.recordings.trace(item_id)
         else:
             raise ValueError("pick a stored run or recording")
         time_s = np.asarray(trace["time_s"], dtype=float)

@@ -1,12 +1,15 @@
 """The live cell: one Episode stepped at 1 kHz in a background thread, drawn at the display rate.
 
-The physics thread runs one :class:`CellJob` at a time (idle hold, a probe take, an autonomous insertion,
-a replay). A job steps the episode itself and calls :meth:`CellContext.tick` after every control step;
+The physics thread runs one :class:`CellTask` at a time (idle hold, a probe take, an autonomous
+insertion). A task steps the episode itself and calls :meth:`CellContext.tick` after every control step;
 ``tick`` paces simulated time to wall time with :class:`sim.pacing.RealtimePacer` (or not at all when
-the job asks for "as fast as possible") and, at most ``frame_rate_hz`` times per wall second, copies the
+the task asks for "as fast as possible") and, at most ``frame_rate_hz`` times per wall second, copies the
 drawable state into a :class:`web.scene.CellFrame`. A separate display thread hands the newest frame to
 the listeners (scene, plots), so a slow browser never slows the physics and the physics never waits
-for the network. When a job ends the runner returns to the idle hold of the same episode.
+for the network. When a task ends the runner returns to the idle hold of the same episode.
+:meth:`CellRunner.submit` returns a :class:`concurrent.futures.Future` that completes when the task's
+``run`` has returned (or raised), so callers wait on the task itself, not on what it displays.
+(A "task" here is physics-thread work; the server's durable, stored units of work are "jobs".)
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -36,12 +40,15 @@ PACE_EVERY_STEPS = 4
 FrameListener = Callable[[CellFrame, mujoco.MjModel], None]
 
 
-class CellJob(Protocol):
-    """Work for the physics thread. ``run`` returns when done or when ``ctx.tick`` returns False."""
+class CellTask(Protocol):
+    """Work for the physics thread. ``run`` returns when done or when ``cell.tick`` returns False.
+
+    A task may have a ``rate_factor`` attribute: simulated s per wall s (default 1.0; None = unpaced).
+    """
 
     name: str
 
-    def run(self, ctx: CellContext) -> None: ...
+    def run(self, cell: CellContext) -> None: ...
 
 
 @dataclass
@@ -49,7 +56,7 @@ class RunnerStats:
     """Counters since the runner started (benchmarks take differences over a wall-clock interval).
 
     Attributes:
-        sim_time_s: simulated time stepped by all jobs, s.
+        sim_time_s: simulated time stepped by all tasks, s.
         steps: control steps; frames: frames handed to the display listeners (scene updates).
     """
 
@@ -59,12 +66,12 @@ class RunnerStats:
 
 
 class CellContext:
-    """What a job sees of the runner: the episode, ``tick`` after each step, and a stop flag."""
+    """What a task sees of the runner: the episode, ``tick`` after each step, and a stop flag."""
 
     def __init__(self, runner: CellRunner, *, rate_factor: float | None) -> None:
         self._runner = runner
         self._pacer = RealtimePacer(rate_factor) if rate_factor is not None else None
-        self._job_time_s = 0.0
+        self._task_time_s = 0.0
         self._next_frame_wall = 0.0
         self._unpaced_steps = 0
         self.contact_label = "—"
@@ -73,18 +80,13 @@ class CellContext:
     def episode(self) -> Episode:
         return self._runner.episode
 
-    @property
-    def job_time_s(self) -> float:
-        """Simulated time since this job started (continues across episode resets), s."""
-        return self._job_time_s
-
     def should_stop(self) -> bool:
-        return self._runner._stop_job.is_set()
+        return self._runner._stop_task.is_set()
 
     def tick(self, observation: Observation) -> bool:
-        """Account one control step; publish a frame when due; pace. False when the job must end."""
+        """Account one control step; publish a frame when due; pace. False when the task must end."""
         runner = self._runner
-        self._job_time_s += runner.episode.timestep_s
+        self._task_time_s += runner.episode.timestep_s
         now = time.perf_counter()
         runner.stats.steps += 1
         runner.stats.sim_time_s += runner.episode.timestep_s
@@ -96,15 +98,15 @@ class CellContext:
         self._unpaced_steps += 1
         if self._pacer is not None and self._unpaced_steps >= PACE_EVERY_STEPS:
             self._unpaced_steps = 0
-            self._pacer.wait(self._job_time_s)
-        return not runner._stop_job.is_set()
+            self._pacer.wait(self._task_time_s)
+        return not runner._stop_task.is_set()
 
     def remember(self, observation: Observation) -> None:
-        """Leave the job's last observation so the idle hold continues from it."""
+        """Leave the task's last observation so the idle hold continues from it."""
         self._runner.remember(observation)
 
     def publish(self, observation: Observation) -> None:
-        """Publish a frame now (after a reset, or from a job that does not step)."""
+        """Publish a frame now (after a reset, or from a task that does not step)."""
         self._runner._publish(self._capture(observation))
 
     def _capture(self, observation: Observation) -> CellFrame:
@@ -116,11 +118,11 @@ class CellContext:
             insertion_depth_m=observation.insertion_depth_m,
             sleeve_length_m=observation.sleeve_length_m,
             contact_label=self.contact_label,
-            time_s=self._job_time_s,
+            time_s=self._task_time_s,
         )
 
 
-class IdleJob:
+class IdleTask:
     """Hold the line still (no advance) at the current sleeve roll, in real time, until replaced.
 
     With ``line`` or ``condition`` the episode is first reset to them (tip at the sleeve entrance);
@@ -135,29 +137,28 @@ class IdleJob:
         *,
         line: LineType | None = None,
         condition: InitialCondition | None = None,
-        seed: int | None = None,
     ) -> None:
         self._observation = observation
-        self._reset = (line, condition, seed) if (line is not None or condition is not None) else None
+        self._reset = (line, condition) if (line is not None or condition is not None) else None
 
-    def run(self, ctx: CellContext) -> None:
+    def run(self, cell: CellContext) -> None:
         if self._reset is not None or self._observation is None:
-            line, condition, seed = self._reset or (None, None, None)
-            obs = ctx.episode.reset(line=line, condition=condition, seed=seed)
+            line, condition = self._reset or (None, None)
+            obs = cell.episode.reset(line=line, condition=condition)
         else:
             obs = self._observation
-        ctx.contact_label = "—"
-        ctx.remember(obs)
-        ctx.publish(obs)
+        cell.contact_label = "—"
+        cell.remember(obs)
+        cell.publish(obs)
         hold = hold_command(obs)
-        while not ctx.should_stop():
-            if ctx.episode.done:
+        while not cell.should_stop():
+            if cell.episode.done:
                 # A finished episode is shown frozen; re-publish so late browsers still see it.
-                ctx.publish(obs)
+                cell.publish(obs)
                 time.sleep(0.1)
                 continue
-            obs = ctx.episode.step(hold)
-            if not ctx.tick(obs):
+            obs = cell.episode.step(hold)
+            if not cell.tick(obs):
                 break
 
 
@@ -174,17 +175,16 @@ class CellRunner:
         self.frame_rate_hz = float(frame_rate_hz)
         self.stats = RunnerStats()
         self._listeners: list[FrameListener] = []
-        self._jobs: list[CellJob] = []
-        self._jobs_cv = threading.Condition()
-        self._stop_job = threading.Event()
+        self._next: tuple[CellTask, Future[None]] | None = None
+        self._next_lock = threading.Lock()
+        self._stop_task = threading.Event()
         self._closing = False
-        self._current: CellJob | None = None
+        self._current: CellTask | None = None
         self._last_obs: Observation | None = None
         self._frame: tuple[CellFrame, mujoco.MjModel] | None = None
         self._frame_cv = threading.Condition()
         self._physics = threading.Thread(target=self._physics_loop, name="cell-physics", daemon=True)
         self._display = threading.Thread(target=self._display_loop, name="cell-display", daemon=True)
-        self.last_frame: CellFrame | None = None
 
     # ---- lifecycle ---------------------------------------------------------------------------------
     def start(self) -> None:
@@ -192,12 +192,11 @@ class CellRunner:
         self._display.start()
 
     def stop(self) -> None:
-        """End the current job, both threads, and wait for them."""
-        with self._jobs_cv:
+        """End the current task, both threads, and wait for them (a task not started yet is cancelled)."""
+        with self._next_lock:
             self._closing = True
-            self._jobs.clear()
-            self._stop_job.set()
-            self._jobs_cv.notify_all()
+            self._cancel_next()
+            self._stop_task.set()
         with self._frame_cv:
             self._frame_cv.notify_all()
         for thread in (self._physics, self._display):
@@ -208,38 +207,61 @@ class CellRunner:
         """``listener(frame, model)`` on the display thread for every published frame."""
         self._listeners.append(listener)
 
-    # ---- jobs ---------------------------------------------------------------------------------------
+    # ---- tasks --------------------------------------------------------------------------------------
     @property
-    def current_job(self) -> str:
-        job = self._current
-        return job.name if job is not None else "stopped"
+    def current_task(self) -> str:
+        task = self._current
+        return task.name if task is not None else "stopped"
 
-    def submit(self, job: CellJob) -> None:
-        """Run ``job`` next, ending the current one (its ``tick`` returns False)."""
-        with self._jobs_cv:
+    def submit(self, task: CellTask) -> Future[None]:
+        """Run ``task`` next, ending the current one (its ``tick`` returns False).
+
+        Returns a future that completes when ``task.run`` returns; it holds the exception ``run`` raised,
+        and is cancelled when the task never starts (replaced by a newer one first, or the runner stopped).
+        """
+        done: Future[None] = Future()
+        with self._next_lock:
             if self._closing:
-                return
-            self._jobs = [job]
-            self._stop_job.set()
-            self._jobs_cv.notify_all()
+                done.cancel()
+                return done
+            self._cancel_next()
+            self._next = (task, done)
+            self._stop_task.set()
+        return done
+
+    def _cancel_next(self) -> None:
+        if self._next is not None:
+            self._next[1].cancel()
+            self._next = None
 
     def _physics_loop(self) -> None:
         while True:
-            with self._jobs_cv:
+            with self._next_lock:
                 if self._closing:
                     return
-                job: CellJob = self._jobs.pop(0) if self._jobs else IdleJob(self._last_obs)
-                self._stop_job.clear()
-                self._current = job
+                task: CellTask
+                done: Future[None] | None
+                task, done = IdleTask(self._last_obs), None
+                if self._next is not None:
+                    (queued, future), self._next = self._next, None
+                    if future.set_running_or_notify_cancel():  # False: the caller cancelled it, it never runs
+                        task, done = queued, future
+                self._stop_task.clear()
+                self._current = task
             try:
-                job.run(CellContext(self, rate_factor=getattr(job, "rate_factor", 1.0)))
-            except Exception:  # the job reports its own failure; the cell must keep running for everyone
-                _log.exception("cell job %s failed", job.name)
+                task.run(CellContext(self, rate_factor=getattr(task, "rate_factor", 1.0)))
+            except Exception as exc:  # the task reports its own failure; the cell must keep running for everyone
+                _log.exception("cell task %s failed", task.name)
+                if done is not None:
+                    done.set_exception(exc)
+            else:
+                if done is not None:
+                    done.set_result(None)
             finally:
                 self._current = None
 
     def remember(self, observation: Observation) -> None:
-        """Jobs leave their last observation here so the idle hold continues from it."""
+        """Tasks leave their last observation here so the idle hold continues from it."""
         self._last_obs = observation
 
     @property
@@ -250,7 +272,6 @@ class CellRunner:
     def _publish(self, frame: CellFrame) -> None:
         with self._frame_cv:
             self._frame = (frame, self.episode.model)
-            self.last_frame = frame
             self._frame_cv.notify_all()
 
     def _display_loop(self) -> None:

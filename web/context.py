@@ -10,7 +10,7 @@ import viser
 
 from sim.conditions import InitialCondition
 from sim.line_type import LineType
-from web.cell_runner import CellRunner, IdleJob
+from web.cell_runner import CellRunner, IdleTask
 from web.control import ControlPanel
 from web.services_port import StudioServices
 
@@ -38,11 +38,11 @@ class StudioContext:
 
     def reset_cell(self, line: LineType | None = None, condition: InitialCondition | None = None) -> None:
         """Reset the live cell (tip at the sleeve entrance) and hold it there."""
-        self.runner.submit(IdleJob(line=line, condition=condition))
+        self.runner.submit(IdleTask(line=line, condition=condition))
 
     def back_to_idle(self) -> None:
-        """End the current cell job (a take ends incomplete, a run stops) and hold the cell."""
-        self.runner.submit(IdleJob(self.runner.last_observation))
+        """End the current cell task (a take ends incomplete, a run stops) and hold the cell."""
+        self.runner.submit(IdleTask(self.runner.last_observation))
 
     def notify(self, client: viser.ClientHandle | None, title: str, body: str, *, color: str = "blue") -> None:
         """A toast in the browser that acted (or in every browser when ``client`` is None)."""

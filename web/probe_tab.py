@@ -11,6 +11,7 @@ re-record. "Build dataset" becomes available when all 18 cases are kept.
 from __future__ import annotations
 
 import threading
+from concurrent.futures import Future
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,27 +100,29 @@ class ProbeTab:
 
     def __init__(
         self,
-        ctx: StudioContext,
+        context: StudioContext,
         tab: viser.GuiTabHandle,
         *,
         line: LineType,
         protocol: ProbeProtocol | None = None,
         seed: int = 0,
     ) -> None:
-        self.ctx = ctx
+        self.context = context
         base = protocol or ProbeProtocol()
-        self.protocol = ProbeProtocol.from_dict({**base.to_dict(), "duration_s": ctx.take_duration_s})
+        self.protocol = ProbeProtocol.from_dict({**base.to_dict(), "duration_s": context.take_duration_s})
         self.seed = seed
         self.operator = OperatorInput(self.protocol.push_amplitude_mm / 1000.0)
         self.line = line
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
-        self.job: ProbeTakeJob | None = None
+        self.take: ProbeTakeJob | None = None
+        #: Completes when the last started take has ended (stored for review, or marked incomplete).
+        self.take_done: Future[None] | None = None
         self.pending_review: tuple[int, str, TakeResult] | None = None
         self.dataset_id: str | None = None
         # The display thread writes the take status while the physics thread ends the take: one lock.
         self._status_lock = threading.Lock()
         self._take_ended = True
-        gui = ctx.server.gui
+        gui = context.server.gui
         with tab:
             self.line_dropdown = gui.add_dropdown("Line type", self._line_names(), initial_value=self.line.name)
             self.load_button = gui.add_button("Load line (reset cell)")
@@ -153,19 +156,19 @@ class ProbeTab:
                 self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"], visible=False)
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
             self.case_table = gui.add_markdown("")
-        ctx.operator_only(self.line_dropdown, self.case_dropdown)
-        self.load_button.on_click(ctx.guarded(lambda e: self.load_line(self.line_dropdown.value)))
+        context.operator_only(self.line_dropdown, self.case_dropdown)
+        self.load_button.on_click(context.guarded(lambda e: self.load_line(self.line_dropdown.value)))
         self.case_dropdown.on_update(lambda _e: self._show_instruction())
-        self.record_button.on_click(ctx.guarded(lambda _e: self.start_take(self.selected_case)))
-        self.stop_button.on_click(ctx.guarded(lambda _e: self.stop_take()))
-        self.x_group.on_click(ctx.guarded(lambda e: self._push_button("x", e.target.value)))
-        self.z_group.on_click(ctx.guarded(lambda e: self._push_button("z", e.target.value)))
-        self.review_buttons.on_click(ctx.guarded(lambda e: self.review(e.target.value)))
-        self.build_button.on_click(ctx.guarded(lambda _e: self.build_dataset()))
+        self.record_button.on_click(context.guarded(lambda _e: self.start_take(self.selected_case)))
+        self.stop_button.on_click(context.guarded(lambda _e: self.stop_take()))
+        self.x_group.on_click(context.guarded(lambda e: self._push_button("x", e.target.value)))
+        self.z_group.on_click(context.guarded(lambda e: self._push_button("z", e.target.value)))
+        self.review_buttons.on_click(context.guarded(lambda e: self.review(e.target.value)))
+        self.build_button.on_click(context.guarded(lambda _e: self.build_dataset()))
         for label, key, axis, sign in HOTKEYS:
             command = gui.add_command(label, hotkey=key, description=f"toggle {label.lower()} during a take")
-            command.on_trigger(ctx.guarded(lambda _e, a=axis, s=sign: self._hotkey(a, s)))
-        ctx.control.lock.on_change(self._on_control_change)
+            command.on_trigger(context.guarded(lambda _e, a=axis, s=sign: self._hotkey(a, s)))
+        context.control.lock.on_change(self._on_control_change)
         self._refresh()
 
     def set_take_duration(self, duration_s: float) -> None:
@@ -176,7 +179,7 @@ class ProbeTab:
     # ---- state helpers --------------------------------------------------------------------------
     def _line_names(self) -> list[str]:
         names = list(builtin_lines())
-        custom = self.ctx.services.line_types.list(limit=100, builtin=False).items
+        custom = self.context.services.line_types.list(limit=100, builtin=False).items
         names += [view.name for view in custom if view.name not in names]
         return names
 
@@ -208,34 +211,34 @@ class ProbeTab:
             extra = f" ({slot.flagged_share:.0%} audit)" if slot.status == "flagged" else ""
             rows.append(f"| {k} | {self.protocol.case(k).text} | {icon[slot.status]}{extra} |")
         self.case_table.content = "\n".join(rows)
-        self.build_button.disabled = self.kept < N_CASES or self.job_running
+        self.build_button.disabled = self.kept < N_CASES or self.take_running
         self._show_instruction()
 
     @property
-    def job_running(self) -> bool:
-        return self.job is not None and self.job.phase in ("waiting", "countdown", "recording")
+    def take_running(self) -> bool:
+        return self.take is not None and self.take.phase in ("waiting", "countdown", "recording")
 
-    # ---- actions (operator only; callers are wrapped by ctx.guarded) -------------------------------
+    # ---- actions (operator only; callers are wrapped by context.guarded) -------------------------------
     def load_line(self, name: str) -> None:
         """Reset the cell with ``name``'s line, tip at the sleeve entrance; clears the protocol panel."""
-        if self.job_running:
+        if self.take_running:
             raise RuntimeError("a take is recording; stop it first")
-        self.line = self.ctx.services.line_types.resolve(name)
+        self.line = self.context.services.line_types.resolve(name)
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
         self.dataset_id = None
-        self.ctx.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
+        self.context.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
         self._refresh()
 
     def start_take(self, case: int) -> ProbeTakeJob:
         """Countdown then record ``case``; rows stream to storage while recording."""
-        if self.job_running:
+        if self.take_running:
             raise RuntimeError("a take is already running")
         if self.pending_review is not None:
             self.review("Discard")
         self.operator.set_axis("x", 0)
         self.operator.set_axis("z", 0)
         sink = ServicesTakeSink(
-            self.ctx.services,
+            self.context.services,
             line=self.line,
             case=case,
             protocol=self.protocol,
@@ -243,27 +246,27 @@ class ProbeTab:
             on_finish=self._take_finished,
             on_abort=self._take_aborted,
         )
-        job = ProbeTakeJob(
+        take = ProbeTakeJob(
             self.line,
             case,
             protocol=self.protocol,
             operator=self.operator,
             sink=sink,
-            countdown_s=self.ctx.countdown_s,
+            countdown_s=self.context.countdown_s,
             seed=self.seed + case,
         )
-        self.job = job
+        self.take = take
         self._take_ended = False
         self.live_plot.clear()
         self.record_button.visible, self.stop_button.visible = False, True
         self.review_buttons.visible = False
-        self.ctx.runner.submit(job)
+        self.take_done = self.context.runner.submit(take)
         self._refresh()
-        return job
+        return take
 
     def stop_take(self) -> None:
-        if self.job_running:
-            self.ctx.back_to_idle()
+        if self.take_running:
+            self.context.back_to_idle()
 
     def _push_button(self, axis: str, value: str) -> None:
         self.operator.set_axis(axis, {"−": -1, "+": 1}.get(value[0], 0))
@@ -281,14 +284,14 @@ class ProbeTab:
         if choice == "Keep":
             previous = self.slots[case].recording_id
             if previous is not None and previous != recording_id:
-                self.ctx.services.recordings.discard(previous)
+                self.context.services.recordings.discard(previous)
             self.slots[case] = CaseSlot(result.status, recording_id, result.flagged_share)
             self.review_text.content = f"Case {case} kept ({result.status})."
             nxt = next((k for k, s in self.slots.items() if s.status == "pending"), None)
             if nxt is not None:
                 self.case_dropdown.value = self._case_option(nxt)
         else:
-            self.ctx.services.recordings.discard(recording_id)
+            self.context.services.recordings.discard(recording_id)
             self.review_text.content = f"Case {case} take discarded."
             if choice == "Re-record":
                 self.start_take(case)
@@ -299,11 +302,11 @@ class ProbeTab:
         if self.kept < N_CASES:
             raise RuntimeError(f"only {self.kept}/{N_CASES} cases are recorded")
         ids = [slot.recording_id for slot in self.slots.values() if slot.recording_id is not None]
-        self.dataset_id = self.ctx.services.datasets.from_recordings(ids, name=f"probe-{self.line.name}").id
-        self.ctx.notify(None, "Dataset built", f"{self.dataset_id} from {len(ids)} recordings", color="green")
+        self.dataset_id = self.context.services.datasets.from_recordings(ids, name=f"probe-{self.line.name}").id
+        self.context.notify(None, "Dataset built", f"{self.dataset_id} from {len(ids)} recordings", color="green")
         return self.dataset_id
 
-    # ---- job callbacks (physics thread) ----------------------------------------------------------
+    # ---- take callbacks (physics thread) ----------------------------------------------------------
     def _take_finished(self, recording_id: str, result: TakeResult) -> None:
         self.pending_review = (result.case, recording_id, result)
         data = (result.time_s,) + tuple(result.features[:, i] for i in range(5))
@@ -339,23 +342,23 @@ class ProbeTab:
 
     def _on_control_change(self, holder: int | None) -> None:
         # The operator released control or their browser closed: a take in progress stops (incomplete).
-        if holder is None and self.job_running:
-            self.ctx.back_to_idle()
+        if holder is None and self.take_running:
+            self.context.back_to_idle()
 
     # ---- display thread ------------------------------------------------------------------------
     def on_frame(self, frame: CellFrame) -> None:
-        job = self.job
-        if job is None or not self.job_running:
+        take = self.take
+        if take is None or not self.take_running:
             return
         self.live_plot.add(frame.time_s, frame.wrench[list(FEATURE_COLUMNS)])
         with self._status_lock:
             if self._take_ended:
                 return
-            if job.phase == "countdown":
-                self.take_status.content = f"## Starting in {max(job.countdown_left_s, 0.0):.0f} s…"
+            if take.phase == "countdown":
+                self.take_status.content = f"## Starting in {max(take.countdown_left_s, 0.0):.0f} s…"
             else:
                 self.take_status.content = (
-                    f"## ● Recording case {job.case}: {job.recorded_s:.1f} s (of ≥ {self.protocol.duration_s:g} s)"
+                    f"## ● Recording case {take.case}: {take.recorded_s:.1f} s (of ≥ {self.protocol.duration_s:g} s)"
                 )
         dx, dz = self.operator.direction
         word = {-1: "−", 0: "hold", 1: "+"}

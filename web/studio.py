@@ -65,7 +65,7 @@ class Studio:
         self._frame_rate_hz = float(frame_rate_hz)
         self.server: viser.ViserServer | None = None
         self.runner: CellRunner | None = None
-        self.ctx: StudioContext | None = None
+        self.context: StudioContext | None = None
         self.probe: ProbeTab | None = None
         self.autonomous: AutonomousTab | None = None
         self.train: TrainTab | None = None
@@ -92,7 +92,7 @@ class Studio:
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, ControlLock())
-        self.ctx = StudioContext(
+        self.context = StudioContext(
             server=server,
             runner=self.runner,
             control=control,
@@ -101,9 +101,9 @@ class Studio:
             countdown_s=self._countdown_s,
         )
         tabs = server.gui.add_tab_group(order=1)
-        self.probe = ProbeTab(self.ctx, tabs.add_tab("Probe"), line=line)
-        self.autonomous = AutonomousTab(self.ctx, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
-        self.train = TrainTab(self.ctx, tabs.add_tab("Train"))
+        self.probe = ProbeTab(self.context, tabs.add_tab("Probe"), line=line)
+        self.autonomous = AutonomousTab(self.context, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
+        self.train = TrainTab(self.context, tabs.add_tab("Train"))
         self.runner.on_frame(self._draw)
         self.runner.start()
         return self

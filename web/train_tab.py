@@ -4,7 +4,9 @@ Pick datasets (add them one by one to the selection) and the LVQ parameters, sta
 follow its progress bar; when it succeeds the model's accuracy and 18×18 confusion matrix (rows = true
 class) are shown. Generation turns a measured dataset into virtual data for a target line type and
 shows the fuzzy membership functions of the source (paper Fig. 14 analogue). A single poller thread
-follows the jobs this tab started; :meth:`TrainTab.stop` ends it.
+follows the jobs this tab started; :meth:`TrainTab.stop` ends it. :attr:`TrainTab.training_done` and
+:attr:`TrainTab.generation_done` complete with the new model / dataset id once the panel shows it (or
+with a ``RuntimeError`` naming the job and its state when it failed or was cancelled).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import base64
 import html
 import threading
+from concurrent.futures import Future
 
 import numpy as np
 import viser
@@ -49,17 +52,19 @@ def confusion_html(matrix: np.ndarray) -> str:
 class TrainTab:
     """GUI and job polling of the train tab."""
 
-    def __init__(self, ctx: StudioContext, tab: viser.GuiTabHandle) -> None:
-        self.ctx = ctx
+    def __init__(self, context: StudioContext, tab: viser.GuiTabHandle) -> None:
+        self.context = context
         self.selected: list[str] = []
         self._datasets: dict[str, str] = {}
         self.training_job_id: str | None = None
         self.generation_job_id: str | None = None
         self.model_id: str | None = None
         self.generated_dataset_id: str | None = None
+        self.training_done: Future[str] | None = None
+        self.generation_done: Future[str] | None = None
         self._stop = threading.Event()
         self._wake = threading.Event()
-        gui = ctx.server.gui
+        gui = context.server.gui
         with tab:
             with gui.add_folder("LVQ training"):
                 self.dataset_dropdown = gui.add_dropdown("Dataset", ["(no dataset yet)"])
@@ -84,7 +89,7 @@ class TrainTab:
                 self.generate_progress = gui.add_progress_bar(0.0, visible=False)
                 self.generate_status = gui.add_markdown("")
                 self.membership = gui.add_html("")
-        ctx.operator_only(
+        context.operator_only(
             self.dataset_dropdown,
             self.n_prototypes,
             self.learning_rate,
@@ -96,11 +101,13 @@ class TrainTab:
         )
         buttons.on_click(
             lambda e: (
-                self._selection(e.target.value) if e.target.value == "Refresh" or ctx.control.allows(e.client) else None
+                self._selection(e.target.value)
+                if e.target.value == "Refresh" or context.control.allows(e.client)
+                else None
             )
         )
-        self.train_button.on_click(ctx.guarded(lambda _e: self.start_training()))
-        self.generate_button.on_click(ctx.guarded(lambda _e: self.start_generation()))
+        self.train_button.on_click(context.guarded(lambda _e: self.start_training()))
+        self.generate_button.on_click(context.guarded(lambda _e: self.start_generation()))
         self.mf_label.on_update(lambda e: self._show_membership(e.client))
         self.refresh()
         self._poller = threading.Thread(target=self._poll_loop, name="train-tab-poller", daemon=True)
@@ -113,13 +120,13 @@ class TrainTab:
 
     # ---- lists -----------------------------------------------------------------------------------
     def refresh(self) -> None:
-        rows = self.ctx.services.datasets.list(limit=100).items
+        rows = self.context.services.datasets.list(limit=100).items
         self._datasets = {f"{r.name} ({r.id}, {r.n_samples} samples)": r.id for r in rows}
         options = list(self._datasets) or ["(no dataset yet)"]
         self.dataset_dropdown.options = options
         measured = [k for k, r in zip(self._datasets, rows, strict=True) if r.n_measured > 0]
         self.source_dropdown.options = measured or ["(no dataset yet)"]
-        custom = [v.name for v in self.ctx.services.line_types.list(limit=100, builtin=False).items]
+        custom = [v.name for v in self.context.services.line_types.list(limit=100, builtin=False).items]
         self.target_dropdown.options = list(builtin_lines()) + [n for n in custom if n not in builtin_lines()]
 
     def _selection(self, action: str) -> None:
@@ -139,7 +146,7 @@ class TrainTab:
         ids = list(dataset_ids or self.selected)
         if not ids:
             raise RuntimeError("add at least one dataset to the selection")
-        job = self.ctx.services.start_training(
+        job = self.context.services.start_training(
             ids,
             n_prototypes=int(self.n_prototypes.value),
             learning_rate=float(self.learning_rate.value),
@@ -147,6 +154,7 @@ class TrainTab:
             seed=int(self.seed.value),
         )
         self.training_job_id, self.model_id = job.id, None
+        self.training_done = Future()
         self.train_progress.visible, self.train_progress.value = True, 0.0
         self.train_status.content = f"Job `{job.id}` queued."
         self.confusion.content = ""
@@ -158,13 +166,14 @@ class TrainTab:
         source_id = source_id or self._datasets.get(self.source_dropdown.value)
         if source_id is None:
             raise RuntimeError("pick a measured source dataset")
-        job = self.ctx.services.start_generation(
+        job = self.context.services.start_generation(
             source_id,
             target or self.target_dropdown.value,
             n_samples=int(self.n_samples.value),
             seed=int(self.seed.value),
         )
         self.generation_job_id, self.generated_dataset_id = job.id, None
+        self.generation_done = Future()
         self.generate_progress.visible, self.generate_progress.value = True, 0.0
         self.generate_status.content = f"Job `{job.id}` queued."
         self._wake.set()
@@ -176,7 +185,7 @@ class TrainTab:
         if source_id is None:
             return
         try:
-            png = self.ctx.services.datasets.membership_png(source_id, label=int(self.mf_label.value))
+            png = self.context.services.datasets.membership_png(source_id, label=int(self.mf_label.value))
         except Exception as exc:
             self.membership.content = f"<p>Membership functions unavailable: {html.escape(str(exc))}</p>"
             return
@@ -192,14 +201,19 @@ class TrainTab:
                 if job_id is None:
                     continue
                 try:
-                    self._follow(kind, self.ctx.services.jobs.get(job_id))
+                    self._follow(kind, self.context.services.jobs.get(job_id))
                 except Exception as exc:  # keep polling; show what went wrong
                     status = self.train_status if kind == "training" else self.generate_status
                     status.content = f"Polling failed: {type(exc).__name__}: {exc}"
+                    ended = (self.training_job_id if kind == "training" else self.generation_job_id) is None
+                    done = self.training_done if kind == "training" else self.generation_done
+                    if ended and done is not None and not done.done():  # failed after the job's end
+                        done.set_exception(exc)
 
     def _follow(self, kind: str, info: JobInfo) -> None:
         bar = self.train_progress if kind == "training" else self.generate_progress
         status = self.train_status if kind == "training" else self.generate_status
+        done = self.training_done if kind == "training" else self.generation_done
         state = str(getattr(info.state, "value", info.state))
         bar.value = float(info.progress) * 100.0
         status.content = f"Job `{info.id}`: **{state}** {info.message or ''}"
@@ -211,20 +225,25 @@ class TrainTab:
             self.generation_job_id = None
         if state != "succeeded":
             status.content = f"Job `{info.id}` **{state}**: {info.error or ''}"
+            if done is not None:
+                done.set_exception(RuntimeError(f"job {info.id} {state}: {info.error or ''}"))
             return
         bar.value = 100.0
         result = info.result or {}
         # The new id is published last, once the status shows the result (other threads watch the id).
+        new_id: str
         if kind == "training":
             model_id = result["model_id"]
-            model = self.ctx.services.models.get(model_id)
-            accuracy = model.metrics.get("accuracy", model.accuracy)
-            status.content = f"Model `{model_id}`: training accuracy **{float(accuracy):.1%}**"
+            model = self.context.services.models.get(model_id)
+            accuracy = float(model.metrics.get("accuracy", model.accuracy or float("nan")))
+            status.content = f"Model `{model_id}`: training accuracy **{accuracy:.1%}**"
             if "confusion" in model.metrics:
                 self.confusion.content = confusion_html(np.asarray(model.metrics["confusion"]))
-            self.model_id = model_id
+            self.model_id = new_id = model_id
         else:
             dataset_id = result["dataset_id"]
             status.content = f"Virtual dataset `{dataset_id}` ({result.get('n_samples', '?')} samples)"
-            self.generated_dataset_id = dataset_id
+            self.generated_dataset_id = new_id = dataset_id
         self.refresh()
+        if done is not None:
+            done.set_result(new_id)

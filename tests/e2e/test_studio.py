@@ -81,11 +81,11 @@ def test_second_browser_is_view_only_while_the_first_holds_control(open_studio, 
     take_control(first)
     second.get_by_text("View only").first.wait_for(timeout=30_000)
     assert second.get_by_role("button", name="Take control").is_disabled()
-    jobs_before = stack["studio"].runner.current_job
+    task_before = stack["studio"].runner.current_task
     second.get_by_role("button", name="Record case").click()
     second.get_by_text("Take control first").first.wait_for(timeout=30_000)
     shot(second, "watcher_view_only")
-    assert stack["studio"].runner.current_job == jobs_before == "idle"
+    assert stack["studio"].runner.current_task == task_before == "idle"
     release(first)
     second.get_by_role("button", name="Take control").wait_for(timeout=30_000)
     assert not second.get_by_role("button", name="Take control").is_disabled()

@@ -6,8 +6,6 @@ always stopped by the fixture.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 from learning.dataset import Dataset
@@ -36,12 +34,3 @@ def store_model(services: Services) -> str:
     data = synthetic_dataset()
     model = LVQClassifier(n_prototypes=18, max_epochs=5, random_state=0).fit(data.X, data.y)
     return services.models.store(model, name="test lvq", origin="training", metrics={"accuracy": 1.0}).id
-
-
-def wait_until(predicate: Callable[[], bool], *, timeout_s: float = 60.0, what: str = "condition") -> None:
-    """Poll ``predicate`` (a functional wait, not a timing assertion)."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)

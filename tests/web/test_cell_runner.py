@@ -1,4 +1,5 @@
-"""The live cell runner with a real Episode: frames flow, jobs replace each other, failures do not kill it."""
+"""The live cell runner with a real Episode: frames flow, tasks replace each other, failures do not kill it,
+and every submitted task's future reports how it ended."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Command, Episode
 from tests.wait import wait_until
-from web.cell_runner import CellRunner, IdleJob
+from web.cell_runner import CellRunner, IdleTask
 
 
 @pytest.fixture
@@ -21,7 +22,7 @@ def runner():
     runner.stop()
 
 
-class CountingJob:
+class CountingTask:
     """Advances the line a fixed number of steps as fast as possible, then returns."""
 
     name = "count"
@@ -30,20 +31,20 @@ class CountingJob:
     def __init__(self, steps: int) -> None:
         self.steps, self.done_steps, self.stopped = steps, 0, False
 
-    def run(self, ctx) -> None:
+    def run(self, cell) -> None:
         for _ in range(self.steps):
-            obs = ctx.episode.step(Command())
+            obs = cell.episode.step(Command())
             self.done_steps += 1
-            if not ctx.tick(obs):
+            if not cell.tick(obs):
                 self.stopped = True
                 return
-        ctx.remember(obs)
+        cell.remember(obs)
 
 
-class FailingJob:
+class FailingTask:
     name = "fail"
 
-    def run(self, ctx) -> None:
+    def run(self, cell) -> None:
         raise RuntimeError("boom")
 
 
@@ -56,35 +57,54 @@ def test_idle_cell_publishes_frames_of_the_episode(runner):
     assert model is runner.episode.model
     assert frame.body_pos_m.shape == (model.nbody, 3) and frame.body_quat.shape == (model.nbody, 4)
     assert frame.line_vertices_m.shape[1] == 3 and frame.wrench.shape == (6,)
-    assert runner.current_job == "idle"
+    assert runner.current_task == "idle"
 
 
-def test_a_job_runs_to_completion_then_the_cell_idles(runner):
+def test_a_task_runs_to_completion_then_the_cell_idles(runner):
     runner.start()
-    job = CountingJob(300)
-    runner.submit(job)
-    wait_until(lambda: job.done_steps == 300 and runner.current_job == "idle", timeout_s=30, what="the job")
-    assert not job.stopped
+    task = CountingTask(300)
+    assert runner.submit(task).result(timeout=30) is None
+    assert task.done_steps == 300 and not task.stopped
+    wait_until(lambda: runner.current_task == "idle", timeout_s=30, what="the idle hold")
     assert runner.last_observation is not None and runner.last_observation.time_s > 0.25
 
 
-def test_submitting_a_job_stops_the_running_one(runner):
+def test_submitting_a_task_stops_the_running_one(runner):
     runner.start()
-    long_job = CountingJob(10**7)
-    runner.submit(long_job)
-    wait_until(lambda: long_job.done_steps > 10, timeout_s=30, what="the long job to step")
-    short = CountingJob(5)
-    runner.submit(short)
-    wait_until(lambda: short.done_steps == 5, timeout_s=30, what="the replacement job")
-    assert long_job.stopped
+    long_task = CountingTask(10**7)
+    long_done = runner.submit(long_task)
+    wait_until(lambda: long_task.done_steps > 10, timeout_s=30, what="the long task to step")
+    short = CountingTask(5)
+    short_done = runner.submit(short)
+    long_done.result(timeout=30)  # it ended (its tick said stop), it did not fail
+    short_done.result(timeout=30)
+    assert long_task.stopped and long_task.done_steps < long_task.steps and short.done_steps == 5
 
 
-def test_a_failing_job_leaves_the_cell_running(runner):
+def test_a_failing_task_reports_its_error_and_leaves_the_cell_running(runner):
     runner.start()
-    runner.submit(FailingJob())
-    after = CountingJob(20)
-    runner.submit(after)
-    wait_until(lambda: after.done_steps == 20, timeout_s=30, what="the job after the failure")
+    failed = runner.submit(FailingTask())
+    with pytest.raises(RuntimeError, match="boom"):
+        failed.result(timeout=30)
+    after = CountingTask(20)
+    runner.submit(after).result(timeout=30)
+    assert after.done_steps == 20
+
+
+def test_a_task_replaced_before_it_starts_is_cancelled_and_never_runs(runner):
+    first, second = CountingTask(5), CountingTask(5)
+    first_done = runner.submit(first)  # the physics thread is not running yet: nothing starts
+    second_done = runner.submit(second)
+    assert first_done.cancelled()
+    runner.start()
+    second_done.result(timeout=30)
+    assert first.done_steps == 0 and second.done_steps == 5
+
+
+def test_a_task_submitted_after_stop_is_cancelled(runner):
+    runner.start()
+    runner.stop()
+    assert runner.submit(CountingTask(5)).cancelled()
 
 
 def test_idle_reset_to_a_new_condition_rebuilds_the_model_and_frames_follow(runner):
@@ -99,7 +119,7 @@ def test_idle_reset_to_a_new_condition_rebuilds_the_model_and_frames_follow(runn
 
     runner.on_frame(listener)
     runner.start()
-    runner.submit(IdleJob(condition=PAPER_CONDITIONS[2]))
+    runner.submit(IdleTask(condition=PAPER_CONDITIONS[2]))
     assert seen.wait(30), "no frame of the rebuilt model"
     expected = np.radians(PAPER_CONDITIONS[2].sleeve_roll_deg)
     assert np.isclose(runner.last_observation.sleeve_roll_rad, expected, atol=np.radians(1.0))

@@ -10,7 +10,7 @@ from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Episode
 from sim.protocol import ProbeProtocol
 from tests.wait import wait_until
-from web.cell_runner import CellRunner, IdleJob
+from web.cell_runner import CellRunner, IdleTask
 from web.probe_take import OperatorInput, ProbeTakeJob, summarize
 
 
@@ -118,6 +118,6 @@ def test_a_take_stopped_mid_recording_is_aborted_never_finished(runner):
     )
     runner.submit(job)
     wait_until(lambda: len(sink.chunks) >= 2, timeout_s=60, what="two chunks")
-    runner.submit(IdleJob(runner.last_observation))
+    runner.submit(IdleTask(runner.last_observation))
     wait_until(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
     assert sink.finished is None and "stopped while recording" in sink.aborted

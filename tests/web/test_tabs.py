@@ -1,4 +1,8 @@
-"""Tab logic of a running studio over real Services: probe take → storage, autonomous run, training, landing."""
+"""Tab logic of a running studio over real Services: probe take → storage, autonomous run, training, landing.
+
+Tests wait on the futures the tabs expose (``take_done``, ``run_done``, ``training_done``,
+``generation_done``), never on status text.
+"""
 
 from __future__ import annotations
 
@@ -13,11 +17,10 @@ from web.train_tab import confusion_html
 
 def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
     probe = studio.probe
-    job = probe.start_take(15)
+    take = probe.start_take(15)
     probe.operator.set_axis("x", 1)
-    # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take to finish")
-    assert job.phase == "done", job.error
+    probe.take_done.result(timeout=60)
+    assert take.phase == "done", take.error
     case, recording_id, result = probe.pending_review
     stored = services.recordings.get(recording_id)
     assert stored.status == "complete" and stored.case == 15 and stored.operator == "human"
@@ -38,10 +41,9 @@ def test_probe_take_is_stored_complete_and_kept_cases_count(studio, services):
 
 def test_discarded_take_is_deleted(studio, services):
     probe = studio.probe
-    job = probe.start_take(3)
-    # The review is offered (sink.finish) just before the job marks itself done: wait for the job's own end.
-    wait_until(lambda: job.phase in ("done", "incomplete", "failed"), timeout_s=60, what="the take")
-    assert job.phase == "done", job.error
+    take = probe.start_take(3)
+    probe.take_done.result(timeout=60)
+    assert take.phase == "done", take.error
     recording_id = probe.pending_review[1]
     probe.review("Discard")
     assert services.recordings.list(limit=10).total == 0, recording_id
@@ -53,14 +55,15 @@ def test_closing_mid_take_leaves_the_recording_incomplete(services):
 
     studio = Studio(services, port=0, take_duration_s=60.0, countdown_s=0.0).start()
     try:
-        job = studio.probe.start_take(9)
-        wait_until(lambda: job.sink.recording_id is not None, timeout_s=60, what="the first chunk")
-        studio.ctx.control.lock.take(7)
-        studio.ctx.control.lock.drop_client(7)  # the operator's browser disconnects
-        wait_until(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
+        take = studio.probe.start_take(9)
+        wait_until(lambda: take.sink.recording_id is not None, timeout_s=60, what="the first chunk")
+        studio.context.control.lock.take(7)
+        studio.context.control.lock.drop_client(7)  # the operator's browser disconnects
+        studio.probe.take_done.result(timeout=30)
+        assert take.phase == "incomplete"
     finally:
         studio.stop()
-    assert services.recordings.get(job.sink.recording_id).status == "incomplete"
+    assert services.recordings.get(take.sink.recording_id).status == "incomplete"
 
 
 def test_autonomous_run_shows_a_banner_and_is_stored(studio, services):
@@ -68,13 +71,13 @@ def test_autonomous_run_shows_a_banner_and_is_stored(studio, services):
     tab = studio.autonomous
     tab.refresh()
     tab.speed_dropdown.value = "as fast as possible"
-    job = tab.start_run(model_id=model_id, max_time_s=2.0)
-    wait_until(lambda: job.result is not None or job.error is not None, timeout_s=120, what="the run")
-    assert job.error is None
-    wait_until(lambda: tab.last_run_id is not None, timeout_s=10, what="the stored run")
+    task = tab.start_run(model_id=model_id, max_time_s=2.0)
+    tab.run_done.result(timeout=120)
+    assert task.error is None and task.result is not None
+    assert tab.last_run_id is not None, tab.banner.content
     run = services.runs.get(tab.last_run_id)
-    assert run.mode == "live" and run.event == job.result.event and run.model_id == model_id
-    assert ("INSERTED" if job.result.success else job.result.event.upper()) in tab.banner.content
+    assert run.mode == "live" and run.event == task.result.event and run.model_id == model_id
+    assert ("INSERTED" if task.result.success else task.result.event.upper()) in tab.banner.content
     trace = tab.load_replay(f"run {run.id}")
     tab.show_replay_time(float(trace["time_s"][len(trace["time_s"]) // 2]))
     assert "depth" in tab.replay_text.content and not tab.scrubber.disabled
@@ -86,10 +89,8 @@ def test_training_job_from_the_tab_reports_accuracy_and_confusion(studio, servic
     tab.refresh()
     tab.epochs.value = 10
     tab.start_training([dataset_id])
-    wait_until(
-        lambda: tab.model_id is not None or "failed" in tab.train_status.content, timeout_s=120, what="the training job"
-    )
-    assert tab.model_id is not None, tab.train_status.content
+    model_id = tab.training_done.result(timeout=120)
+    assert tab.model_id == model_id and services.models.get(model_id).origin == "training"
     assert "accuracy" in tab.train_status.content and tab.train_progress.value == 100.0
     assert tab.confusion.content.count("<tr>") == N_CASES + 1
 
@@ -115,12 +116,8 @@ def test_generation_job_from_the_tab_stores_virtual_data_and_shows_membership_fu
     tab.refresh()
     tab.n_samples.value = 180
     tab.start_generation(source, "B")
-    wait_until(
-        lambda: tab.generated_dataset_id is not None or "failed" in tab.generate_status.content,
-        timeout_s=120,
-        what="the generation job",
-    )
-    assert tab.generated_dataset_id is not None, tab.generate_status.content
-    generated = services.datasets.get(tab.generated_dataset_id)
+    dataset_id = tab.generation_done.result(timeout=120)
+    assert tab.generated_dataset_id == dataset_id
+    generated = services.datasets.get(dataset_id)
     assert generated.n_virtual == 180 and generated.origin == "generation"
     assert "data:image/png;base64," in tab.membership.content
