@@ -68,6 +68,7 @@ def test_autonomous_run_shows_its_result_banner(open_studio, stack):
     banner = page.get_by_text("run stored as")
     banner.wait_for(timeout=90_000)
     shot(page, "autonomous_result")
+    stack["studio"].autonomous.run_done.result(timeout=30)  # the banner is set just before the id
     run_id = stack["studio"].autonomous.last_run_id
     run = httpx.get(f"{stack['api']}/api/runs/{run_id}").json()
     assert run["mode"] == "live" and run["event"]
