@@ -93,9 +93,10 @@ def open_studio(browser, stack):
         page.goto(stack["studio"].url)
         page.get_by_text("Take control").first.wait_for(timeout=60_000)
         # viser warns about software WebGL in a toast that would cover the cell in screenshots.
+        # A dispatched click: no hit-test wait, which on a loaded machine can outlast the toast's animation.
         close = page.locator(".mantine-Notification-closeButton")
         if close.count():
-            close.first.click()
+            close.first.dispatch_event("click")
         return page
 
     yield _open
