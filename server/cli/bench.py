@@ -52,8 +52,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = sub.add_parser(
         "bench",
         help="run performance benchmarks (JSON output)",
-        description="Performance benchmarks from a source checkout; medians over repeats, baselines in the "
-        "same run (every benchmark: make bench).",
+        description="Performance benchmarks; medians over repeats, baselines in the same run.",
     )
     bench_sub = parser.add_subparsers(dest="bench_command", metavar="BENCHMARK")
     bench_sub.required = True
