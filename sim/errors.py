@@ -6,22 +6,16 @@ layer, the CLI) can catch the package's failures without catching programming er
 
 from __future__ import annotations
 
+from sim.field_error import FieldError
+
 
 class SimError(Exception):
     """Root of every error raised on purpose by :mod:`sim`."""
 
 
-class InvalidParameterError(SimError, ValueError):
+class InvalidParameterError(SimError, FieldError):
     """A parameter is missing, of the wrong type or out of its allowed range.
 
     ``field`` names the offending parameter (the JSON key the user wrote) and ``allowed`` describes the
     allowed range, so that an API can report both without parsing the message.
     """
-
-    def __init__(self, field: str, message: str, *, allowed: str | None = None) -> None:
-        self.field = field
-        self.allowed = allowed
-        text = f"{field}: {message}"
-        if allowed:
-            text += f" (allowed: {allowed})"
-        super().__init__(text)

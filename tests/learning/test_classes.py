@@ -1,72 +1,25 @@
-"""The lead's class codec (learning/classes.py): numbering, round trip, table, label validation."""
-
-import re
+"""learning/classes.py: the kernel's codec under learning's names, and label validation."""
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
 from learning import classes
-from learning.classes import CLASSES, MOTIONS, N_CLASSES, class_of, motion_of, validate_labels
-from learning.errors import InvalidInputError
-
-signs = st.sampled_from((-1, 0, 1))
-rolls = st.sampled_from((-1, 1))
+from learning.classes import validate_labels
+from learning.errors import InvalidInputError, LearningError
+from sim import contact_state
 
 
-@given(dx=signs, dz=signs, dphi=rolls)
-def test_class_of_then_motion_of_round_trips(dx, dz, dphi):
-    k = class_of(dx, dz, dphi)
-    assert 1 <= k <= N_CLASSES
-    assert motion_of(k) == (dx, dz, dphi)
+def test_the_codec_is_the_kernels():
+    for name in ("CLASSES", "MOTIONS", "N_CLASSES", "Motion", "class_of", "motion_of"):
+        assert getattr(classes, name) is getattr(contact_state, name)
 
 
-@given(k=st.integers(1, N_CLASSES))
-def test_motion_of_then_class_of_round_trips(k):
-    assert class_of(*motion_of(k)) == k
-
-
-def test_codec_is_a_bijection_onto_1_to_18():
-    codes = {class_of(dx, dz, dphi) for dx in (-1, 0, 1) for dz in (-1, 0, 1) for dphi in (1, -1)}
-    assert codes == set(CLASSES) == set(range(1, 19))
-
-
-def test_paper_class_7_is_hold_x_minus_z_plus_roll():
-    # Fig. 8 shows class 7; with the documented numbering it is Dx = 0, Dz = −, Dφ = +.
-    assert motion_of(7) == (0, -1, 1)
-    assert motion_of(7).describe() == "hold x, push −z, sleeve roll +"
-
-
-def test_motions_array_matches_motion_of():
-    assert MOTIONS.shape == (18, 3) and MOTIONS.dtype == np.int8
-    for k in CLASSES:
-        assert tuple(MOTIONS[k - 1]) == tuple(motion_of(k))
-
-
-def test_docstring_table_matches_codec():
-    sign = {"−": -1, "0": 0, "+": 1}
-    rows = re.findall(r"(\d+)\s+([−0+])\s+([−0+])\s+([−+])", classes.__doc__)
-    assert len(rows) == 18
-    for k, dx, dz, dphi in rows:
-        assert motion_of(int(k)) == (sign[dx], sign[dz], sign[dphi])
-
-
-@pytest.mark.parametrize("args, field", [((2, 0, 1), "dx"), ((0, -2, 1), "dz"), ((0, 0, 0), "dphi")])
-def test_class_of_names_the_bad_sign(args, field):
-    with pytest.raises(InvalidInputError) as info:
-        class_of(*args)
-    assert info.value.field == field
-
-
-@pytest.mark.parametrize("label", [0, 19, -1, 1.0, True, "3", None])
-def test_motion_of_rejects_non_classes(label):
-    with pytest.raises(InvalidInputError, match="class"):
-        motion_of(label)
-
-
-def test_motion_of_accepts_numpy_integers():
-    assert motion_of(np.int64(18)) == (1, 1, -1)
+def test_learning_errors_carry_field_and_allowed():
+    with pytest.raises(LearningError) as info:
+        validate_labels(np.array([20]), field="y_train")
+    assert isinstance(info.value, InvalidInputError)
+    assert info.value.field == "y_train" and info.value.allowed == "integers 1..18"
+    assert str(info.value) == "y_train: label 20 is not a class (allowed: integers 1..18)"
 
 
 def test_validate_labels_returns_int64_and_accepts_whole_floats():
