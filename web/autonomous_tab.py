@@ -21,13 +21,12 @@ import viser.uplot
 from server.workflows.insertion import InsertionResult, run_insertion
 from sim.catalog import builtin_lines
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
+from sim.contact_state import FEATURE_COLUMNS, instruction
 from sim.discrete_event import Decision
 from sim.line_type import LineType
-from sim.protocol import instruction
 from web.cell_runner import CellContext
 from web.context import StudioContext
 from web.probe_tab import LivePlot, force_plot_series
-from web.probe_take import FEATURE_COLUMNS
 from web.scene import ARROW_M_PER_N, CellFrame
 
 #: Speed choices: label → rate factor (None = as fast as possible).

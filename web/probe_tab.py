@@ -18,10 +18,12 @@ import viser
 import viser.uplot
 
 from sim.catalog import builtin_lines
+from sim.contact_state import FEATURE_COLUMNS
+from sim.contact_state import N_CLASSES as N_CASES
 from sim.line_type import LineType
-from sim.protocol import N_CASES, ProbeProtocol
+from sim.protocol import ProbeProtocol
 from web.context import StudioContext
-from web.probe_take import FEATURE_COLUMNS, OperatorInput, ProbeTakeJob, TakeResult
+from web.probe_take import OperatorInput, ProbeTakeJob, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
 

@@ -56,7 +56,7 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
 
 
 def _controller(args: argparse.Namespace):
-    from sim.discrete_event import ControllerConfig
+    from sim.controller_config import ControllerConfig
 
     return ControllerConfig(
         rate_hz=args.rate_hz,
@@ -161,7 +161,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _table(args: argparse.Namespace, manifest: dict):
-    from sim.discrete_event import CorrectionTable
+    from sim.correction_table import CorrectionTable
     from sim.errors import InvalidParameterError
 
     if args.table_mode == "posterior":

@@ -23,7 +23,7 @@ from server.services.runs import RunService
 from server.services.sweeps import SweepService
 from server.settings import Settings
 from server.storage import ArtifactStore
-from sim.protocol import N_CASES
+from sim.contact_state import N_CLASSES as N_CASES
 
 
 class Services:

@@ -24,7 +24,8 @@ from server.errors import Invalid
 from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition, straight_push_config
 from server.workflows.parallel import run_tasks
 from sim.conditions import InitialCondition
-from sim.discrete_event import ControllerConfig, CorrectionTable
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
 from sim.line_type import LineType
 
 #: Condition fields in grid order, with the short names used in tables and figures.

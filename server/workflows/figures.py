@@ -53,7 +53,7 @@ def plot_probe_case(recording, path: str | os.PathLike) -> Path:
     ax_f.set_ylabel("force [N]")
     ax_m.set_ylabel("moment [N·m]")
     ax_m.set_xlabel("time [s]  (grey lines: re-seat at the entrance)")
-    from sim.protocol import instruction
+    from sim.contact_state import instruction
 
     fig.suptitle(f"Probe case {recording.case} ({instruction(recording.case)}), line {recording.line}")
     fig.tight_layout()

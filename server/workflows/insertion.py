@@ -14,7 +14,9 @@ from typing import Any
 import numpy as np
 
 from sim.conditions import CONDITION_LIMITS, InitialCondition
-from sim.discrete_event import ControllerConfig, CorrectionTable, Decision, DiscreteEventController, timeline_dicts
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
+from sim.discrete_event import Decision, DiscreteEventController, timeline_dicts
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
 from sim.pacing import RealtimePacer

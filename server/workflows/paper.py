@@ -37,7 +37,8 @@ from server.workflows.probe import record_probes
 from server.workflows.training import evaluate, train_model
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
-from sim.discrete_event import ControllerConfig, CorrectionTable
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol

@@ -11,7 +11,7 @@ import pytest
 from server.db.models import Recording
 from server.errors import Conflict, Invalid
 from server.jobs.owner import current_owner
-from sim.protocol import case_signs
+from sim.contact_state import motion_of as case_signs
 
 
 def _stream(n: int, case: int, *, start_s: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:

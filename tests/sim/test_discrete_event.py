@@ -9,11 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from learning.classes import motion_of
-from learning.features import window_features
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
-from sim.discrete_event import ControllerConfig, CorrectionTable, DiscreteEventController
+from sim.contact_state import motion_of, window_features
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
+from sim.discrete_event import DiscreteEventController
 from sim.episode import Episode, Observation
 from sim.errors import InvalidParameterError
 

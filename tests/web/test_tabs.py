@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.protocol import N_CASES
+from sim.contact_state import N_CLASSES as N_CASES
 from tests.wait import wait_until
 from tests.web.support import store_model, synthetic_dataset
 from web.landing import render_landing

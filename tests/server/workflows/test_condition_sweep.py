@@ -19,7 +19,7 @@ from server.workflows.insertion import NO_CORRECTION, run_insertion
 from server.workflows.training import train_model
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
-from sim.discrete_event import CorrectionTable
+from sim.correction_table import CorrectionTable
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 
