@@ -30,7 +30,7 @@ import numpy as np
 from skfuzzy import control as ctrl
 
 from learning.fuzzy import FuzzyRuleBase, force_scale, generate_virtual, wrench_ratios
-from learning.fuzzy_reference import control_system, simulate_control_system
+from learning.fuzzy.reference import control_system, simulate_control_system
 
 #: The paper's lines (sim/data/lines.json): the benchmark scales Type A data to Type B.
 TYPE_A = {"bending_stiffness_Nm2": 12.0, "clearance_mm": 1.0}

@@ -27,8 +27,8 @@ import numpy as np
 
 from learning.classes import CLASSES, N_CLASSES, validate_labels
 from learning.errors import InvalidInputError, LearningError
-from learning.fuzzy_ratios import as_features, contact_mask, wrench_norm, wrench_ratios
-from learning.fuzzy_rules import CONTACT_FRACTION, FuzzyRuleBase
+from learning.fuzzy.ratios import as_features, contact_mask, wrench_norm, wrench_ratios
+from learning.fuzzy.rules import CONTACT_FRACTION, FuzzyRuleBase
 
 #: Default jitter of the sampled directions, in units of the rule's antecedent spread.
 JITTER = 0.5

@@ -9,8 +9,8 @@ import numpy as np
 
 from learning.classes import motion_of
 from learning.errors import InvalidInputError
-from learning.fuzzy_ratios import RATIO_NAMES, as_features, wrench_ratios
-from learning.fuzzy_rules import INPUT_UNIVERSE, OUTPUT_NAMES, OUTPUT_TERMS, OUTPUT_UNIVERSE, FuzzyRuleBase, rule_label
+from learning.fuzzy.ratios import RATIO_NAMES, as_features, wrench_ratios
+from learning.fuzzy.rules import INPUT_UNIVERSE, OUTPUT_NAMES, OUTPUT_TERMS, OUTPUT_UNIVERSE, FuzzyRuleBase, rule_label
 
 _TERM_NAMES = {-1: "−", 0: "0", 1: "+"}
 

@@ -1,4 +1,4 @@
-"""Reference evaluations of a :class:`~learning.fuzzy_rules.FuzzyRuleBase` with scikit-fuzzy itself.
+"""Reference evaluations of a :class:`~learning.fuzzy.rules.FuzzyRuleBase` with scikit-fuzzy itself.
 
 Two slow, per-sample paths used to audit and benchmark the vectorised inference:
 
@@ -18,8 +18,8 @@ import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
 from learning.classes import CLASSES, motion_of
-from learning.fuzzy_ratios import RATIO_NAMES
-from learning.fuzzy_rules import (
+from learning.fuzzy.ratios import RATIO_NAMES
+from learning.fuzzy.rules import (
     INPUT_UNIVERSE,
     OUTPUT_NAMES,
     OUTPUT_TERMS,

@@ -34,7 +34,7 @@ import skfuzzy as fuzz
 
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, class_of, validate_labels
 from learning.errors import InvalidInputError
-from learning.fuzzy_ratios import (
+from learning.fuzzy.ratios import (
     RATIO_NAMES,
     as_features,
     characteristic_length,
@@ -183,7 +183,7 @@ class FuzzyRuleBase:
         """Design the membership functions from measured features ``X`` (n, 5) with labels ``y`` (n,).
 
         Every class 1..18 needs at least :data:`MIN_SAMPLES_PER_CLASS` samples. ``length_m`` defaults
-        to :func:`~learning.fuzzy_ratios.characteristic_length` of ``X``. Per class, samples below
+        to :func:`~learning.fuzzy.ratios.characteristic_length` of ``X``. Per class, samples below
         ``contact_fraction`` of the class's median wrench norm are dropped (if enough remain), then
         centre = median and spread = max(1.4826·MAD, ``spread_floor``) per ratio.
         """

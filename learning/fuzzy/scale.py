@@ -32,8 +32,8 @@ import numpy as np
 
 from learning.classes import CLASSES, validate_labels
 from learning.errors import InvalidInputError
-from learning.fuzzy_ratios import as_features, characteristic_length, contact_mask, wrench_norm
-from learning.fuzzy_rules import CONTACT_FRACTION, MIN_SAMPLES_PER_CLASS, FuzzyRuleBase
+from learning.fuzzy.ratios import as_features, characteristic_length, contact_mask, wrench_norm
+from learning.fuzzy.rules import CONTACT_FRACTION, MIN_SAMPLES_PER_CLASS, FuzzyRuleBase
 
 #: Typical lateral push of the line centre during a probe, mm.
 PROBE_OFFSET_MM = 3.0

@@ -1,4 +1,4 @@
-"""Virtual data generation for an unseen line type (learning/fuzzy_generate.py)."""
+"""Virtual data generation for an unseen line type (learning/fuzzy/generate.py)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from sklearn.neighbors import KNeighborsClassifier
 from learning.classes import CLASSES, N_CLASSES
 from learning.errors import InvalidInputError, LearningError
 from learning.fuzzy import FuzzyRuleBase, generate_virtual, wrench_norm, wrench_ratios
-from learning.fuzzy_ratios import contact_mask
-from learning.fuzzy_rules import CONTACT_FRACTION
+from learning.fuzzy.ratios import contact_mask
+from learning.fuzzy.rules import CONTACT_FRACTION
 from tests.learning.fuzzy_data import synthetic_probe
 
 

@@ -1,4 +1,4 @@
-"""The Fig. 14 analogue plot (learning/fuzzy_plot.py)."""
+"""The Fig. 14 analogue plot (learning/fuzzy/plot.py)."""
 
 from __future__ import annotations
 

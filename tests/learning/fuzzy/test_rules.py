@@ -1,4 +1,4 @@
-"""Scale-invariant ratios and the Larsen rule base (learning/fuzzy_ratios.py, learning/fuzzy_rules.py)."""
+"""Scale-invariant ratios and the Larsen rule base (learning/fuzzy/ratios.py, learning/fuzzy/rules.py)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from skfuzzy import control as ctrl
 from learning.classes import CLASSES, MOTIONS, class_of
 from learning.errors import InvalidInputError
 from learning.fuzzy import RATIO_NAMES, FuzzyRuleBase, wrench_ratios
-from learning.fuzzy_ratios import DEFAULT_LENGTH_M, characteristic_length, wrench_norm
-from learning.fuzzy_reference import control_system, infer_direct, simulate_control_system
-from learning.fuzzy_rules import OUTPUT_UNIVERSE, centroid_weights, signs_to_classes
+from learning.fuzzy.ratios import DEFAULT_LENGTH_M, characteristic_length, wrench_norm
+from learning.fuzzy.reference import control_system, infer_direct, simulate_control_system
+from learning.fuzzy.rules import OUTPUT_UNIVERSE, centroid_weights, signs_to_classes
 from tests.learning.fuzzy_data import LEVER_M, synthetic_probe
 
 magnitudes = st.floats(min_value=1e-6, max_value=1e4, allow_nan=False, allow_infinity=False)

@@ -1,4 +1,4 @@
-"""Force scale between line types and its calibration (learning/fuzzy_scale.py)."""
+"""Force scale between line types and its calibration (learning/fuzzy/scale.py)."""
 
 from __future__ import annotations
 
