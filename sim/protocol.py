@@ -166,9 +166,6 @@ class ProbeProtocol:
             text=instruction(label),
         )
 
-    def cases(self) -> tuple[ProbeCase, ...]:
-        return tuple(self.case(k) for k in CLASSES)
-
     def take_condition(self, label: int) -> InitialCondition:
         """Initial condition of every take of a case: tip at the entrance, sleeve at ``dphi·φ0``."""
         dx, dz, dphi = motion_of(label)

@@ -72,7 +72,7 @@ class ServicesTakeSink:
         if self.error is not None or self.recording_id is None:
             self.abort(self.error or "no data was recorded")
             return
-        samples = {"X": result.features, "time_s": result.time_s, "flagged": result.flagged}
+        samples = {"X": result.X, "time_s": result.time_s, "flagged": result.flagged}
         self._recordings.finish(self.recording_id, samples=samples, audit_reasons=list(result.reasons))
         self._on_finish(self.recording_id, result)
 

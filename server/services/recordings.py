@@ -18,14 +18,15 @@ import numpy as np
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
-from learning.features import window_bounds, window_features
 from server.db.base import utcnow
 from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
 from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
-from sim.protocol import N_CASES, ProbeProtocol, window_means
+from sim.contact_state import N_CLASSES
+from sim.label_audit import audit_labels, window_take
+from sim.protocol import ProbeProtocol
 
 #: Arrays of a live chunk: name -> trailing shape (the leading axis is the step).
 STREAM_FIELDS: dict[str, tuple[int, ...]] = {
@@ -68,19 +69,14 @@ def check_stream(arrays: Mapping[str, Any], *, max_steps: int = MAX_CHUNK_STEPS)
 def stream_samples(
     stream: Mapping[str, np.ndarray], case: int, protocol: ProbeProtocol | None = None
 ) -> dict[str, np.ndarray]:
-    """15 Hz feature samples of a 1 kHz take: X (m, 5), time_s (m,) at each window's end, flagged (m,)."""
+    """15 Hz feature samples of a 1 kHz take (one take, no re-seat inside): X (m, 5), time_s (m,) at each
+    window's end, flagged (m,) by the label audit of ``case``."""
     protocol = protocol or ProbeProtocol()
-    wrench = stream["wrench"]
     with domain_errors("stream"):
-        X = window_features(wrench, stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz)
-        bounds = window_bounds(
-            wrench.shape[0], stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz
-        )
-        motion_mm = window_means(stream["line_offset_m"][:, [0, 2]] * 1000.0, bounds)
-        roll_deg = window_means(np.degrees(stream["sleeve_roll_rad"]), bounds)
-        audit = protocol.audit(case, motion_mm, roll_deg)
-    time_s = stream["time_s"][bounds[:, 1] - 1] if len(bounds) else np.zeros(0)
-    return {"X": X, "time_s": time_s, "flagged": np.asarray(audit.flagged, dtype=bool)}
+        windows = window_take(protocol, stream["wrench"], stream["line_offset_m"], stream["sleeve_roll_rad"])
+        audit = audit_labels(protocol, case, windows.motion_mm, windows.roll_deg)
+    time_s = stream["time_s"][windows.bounds[:, 1] - 1] if len(windows.bounds) else np.zeros(0)
+    return {"X": windows.X, "time_s": time_s, "flagged": np.asarray(audit.flagged, dtype=bool)}
 
 
 class RecordingService:
@@ -104,7 +100,7 @@ class RecordingService:
     ) -> Recording:
         """Open a take of ``case`` (1..18) on ``line`` (a line-type name or LineType object)."""
         line_type = self._line_types.resolve(line)
-        check_int("case", case, 1, N_CASES)
+        check_int("case", case, 1, N_CLASSES)
         if operator not in OPERATORS:
             raise Invalid(f"{operator!r}", field="operator", allowed=", ".join(OPERATORS))
         with self._ctx.db.write() as session:

@@ -17,7 +17,7 @@ def test_paper_counts():
 
 def test_cases_give_instructions_and_roll_signs():
     p = ProbeProtocol(sleeve_roll_deg=2.5, push_amplitude_mm=2.0)
-    cases = p.cases()
+    cases = [p.case(k) for k in CLASSES]
     assert [c.number for c in cases] == list(CLASSES)
     assert all((c.dx, c.dz, c.dphi) == motion_of(c.number) for c in cases)
     c = p.case(14)  # + x, − z, roll −

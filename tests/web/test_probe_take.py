@@ -1,4 +1,4 @@
-"""A human-probe take in the live cell: operator input, chunks, windows per re-seat, audit, abort."""
+"""A human-probe take in the live cell: operator input, chunks, the recorder's samples and audit, abort."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from sim.episode import Episode
 from sim.protocol import ProbeProtocol
 from tests.wait import wait_until
 from web.cell_runner import CellRunner, IdleJob
-from web.probe_take import OperatorInput, ProbeTakeJob, summarize
+from web.probe_take import OperatorInput, ProbeTakeJob
 
 
 class ListSink:
@@ -50,21 +50,17 @@ def test_operator_toggle_and_smooth_push():
         op.set_axis("y", 1)
 
 
-def test_summarize_never_lets_a_window_straddle_a_reseat():
-    protocol = ProbeProtocol(duration_s=1.0)
-    n = 1500
-    rows = {
-        "segment": np.repeat([0, 1, 2], [400, 700, 400]),
-        "time_s": np.arange(n) * 1e-3,
-        "wrench": np.zeros((n, 6)),
-        "line_offset_m": np.zeros((n, 3)),
-        "sleeve_roll_rad": np.full(n, np.radians(3.0)),
-    }
-    rows["wrench"][:, 0] = rows["segment"]  # Fx = segment id: a straddling window would average two ids
-    result = summarize(9, rows, protocol)
-    assert len(result.features) == protocol.samples_per_case
-    assert set(np.unique(result.features[:, 0])) <= {0.0, 1.0, 2.0}
-    assert result.segments == 3
+def test_operator_input_is_the_recorders_operator():
+    protocol = ProbeProtocol()
+    op = OperatorInput(0.003, step_s=0.001)
+    op.set_axis("z", 1)
+    for _ in range(100):
+        op.advance(0.001)
+    op.begin_take(protocol.case(11))  # a re-seat: the hand starts again from zero, directions kept
+    command = op.command(0.0, None)
+    expected_z = 0.003 * (1 - np.exp(-0.001 / 0.25))
+    assert command.line_offset_m == (0.0, 0.0, pytest.approx(expected_z)) and command.advance
+    assert command.sleeve_roll_rad == pytest.approx(np.radians(protocol.sleeve_roll_deg))
 
 
 @pytest.fixture
