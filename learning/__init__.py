@@ -1,6 +1,8 @@
 """Contact-state learning for the live-line cell: class codec, feature windows, datasets, LVQ, fuzzy virtual data, metrics.
 
-Pure core (numpy, scikit-learn base classes, numba); never imports ``sim``, ``server`` or ``web``.
+Pure core (numpy, scikit-learn base classes, numba). The class codec and the feature windows are the
+contact-state kernel :mod:`sim.contact_state` (numpy only), shared with the simulation; apart from it
+(and :mod:`sim.field_error`), :mod:`learning` imports nothing from ``sim``, ``server`` or ``web``.
 """
 
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, Motion, class_of, motion_of, validate_labels

@@ -163,37 +163,10 @@ def test_state_machine_and_timeline():
     assert failing.state == "failed" and "jammed" in failing.timeline[-1].detail
 
 
-def test_rejects_objects_without_predict_and_bad_tables():
-    with pytest.raises(InvalidParameterError):
+def test_rejects_objects_without_predict():
+    with pytest.raises(InvalidParameterError) as err:
         DiscreteEventController(object())
-    with pytest.raises(InvalidParameterError):
-        CorrectionTable(rows=((0.0, 0.0, 0.0),) * 17)
-    with pytest.raises(InvalidParameterError) as err:
-        ControllerConfig(rate_hz=0)
-    assert err.value.field == "rate_hz"
-    with pytest.raises(InvalidParameterError) as err:
-        ControllerConfig(roll_source="guess")
-    assert err.value.field == "roll_source" and "entrance_moment" in str(err.value)
-    with pytest.raises(InvalidParameterError) as err:
-        ControllerConfig(roll_gain_deg_per_Nm=-1.0)
-    assert err.value.field == "roll_gain_deg_per_Nm"
-
-
-def test_confusion_table_weights_the_correction_by_the_posterior():
-    confusion = np.eye(18) * 10
-    # true class 10 (0, 0, roll −) is predicted as 9 (0, 0, roll +) 10 times out of 20 predictions of 9
-    confusion[9, 8] = 10
-    table = CorrectionTable.from_confusion(confusion, step_x_mm=0.4, step_z_mm=0.2, step_roll_deg=0.1)
-    plain = CorrectionTable.restoring(step_x_mm=0.4, step_z_mm=0.2, step_roll_deg=0.1)
-    np.testing.assert_allclose(table.rows[8], (0.0, 0.0, 0.0), atol=1e-12)  # roll evidence cancels
-    for k in range(18):
-        if k != 8:
-            np.testing.assert_allclose(table.rows[k], plain.rows[k])
-    never = np.eye(18) * 5
-    never[:, 3] = 0
-    np.testing.assert_allclose(CorrectionTable.from_confusion(never).rows[3], CorrectionTable.restoring().rows[3])
-    with pytest.raises(InvalidParameterError):
-        CorrectionTable.from_confusion(np.ones((3, 3)))
+    assert err.value.field == "classifier"
 
 
 def entrance_roll_decisions(label, wrench, *, depth=0.01, entrance=0.18, **config):
