@@ -118,7 +118,6 @@ class DiscreteEventController:
         self._events = 0
         self._next_event_step = self.config.event_step(1)
         self._last_label: int | None = None
-        self._observation: Observation | None = None
 
     def reset(self, observation: Observation) -> Command:
         """Start from the episode's first observation: hold its x_d and its measured sleeve roll."""
@@ -134,7 +133,6 @@ class DiscreteEventController:
         self._events = 0
         self._next_event_step = self.config.event_step(1)
         self._last_label = None
-        self._observation = observation
         return self.command()
 
     def command(self) -> Command:
@@ -144,7 +142,9 @@ class DiscreteEventController:
     def _make_command(self) -> Command:
         # Built once per change of x_d or roll (a decision), not once per 1 kHz step.
         return Command(
-            line_offset_m=tuple(float(v) for v in self._offset), sleeve_roll_rad=self._roll, advance=not self._holding
+            line_offset_m=(float(self._offset[0]), float(self._offset[1]), float(self._offset[2])),
+            sleeve_roll_rad=self._roll,
+            advance=not self._holding,
         )
 
     @property
@@ -167,7 +167,6 @@ class DiscreteEventController:
         if self.done:
             return self.command(), None
         time_s = float(observation.time_s)
-        self._observation = observation
         self._window.push(np.asarray(observation.wrench, dtype=float)[_FEATURE_INDEX])
         self._advance_state(observation, time_s)
         if self.done:
@@ -178,7 +177,7 @@ class DiscreteEventController:
             self._events += 1
             self._next_event_step = self.config.event_step(self._events + 1)
             if self.state != "approach" and self._window.full:
-                decision = self._decide(time_s)
+                decision = self._decide(time_s, observation)
         return self.command(), decision
 
     def _advance_state(self, observation: Observation, time_s: float) -> None:
@@ -195,9 +194,9 @@ class DiscreteEventController:
         if self.state == "contact" and observation.insertion_depth_m > 0.0:
             self._transition(time_s, "insert", f"depth {observation.insertion_depth_m * 1000:.1f} mm")
 
-    def _decide(self, time_s: float) -> Decision:
+    def _decide(self, time_s: float, obs: Observation) -> Decision:
         features = self._window.mean()
-        cfg, obs = self.config, self._observation
+        cfg = self.config
         moment = float(features[3] + obs.entrance_distance_m * features[2])
         label: int | None = None
         droll = 0.0
