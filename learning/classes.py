@@ -21,9 +21,9 @@ def validate_labels(y: np.ndarray, *, field: str = "y") -> np.ndarray:
         raise InvalidInputError(field, f"must be one-dimensional, got shape {arr.shape}")
     if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
         raise InvalidInputError(field, f"labels must be integers, got dtype {arr.dtype}", allowed="integers 1..18")
-    if arr.size and np.issubdtype(arr.dtype, np.floating):
-        if not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
-            raise InvalidInputError(field, "labels must be whole numbers", allowed="integers 1..18")
+    is_float = np.issubdtype(arr.dtype, np.floating)
+    if arr.size and is_float and not (np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))):
+        raise InvalidInputError(field, "labels must be whole numbers", allowed="integers 1..18")
     arr = arr.astype(np.int64)
     if arr.size and (arr.min() < 1 or arr.max() > N_CLASSES):
         bad = arr[(arr < 1) | (arr > N_CLASSES)][0]

@@ -118,7 +118,7 @@ def generate_virtual(
     per_class = np.full(N_CLASSES, n_samples // N_CLASSES)
     per_class[: n_samples % N_CLASSES] += 1
     virtual = np.concatenate(
-        [regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng) for k, n in zip(CLASSES, per_class)]
+        [regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng) for k, n in zip(CLASSES, per_class, strict=True)]
     )
     labels = rb.infer(virtual).classes
     for k in CLASSES:

@@ -61,7 +61,7 @@ def plot_membership_functions(rule_base: FuzzyRuleBase, path, *, label: int = 7,
     axes[0][0].legend(loc="upper left", fontsize=8)
 
     terms = rule_base.output_mfs()
-    for j, (ax, name) in enumerate(zip(axes[1], OUTPUT_NAMES)):
+    for j, (ax, name) in enumerate(zip(axes[1], OUTPUT_NAMES, strict=False)):
         for t, sign in enumerate(OUTPUT_TERMS[name]):
             ax.plot(OUTPUT_UNIVERSE, terms[name][t], "--", color="0.5", lw=1)
             ax.text(sign, 1.02, _TERM_NAMES[sign], ha="center", fontsize=9)

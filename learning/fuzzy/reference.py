@@ -45,7 +45,7 @@ def infer_direct(rule_base: FuzzyRuleBase, ratios: np.ndarray) -> tuple[np.ndarr
     crisp = np.empty(len(OUTPUT_NAMES))
     for j, name in enumerate(OUTPUT_NAMES):
         aggregate = np.zeros_like(OUTPUT_UNIVERSE)
-        for k, w in zip(CLASSES, strengths):
+        for k, w in zip(CLASSES, strengths, strict=True):
             term = OUTPUT_TERMS[name].index(motion_of(k)[j])
             aggregate = np.fmax(aggregate, w * terms[name][term])
         crisp[j] = fuzz.defuzz(OUTPUT_UNIVERSE, aggregate, "centroid")
@@ -81,7 +81,7 @@ def simulate_control_system(simulation: ctrl.ControlSystemSimulation, ratios: np
 
     Raises whatever skfuzzy raises when no rule fires for an output (its centroid is undefined then).
     """
-    simulation.inputs({label: float(v) for label, v in zip(INPUT_LABELS, ratios)})
+    simulation.inputs({label: float(v) for label, v in zip(INPUT_LABELS, ratios, strict=True)})
     simulation.compute()
     crisp = np.array([simulation.output[name] for name in OUTPUT_NAMES])
     return crisp, int(signs_to_classes(crisp[None, :])[0])
