@@ -19,10 +19,12 @@ import viser
 import viser.uplot
 
 from sim.catalog import builtin_lines
+from sim.contact_state import FEATURE_COLUMNS
+from sim.contact_state import N_CLASSES as N_CASES
 from sim.line_type import LineType
-from sim.protocol import N_CASES, ProbeProtocol
+from sim.protocol import ProbeProtocol
 from web.context import StudioContext
-from web.probe_take import FEATURE_COLUMNS, OperatorInput, ProbeTakeJob, TakeResult
+from web.probe_take import OperatorInput, ProbeTake, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
 
@@ -114,7 +116,7 @@ class ProbeTab:
         self.operator = OperatorInput(self.protocol.push_amplitude_mm / 1000.0)
         self.line = line
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
-        self.take: ProbeTakeJob | None = None
+        self.take: ProbeTake | None = None
         #: Completes when the last started take has ended (stored for review, or marked incomplete).
         self.take_done: Future[None] | None = None
         self.pending_review: tuple[int, str, TakeResult] | None = None
@@ -229,7 +231,7 @@ class ProbeTab:
         self.context.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
         self._refresh()
 
-    def start_take(self, case: int) -> ProbeTakeJob:
+    def start_take(self, case: int) -> ProbeTake:
         """Countdown then record ``case``; rows stream to storage while recording."""
         if self.take_running:
             raise RuntimeError("a take is already running")
@@ -246,7 +248,7 @@ class ProbeTab:
             on_finish=self._take_finished,
             on_abort=self._take_aborted,
         )
-        take = ProbeTakeJob(
+        take = ProbeTake(
             self.line,
             case,
             protocol=self.protocol,
