@@ -30,6 +30,12 @@ class Settings(BaseSettings):
         studio_port: port of the viser studio.
         max_body_bytes: largest accepted request body, bytes (model uploads are the largest bodies).
         cors_origins: allowed CORS origins (comma separated in the environment); empty disables CORS.
+        allowed_hosts: extra names the API and the studio answer to in the ``Host`` header
+            (``LIVELINE_ALLOWED_HOSTS``, comma separated); 127.0.0.1, localhost, ::1 and ``host`` are
+            always allowed. Any other ``Host`` is refused (DNS rebinding).
+        studio_origins: extra browser origins (``scheme://host:port``) allowed to open the studio's
+            websocket (``LIVELINE_STUDIO_ORIGINS``, comma separated), e.g. behind an SSH tunnel on
+            another port; the studio's own origin is always allowed, every other one refused.
     """
 
     model_config = SettingsConfigDict(env_prefix="LIVELINE_", extra="ignore")
@@ -43,8 +49,10 @@ class Settings(BaseSettings):
     studio_port: int = Field(8080, ge=1, le=65535)
     max_body_bytes: int = Field(32 * 1024 * 1024, ge=1024)
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    studio_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "allowed_hosts", "studio_origins", mode="before")
     @classmethod
     def _split_origins(cls, value: object) -> object:
         if isinstance(value, str):

@@ -4,6 +4,10 @@
 (stepped at 1 kHz in a background thread, drawn at >= 30 Hz), the control panel (one operator, everyone
 else watches) and three tabs: Probe, Autonomous (with replay) and Train. ``stop()`` ends the cell threads
 and the server. Nothing is built at import time.
+
+Access follows the services' settings (``web.guard``): only configured ``Host`` names, only the studio's
+own (or allowlisted) websocket ``Origin``, and the API token when one is set; only the control holder's
+GUI updates reach the shared controls (``web.gui_gate``).
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from web.autonomous_tab import AutonomousTab
 from web.cell_runner import CellRunner
 from web.context import StudioContext
 from web.control import ControlLock, ControlPanel
+from web.guard import StudioAccess, open_guarded_server, studio_url
+from web.gui_gate import GuiGate
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
 from web.train_tab import TrainTab
@@ -36,8 +42,9 @@ class Studio:
 
     Args:
         services: the ``Services`` facade (recordings, datasets, models, runs, line types, jobs).
-        host: bind address; loopback by default (viser has no authentication).
-        port: HTTP/websocket port of the studio.
+        host: bind address; loopback by default.
+        port: HTTP/websocket port of the studio (0: any free port). A taken port raises
+            ``server.errors.Conflict`` from :meth:`start` (field ``studio_port``).
         line: line type the cell starts with.
         take_duration_s: recorded time per probe case, s (paper 20; tests shorten it).
         countdown_s: countdown before a take, s.
@@ -63,7 +70,10 @@ class Studio:
         self._line_name = line
         self._take_duration_s, self._countdown_s = float(take_duration_s), float(countdown_s)
         self._frame_rate_hz = float(frame_rate_hz)
+        settings = getattr(services, "settings", None)
+        self.access = StudioAccess.from_settings(settings, bind_host=host) if settings is not None else StudioAccess()
         self.server: viser.ViserServer | None = None
+        self.gate: GuiGate | None = None
         self.runner: CellRunner | None = None
         self.ctx: StudioContext | None = None
         self.probe: ProbeTab | None = None
@@ -74,15 +84,23 @@ class Studio:
 
     @property
     def url(self) -> str:
-        """Address of the studio (the bound port when ``port=0`` asked for any free one)."""
+        """Address of the studio (the bound port when ``port=0`` asked for any free one), with
+        ``?token=`` when a token is configured (the first visit turns it into a cookie)."""
         port = self.server.get_port() if self.server is not None else self.port
-        return f"http://{self.host}:{port}"
+        return studio_url(self.host, port, self.access.token)
 
     def start(self) -> Studio:
         """Build the cell, open the server and start stepping. Returns self."""
         line = get_line(self._line_name)
         episode = Episode(line, PAPER_CONDITIONS[1], seed=0)
-        server = viser.ViserServer(host=self.host, port=self.port, label="LiveLine Studio", verbose=False)
+        server = open_guarded_server(
+            self.access, host=self.host, port=self.port, label="LiveLine Studio", verbose=False
+        )
+        lock = ControlLock()
+        # Gated before any control exists; a refused browser is told it only watches.
+        self.gate = GuiGate(
+            server, lock.is_holder, on_refused=lambda client_id: control.allows(server.get_clients().get(client_id))
+        )
         server.gui.configure_theme(
             control_width="large", dark_mode=False, show_share_button=False, titlebar_content=None
         )
@@ -91,7 +109,7 @@ class Studio:
         server.scene.set_up_direction("+z")
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
-        control = ControlPanel(server, ControlLock())
+        control = ControlPanel(server, lock)
         self.ctx = StudioContext(
             server=server,
             runner=self.runner,
@@ -104,6 +122,15 @@ class Studio:
         self.probe = ProbeTab(self.ctx, tabs.add_tab("Probe"), line=line)
         self.autonomous = AutonomousTab(self.ctx, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
         self.train = TrainTab(self.ctx, tabs.add_tab("Train"))
+        # Views every browser may use; everything else shared answers to the operator only.
+        self.gate.allow_watchers(
+            self.autonomous.refresh_button,
+            self.autonomous.replay_dropdown,
+            self.autonomous.replay_load,
+            self.autonomous.scrubber,
+            self.train.selection_buttons,
+            self.train.mf_label,
+        )
         self.runner.on_frame(self._draw)
         self.runner.start()
         return self
@@ -117,6 +144,7 @@ class Studio:
         if self.server is not None:
             self.server.stop()
         self.server = self.runner = None
+        self.gate = None
 
     def __enter__(self) -> Studio:
         return self.start()

@@ -63,7 +63,7 @@ class TrainTab:
         with tab:
             with gui.add_folder("LVQ training"):
                 self.dataset_dropdown = gui.add_dropdown("Dataset", ["(no dataset yet)"])
-                buttons = gui.add_button_group("Selection", ["Add", "Clear", "Refresh"])
+                self.selection_buttons = gui.add_button_group("Selection", ["Add", "Clear", "Refresh"])
                 self.selection_text = gui.add_markdown("Selected: none")
                 self.n_prototypes = gui.add_number("Prototypes (S1)", 30, min=18, max=1000, step=1)
                 self.learning_rate = gui.add_number("Learning rate", 0.01, min=1e-6, max=1.0, step=0.001)
@@ -94,7 +94,7 @@ class TrainTab:
             self.target_dropdown,
             self.n_samples,
         )
-        buttons.on_click(
+        self.selection_buttons.on_click(
             lambda e: (
                 self._selection(e.target.value) if e.target.value == "Refresh" or ctx.control.allows(e.client) else None
             )
