@@ -29,6 +29,7 @@ from web.context import StudioContext
 from web.probe_tab import LivePlot, force_plot_series
 from web.probe_take import FEATURE_COLUMNS
 from web.scene import ARROW_M_PER_N, CellFrame
+from web.text import as_text
 
 #: Speed choices: label → rate factor (None = as fast as possible).
 SPEEDS: dict[str, float | None] = {
@@ -244,7 +245,7 @@ class AutonomousTab:
     def _run_done(self, job: InsertionJob) -> None:
         self.run_button.visible, self.stop_button.visible = True, False
         if job.error is not None or job.result is None:
-            self.banner.content = f"### Run failed: {job.error}"
+            self.banner.content = f"### Run failed: {as_text(job.error)}"
             return
         result = job.result
         run_id = None
@@ -254,7 +255,7 @@ class AutonomousTab:
             ).id
             stored = f"stored as `{run_id}`"
         except Exception as exc:
-            stored = f"not stored ({type(exc).__name__}: {exc})"
+            stored = f"not stored ({as_text(f'{type(exc).__name__}: {exc}')})"
         outcome = "INSERTED" if result.success else f"FAILED — {result.event.upper()}"
         self.banner.content = (
             f"### Result: {outcome}\n{result.insertion_time_s:.2f} s, final depth "

@@ -35,14 +35,11 @@ import websockets.asyncio.server
 from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
+from server.api.security import LOOPBACK_HOSTS, TOKEN_QUERY, allowed_host_names
 from server.errors import Conflict
 
-#: Host names the studio always answers to (loopback).
-LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 #: Cookie that carries the studio token after the first ``?token=`` visit.
 TOKEN_COOKIE = "liveline_studio_token"
-#: Query parameter of the first visit.
-TOKEN_QUERY = "token"
 
 ProcessRequest = Callable[[Any, Request], Response | None]
 
@@ -87,14 +84,12 @@ class StudioAccess:
 
     @classmethod
     def from_settings(cls, settings: Any, *, bind_host: str) -> StudioAccess:
-        """The rule from ``server.settings.Settings`` (``allowed_hosts``, ``studio_origins``, ``api_token``)."""
-        hosts = [bind_host, *getattr(settings, "allowed_hosts", [])]
-        if not _is_wildcard(bind_host):
-            hosts.append(getattr(settings, "host", bind_host))
+        """The rule from ``server.settings.Settings``: its host names (``allowed_host_names``), its
+        ``studio_origins`` and its ``api_token``."""
         return cls(
-            allowed_hosts=tuple(h for h in hosts if not _is_wildcard(h)),
-            extra_origins=tuple(o.rstrip("/").lower() for o in getattr(settings, "studio_origins", [])),
-            token=getattr(settings, "api_token", "") or "",
+            allowed_hosts=tuple(allowed_host_names(settings, bind_host=bind_host)),
+            extra_origins=tuple(o.rstrip("/").lower() for o in settings.studio_origins),
+            token=settings.api_token or "",
         )
 
     def host_allowed(self, host_header: str | None) -> bool:
@@ -159,10 +154,6 @@ class StudioAccess:
             return inner(connection, request) if inner is not None else None
 
         return process_request
-
-
-def _is_wildcard(host: str) -> bool:
-    return host.strip().strip("[]") in ("", "0.0.0.0", "::")
 
 
 def _cookie(headers: Headers, name: str) -> str | None:

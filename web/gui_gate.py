@@ -60,8 +60,8 @@ class GuiGate:
         self._is_holder = is_holder
         self._on_refused = on_refused
         self._watcher_uuids: set[str] = set()
-        websock = server._websock_server
-        websock._handle_incoming_message = self._gated(websock._handle_incoming_message, shared=True)  # type: ignore[method-assign]
+        websock: Any = server._websock_server  # viser has no public hook for inbound messages
+        websock._handle_incoming_message = self._gated(websock._handle_incoming_message, shared=True)
         websock.on_client_connect(self._gate_connection)
 
     def allow_watchers(self, *handles: Any) -> None:

@@ -24,6 +24,7 @@ from web.context import StudioContext
 from web.probe_take import FEATURE_COLUMNS, OperatorInput, ProbeTakeJob, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
+from web.text import as_text
 
 #: Seconds of live F/T shown during a take.
 LIVE_WINDOW_S = 20.0
@@ -201,7 +202,7 @@ class ProbeTab:
         )
 
     def _refresh(self) -> None:
-        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{self.line.name}**"
+        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{as_text(self.line.name)}**"
         icon = {"pending": "pending", "recorded": "**recorded**", "flagged": "**flagged**"}
         rows = ["| case | instruction | status |", "|---:|---|---|"]
         for k, slot in self.slots.items():
@@ -325,7 +326,7 @@ class ProbeTab:
         self._take_over(f"Case {result.case} recorded — review it below.")
 
     def _take_aborted(self, recording_id: str | None, reason: str) -> None:
-        self.review_text.content = f"Take stopped ({reason}); recording `{recording_id}` marked incomplete."
+        self.review_text.content = f"Take stopped ({as_text(reason)}); recording `{recording_id}` marked incomplete."
         self._take_over("Take stopped (incomplete).")
 
     def _take_over(self, status: str) -> None:

@@ -10,7 +10,6 @@ follows the jobs this tab started; :meth:`TrainTab.stop` ends it.
 from __future__ import annotations
 
 import base64
-import html
 import threading
 from typing import Any
 
@@ -19,6 +18,7 @@ import viser
 
 from sim.catalog import builtin_lines
 from web.context import StudioContext
+from web.text import as_text
 
 #: Seconds between job status polls.
 POLL_S = 0.5
@@ -178,7 +178,7 @@ class TrainTab:
         try:
             png = self.ctx.services.datasets.membership_png(source_id, label=int(self.mf_label.value))
         except Exception as exc:
-            self.membership.content = f"<p>Membership functions unavailable: {html.escape(str(exc))}</p>"
+            self.membership.content = f"<p>Membership functions unavailable: {as_text(exc)}</p>"
             return
         data = base64.b64encode(png).decode("ascii")
         self.membership.content = f"<img style='width:100%' src='data:image/png;base64,{data}'/>"
@@ -195,14 +195,14 @@ class TrainTab:
                     self._follow(kind, self.ctx.services.jobs.get(job_id))
                 except Exception as exc:  # keep polling; show what went wrong
                     status = self.train_status if kind == "training" else self.generate_status
-                    status.content = f"Polling failed: {type(exc).__name__}: {exc}"
+                    status.content = f"Polling failed: {as_text(f'{type(exc).__name__}: {exc}')}"
 
     def _follow(self, kind: str, info: Any) -> None:
         bar = self.train_progress if kind == "training" else self.generate_progress
         status = self.train_status if kind == "training" else self.generate_status
         state = str(getattr(info.state, "value", info.state))
         bar.value = float(info.progress) * 100.0
-        status.content = f"Job `{info.id}`: **{state}** {info.message or ''}"
+        status.content = f"Job `{info.id}`: **{state}** {as_text(info.message or '')}"
         if state not in _TERMINAL:
             return
         if kind == "training":
@@ -210,7 +210,7 @@ class TrainTab:
         else:
             self.generation_job_id = None
         if state != "succeeded":
-            status.content = f"Job `{info.id}` **{state}**: {info.error or ''}"
+            status.content = f"Job `{info.id}` **{state}**: {as_text(info.error or '')}"
             return
         bar.value = 100.0
         # The new id is published last, once the status shows the result (other threads watch the id).

@@ -19,6 +19,7 @@ from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
+from server.api.security import install_security
 from server.services import Services
 from server.services.runs import code_version
 from server.settings import Settings
@@ -45,6 +46,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         title="LiveLine Studio",
         version=code_version(),
         lifespan=lifespan,
+        docs_url=None,  # served from local assets by install_security
+        redoc_url=None,
         description="Simulated live-line insertion cell: line types, probe recordings, datasets, "
         "fuzzy generation, LVQ training, autonomous runs and sweeps. Mutating requests need "
         "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.",
@@ -64,4 +67,5 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
             allow_headers=["Authorization", "Content-Type"],
         )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    install_security(app, settings)
     return app

@@ -25,6 +25,7 @@ def make_settings(tmp_path: Path, **overrides) -> Settings:
         "database_url": "",
         "api_token": "",
         "cors_origins": [],
+        "allowed_hosts": ["testserver"],  # the Host name Starlette's TestClient sends
         **overrides,
     }
     return Settings(_env_file=None, **values)
