@@ -97,17 +97,17 @@ class StudioAccess:
         return bool(host_header) and _normalise_name(_host_name(host_header or "")) in self._names
 
     def origin_allowed(self, origin: str, port: int) -> bool:
-        """True if ``origin`` is the studio's own (an allowed host on ``port``) or an extra origin."""
+        """True if ``origin`` is the studio's own (``http://``, an allowed host, ``port``) or an extra origin."""
         origin = origin.strip().rstrip("/").lower()
         if origin in self.extra_origins:
             return True
         parsed = urllib.parse.urlsplit(origin)
         try:
-            origin_port = parsed.port or {"http": 80, "https": 443}.get(parsed.scheme)
+            origin_port = parsed.port or 80
         except ValueError:
             return False
-        hostname = _normalise_name(parsed.hostname or "")
-        return parsed.scheme in ("http", "https") and hostname in self._names and origin_port == port
+        # The studio serves plain HTTP only: its own origin is http://<allowed name>:<bound port>.
+        return parsed.scheme == "http" and _normalise_name(parsed.hostname or "") in self._names and origin_port == port
 
     def token_ok(self, candidate: str | None) -> bool:
         """True if no token is configured or ``candidate`` equals it (constant-time compare)."""
