@@ -12,6 +12,7 @@ before viser serves a file or opens a websocket:
 - with a token configured, every request carries it: ``?token=<token>`` on the first URL answers with a
   redirect that sets it as an ``HttpOnly; SameSite=Strict`` cookie (as notebook servers do), and later
   requests (the page, its assets, the websocket) send the cookie (401 otherwise).
+- every file served carries :data:`SECURITY_HEADERS` (no framing by other pages).
 
 :func:`open_guarded_server` starts a ``viser.ViserServer`` with that check wrapped around viser's own
 ``process_request`` hook (viser calls ``websockets.asyncio.server.serve(..., process_request=...)`` in
@@ -40,6 +41,13 @@ from server.errors import Conflict
 
 #: Cookie that carries the studio token after the first ``?token=`` visit.
 TOKEN_COOKIE = "liveline_studio_token"
+#: Headers added to every file the studio serves: no framing, no MIME sniffing, no referrer.
+SECURITY_HEADERS = {
+    "X-Frame-Options": "DENY",
+    "Content-Security-Policy": "frame-ancestors 'none'",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+}
 
 ProcessRequest = Callable[[Any, Request], Response | None]
 
@@ -151,7 +159,11 @@ class StudioAccess:
             refusal = self.decide(request, port)
             if refusal is not None:
                 return refusal
-            return inner(connection, request) if inner is not None else None
+            response = inner(connection, request) if inner is not None else None
+            if response is not None:
+                # A framing page would own the studio's origin and its clicks (clickjacking).
+                response.headers.update(SECURITY_HEADERS)
+            return response
 
         return process_request
 

@@ -91,7 +91,7 @@ def open_studio(browser, stack):
         contexts.append(context)
         page = context.new_page()
         page.goto(stack["studio"].url)
-        page.get_by_text("Take control").first.wait_until(timeout=60_000)
+        page.get_by_text("Take control").first.wait_for(timeout=60_000)
         # viser warns about software WebGL in a toast that would cover the cell in screenshots.
         close = page.locator(".mantine-Notification-closeButton")
         if close.count():
