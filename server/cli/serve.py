@@ -69,11 +69,11 @@ def _start_studio(services, settings):
     except ImportError as exc:
         print(f"liveline: studio not started ({exc})", file=sys.stderr)
         return None
-    # The studio has no token check, so it stays on loopback even when the API is exposed with a token.
+    # The studio stays on loopback even when the API is exposed: its operator sits at this machine.
     host = settings.host if is_loopback(settings.host) else "127.0.0.1"
     studio = Studio(services, host=host, port=settings.studio_port)
-    studio.start()
-    print(f"liveline: studio on http://{host}:{settings.studio_port}", file=sys.stderr)
+    studio.start()  # a taken studio port raises Conflict (field studio_port) instead of moving
+    print(f"liveline: studio on {studio.url}", file=sys.stderr)
     return studio
 
 
