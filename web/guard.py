@@ -36,8 +36,8 @@ import websockets.asyncio.server
 from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
-from server.api.security import LOOPBACK_HOSTS, TOKEN_QUERY, allowed_host_names
-from server.errors import Conflict
+from server.api.security import LOOPBACK_HOSTS, TOKEN_QUERY, allowed_host_names, is_loopback_name
+from server.errors import Conflict, Invalid
 
 #: Cookie that carries the studio token after the first ``?token=`` visit.
 TOKEN_COOKIE = "liveline_studio_token"
@@ -229,8 +229,15 @@ def open_guarded_server(access: StudioAccess, *, host: str, port: int, **viser_k
         **viser_kwargs: further ``ViserServer`` arguments (label, verbose).
 
     Raises:
+        server.errors.Invalid: ``host`` is not loopback and ``access`` has no token (field ``host``).
         server.errors.Conflict: ``port`` was taken (field ``studio_port``); the server is stopped again.
     """
+    if not access.token and not is_loopback_name(host):
+        raise Invalid(
+            f"refusing to open the studio on {host} without a token",
+            field="host",
+            allowed="127.0.0.1 / ::1 / localhost, or set LIVELINE_API_TOKEN",
+        )
     _install_hook()
     # ViserServer() returns once its server thread has bound a port, so the rule is consumed by that serve().
     with _starting_lock:

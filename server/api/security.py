@@ -97,7 +97,8 @@ def request_knows_token(request: Request, token: str) -> bool:
     return offered is not None and secrets.compare_digest(offered.encode(), token.encode())
 
 
-def _is_loopback_name(host: str) -> bool:
+def is_loopback_name(host: str) -> bool:
+    """True for a loopback IP literal (127.0.0.0/8, ::1) or ``localhost`` (no name resolution)."""
     try:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
@@ -107,7 +108,7 @@ def _is_loopback_name(host: str) -> bool:
 def studio_link(settings: Any, *, with_token: bool) -> str:
     """The studio's browser address (``liveline serve`` keeps the studio on 127.0.0.1 when the API is
     exposed), with ``?token=`` when ``with_token`` and a token is configured."""
-    host = settings.host if _is_loopback_name(settings.host) else "127.0.0.1"
+    host = settings.host if is_loopback_name(settings.host) else "127.0.0.1"
     name = f"[{host}]" if ":" in host else host
     query = f"?{urllib.parse.urlencode({TOKEN_QUERY: settings.api_token})}" if with_token and settings.api_token else ""
     return f"http://{name}:{int(settings.studio_port)}/{query}"

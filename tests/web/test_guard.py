@@ -18,7 +18,7 @@ from websockets.exceptions import InvalidStatus
 from websockets.http11 import Request
 
 from server.db.migrate import upgrade
-from server.errors import Conflict
+from server.errors import Conflict, Invalid
 from server.services import Services
 from tests.server.api_support import make_settings
 from tests.wait import wait_until
@@ -226,3 +226,11 @@ def test_a_taken_port_fails_clearly_instead_of_moving(services):
             studio.start()
     assert error.value.field == "studio_port" and "0 for any free port" in error.value.allowed
     assert str(port) in str(error.value) and studio.server is None
+
+
+def test_a_non_loopback_studio_needs_a_token(services):
+    from web.studio import Studio
+
+    with pytest.raises(Invalid) as error:
+        Studio(services, host="0.0.0.0", port=0).start()
+    assert error.value.field == "host" and "LIVELINE_API_TOKEN" in error.value.allowed
