@@ -37,6 +37,9 @@ _PER_BROWSER = (_messages.ViewerCameraMessage, _messages.GetRenderResponseMessag
 #: Messages no browser may send: a public share URL would expose the studio.
 _NEVER = (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect)
 
+#: Refused messages that were a deliberate act (told "view only"); others (pointer, drag) drop silently.
+_TOLD = (_messages.GuiButtonHoldMessage, _messages.CommandTriggerMessage, _messages.GuiFormSubmitMessage)
+
 Dispatch = Callable[[int, Any], Awaitable[None]]
 
 
@@ -90,7 +93,8 @@ class GuiGate:
             return self._decide_update(client_id, message, shared=shared)
         if not shared or self._is_holder(client_id):
             return message
-        self._refused(client_id)
+        if isinstance(message, _TOLD):
+            self._refused(client_id)
         return None
 
     def _decide_update(self, client_id: int, message: Any, *, shared: bool) -> Any | None:
