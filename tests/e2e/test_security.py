@@ -99,6 +99,7 @@ def test_a_hostile_line_type_name_renders_as_text(open_studio, stack):
     studio.ctx.notify(None, "Error", f"LineType {XSS_NAME} failed")
     page.get_by_text("Progress 0/18").first.wait_for(timeout=30_000)
     page.get_by_text("iframe srcdoc", exact=False).first.wait_for(timeout=30_000)
+    page.get_by_text("LineType", exact=False).first.wait_for(timeout=30_000)  # the toast shows it as text
     assert page.locator("iframe").count() == 0
     assert page.title() == title
     studio.probe.load_line("A")
