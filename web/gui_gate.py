@@ -11,7 +11,7 @@ event loop, before viser applies it, and so in the order the messages arrived:
 - every update, from anyone, may carry only the ``value`` property, and the value must fit the control
   (an option of a dropdown or button group, inside a number's or slider's range);
 - other interactive messages (button holds, command-palette hotkeys, forms, uploads, scene drags and
-  clicks) are the holder's only; share-URL requests are refused for everyone (the studio stays local);
+  clicks) are the holder's only, and an upload only to an upload button; share-URL requests are refused for everyone (the studio stays local);
   camera and render messages are each browser's own and pass.
 
 Per-browser controls (``client.gui``, e.g. the "Take control" button) reach only their own browser and
@@ -91,6 +91,10 @@ class GuiGate:
             return message
         if isinstance(message, _messages.GuiUpdateMessage):
             return self._decide_update(client_id, message, shared=shared)
+        if isinstance(message, _messages.FileTransferStartUpload) and not isinstance(
+            self._handle(client_id, message.source_component_uuid, shared=shared), viser.GuiUploadButtonHandle
+        ):
+            return None  # viser would store the upload as the value of whatever control the uuid names
         if not shared or self._is_holder(client_id):
             return message
         if isinstance(message, _TOLD):

@@ -98,6 +98,16 @@ def test_the_operator_changes_values_but_nothing_else(studio, watcher):
         client.update(dropdown, value="not-an-option")
         client.update(dropdown, removed=True)
         client.update(studio.train.epochs, value=10**9)
+        client.send(
+            _messages.FileTransferStartUpload(
+                source_component_uuid=dropdown._impl.uuid,
+                transfer_uuid="t1",
+                filename="x.bin",
+                mime_type="application/octet-stream",
+                part_count=0,
+                size_bytes=0,
+            )
+        )
         Sentinel(studio).flush(client)
         assert dropdown.value == "B" and not dropdown._impl.removed and studio.train.epochs.value == 100
     finally:
