@@ -10,8 +10,9 @@ import viser
 
 from sim.conditions import InitialCondition
 from sim.line_type import LineType
-from web.cell_runner import CellRunner, IdleJob
+from web.cell_runner import CellRunner, IdleTask
 from web.control import ControlPanel
+from web.services_port import StudioServices
 
 
 @dataclass
@@ -22,7 +23,8 @@ class StudioContext:
         server: the viser server (its ``gui`` is shared by every browser; callbacks check ``control``).
         runner: the live cell (physics + display threads).
         control: operator ownership; every mutating callback calls ``control.allows(event.client)``.
-        services: the ``server.services.Services`` facade; every stored action goes through it.
+        services: the service layer (:class:`web.services_port.StudioServices`); every stored action goes
+            through it.
         take_duration_s: recorded time per probe case, s (20 in the paper; tests shorten it).
         countdown_s: countdown before a take records, s.
     """
@@ -30,17 +32,17 @@ class StudioContext:
     server: viser.ViserServer
     runner: CellRunner
     control: ControlPanel
-    services: Any
+    services: StudioServices
     take_duration_s: float = 20.0
     countdown_s: float = 3.0
 
     def reset_cell(self, line: LineType | None = None, condition: InitialCondition | None = None) -> None:
         """Reset the live cell (tip at the sleeve entrance) and hold it there."""
-        self.runner.submit(IdleJob(line=line, condition=condition))
+        self.runner.submit(IdleTask(line=line, condition=condition))
 
     def back_to_idle(self) -> None:
-        """End the current cell job (a take ends incomplete, a run stops) and hold the cell."""
-        self.runner.submit(IdleJob(self.runner.last_observation))
+        """End the current cell task (a take ends incomplete, a run stops) and hold the cell."""
+        self.runner.submit(IdleTask(self.runner.last_observation))
 
     def notify(self, client: viser.ClientHandle | None, title: str, body: str, *, color: str = "blue") -> None:
         """A toast in the browser that acted (or in every browser when ``client`` is None)."""

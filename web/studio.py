@@ -1,4 +1,4 @@
-"""The LiveLine studio: one entry object, like viser's, over ``server.services.Services``.
+"""The LiveLine studio: one entry object, like viser's, over the service layer (``server.services.Services``).
 
 ``Studio(services, host="127.0.0.1", port=8080).start()`` opens a viser server with the live 3D cell
 (stepped at 1 kHz in a background thread, drawn at >= 30 Hz), the control panel (one operator, everyone
@@ -13,7 +13,6 @@ GUI updates reach the shared controls (``web.gui_gate``).
 from __future__ import annotations
 
 import threading
-from typing import Any
 
 import mujoco
 import viser
@@ -29,6 +28,7 @@ from web.guard import StudioAccess, open_guarded_server, studio_url
 from web.gui_gate import GuiGate
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
+from web.services_port import StudioServices
 from web.train_tab import TrainTab
 
 #: Camera on the +x side, slightly above, centred left of the GUI panel so both arms are in view (+y is
@@ -41,8 +41,8 @@ class Studio:
     """The browser studio.
 
     Args:
-        services: the ``Services`` facade (recordings, datasets, models, runs, line types, jobs).
-        host: bind address; loopback by default.
+        services: the service layer (``server.services.Services``), as :class:`web.services_port.StudioServices`.
+        host: bind address; loopback by default (a non-loopback host needs the API token).
         port: HTTP/websocket port of the studio (0: any free port). A taken port raises
             ``server.errors.Conflict`` from :meth:`start` (field ``studio_port``).
         line: line type the cell starts with.
@@ -54,7 +54,7 @@ class Studio:
 
     def __init__(
         self,
-        services: Any,
+        services: StudioServices,
         *,
         host: str = "127.0.0.1",
         port: int = 8080,
@@ -75,7 +75,7 @@ class Studio:
         self.server: viser.ViserServer | None = None
         self.gate: GuiGate | None = None
         self.runner: CellRunner | None = None
-        self.ctx: StudioContext | None = None
+        self.context: StudioContext | None = None
         self.probe: ProbeTab | None = None
         self.autonomous: AutonomousTab | None = None
         self.train: TrainTab | None = None
@@ -110,7 +110,7 @@ class Studio:
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, lock)
-        self.ctx = StudioContext(
+        self.context = StudioContext(
             server=server,
             runner=self.runner,
             control=control,
@@ -119,9 +119,9 @@ class Studio:
             countdown_s=self._countdown_s,
         )
         tabs = server.gui.add_tab_group(order=1)
-        self.probe = ProbeTab(self.ctx, tabs.add_tab("Probe"), line=line)
-        self.autonomous = AutonomousTab(self.ctx, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
-        self.train = TrainTab(self.ctx, tabs.add_tab("Train"))
+        self.probe = ProbeTab(self.context, tabs.add_tab("Probe"), line=line)
+        self.autonomous = AutonomousTab(self.context, tabs.add_tab("Autonomous"), max_time_s=self._run_max_time_s)
+        self.train = TrainTab(self.context, tabs.add_tab("Train"))
         # Views every browser may use; everything else shared answers to the operator only.
         self.gate.allow_watchers(
             self.autonomous.refresh_button,

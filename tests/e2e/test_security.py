@@ -83,7 +83,7 @@ def test_a_page_from_another_origin_cannot_connect_or_frame_the_studio(browser, 
             what="the framed studio to settle",
         )
         assert framed.startswith("chrome-error://"), framed
-        assert studio.server.get_clients() == {} and studio.ctx.control.lock.holder is None
+        assert studio.server.get_clients() == {} and studio.context.control.lock.holder is None
     finally:
         context.close()
 
@@ -96,7 +96,7 @@ def test_a_hostile_line_type_name_renders_as_text(open_studio, stack):
     studio.probe.load_line(XSS_NAME)
     studio.autonomous.refresh()
     studio.train.refresh()
-    studio.ctx.notify(None, "Error", f"LineType {XSS_NAME} failed")
+    studio.context.notify(None, "Error", f"LineType {XSS_NAME} failed")
     page.get_by_text("Progress 0/18").first.wait_for(timeout=30_000)
     page.get_by_text("iframe srcdoc", exact=False).first.wait_for(timeout=30_000)
     page.get_by_text("LineType", exact=False).first.wait_for(timeout=30_000)  # the toast shows it as text

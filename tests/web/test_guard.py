@@ -161,7 +161,7 @@ def raw_http(port: int, lines: list[str]) -> bytes:
 
 def nothing_changed(studio) -> None:
     assert studio.server.get_clients() == {}
-    assert studio.ctx.control.lock.holder is None
+    assert studio.context.control.lock.holder is None
 
 
 def test_a_hostile_origin_cannot_open_the_studio_websocket_even_with_the_cookie(token_studio):

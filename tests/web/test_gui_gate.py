@@ -82,14 +82,14 @@ def test_a_watcher_cannot_change_values_click_or_trigger_hotkeys(studio, watcher
     client.send(_messages.ShareUrlRequest())
     Sentinel(studio).flush(client)
     assert (probe.line_dropdown.value, probe.case_dropdown.value) == (line_before, case_before)
-    assert probe.job is None and studio.train.training_job_id is None and studio.autonomous.job is None
+    assert probe.take is None and studio.train.training_job_id is None and studio.autonomous.task is None
     assert probe.operator.direction == (0, 0)
     assert studio.server._share_tunnel is None
 
 
 def test_the_operator_changes_values_but_nothing_else(studio, watcher):
     client, client_id = watcher
-    lock = studio.ctx.control.lock
+    lock = studio.context.control.lock
     assert lock.take(client_id)
     try:
         dropdown = studio.probe.line_dropdown
@@ -117,9 +117,9 @@ def test_the_operator_changes_values_but_nothing_else(studio, watcher):
 
 def test_a_watcher_still_takes_control_with_its_own_button(studio, watcher):
     client, client_id = watcher
-    lock = studio.ctx.control.lock
+    lock = studio.context.control.lock
     _status, button = wait_until(
-        lambda: studio.ctx.control._widgets.get(client_id), timeout_s=30, what="the watcher's control button"
+        lambda: studio.context.control._widgets.get(client_id), timeout_s=30, what="the watcher's control button"
     )
     client.update(button, value=True)
     wait_until(lambda: lock.holder == client_id, timeout_s=30, what="the watcher to take control")
@@ -130,7 +130,7 @@ def test_load_line_and_the_dropdown_are_decided_under_the_holder(studio):
     """A watcher changing the line dropdown while the operator clicks "Load line" never wins."""
     operator, operator_id = join(studio)
     watcher, _ = join(studio)
-    lock = studio.ctx.control.lock
+    lock = studio.context.control.lock
     probe = studio.probe
     assert lock.take(operator_id)
     try:
