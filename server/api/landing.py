@@ -14,8 +14,8 @@ from datetime import datetime
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse
 
+from server.api.security import request_knows_token, studio_link
 from server.services import Services
-from server.settings import Settings
 
 router = APIRouter(include_in_schema=False)
 
@@ -31,11 +31,6 @@ section { margin-top: 1.5rem; } table { border-collapse: collapse; width: 100%; 
 td, th { text-align: left; padding: 0.2rem 0.6rem; border-bottom: 1px solid #eee; font-size: 0.9rem; }
 .empty { color: #888; font-style: italic; }
 """
-
-
-def studio_url(settings: Settings) -> str:
-    """Where ``liveline serve`` opens the studio: ``http://<host>:<studio_port>/``."""
-    return f"http://{settings.host}:{int(settings.studio_port)}/"
 
 
 def _table(title: str, rows: Iterable[tuple[object, ...]], headers: tuple[str, ...], link_prefix: str) -> str:
@@ -55,8 +50,11 @@ def _when(created_at: datetime | None) -> str:
     return created_at.strftime("%Y-%m-%d %H:%M") if created_at is not None else ""
 
 
-def render_landing(services: Services) -> str:
-    """The landing page HTML: studio and API-docs links, recent datasets, models and runs."""
+def render_landing(services: Services, *, with_token: bool = False) -> str:
+    """The landing page HTML: studio and API-docs links, recent datasets, models and runs.
+
+    ``with_token`` puts the studio's token in its link (only for a visitor who showed the token).
+    """
     datasets = services.datasets.list(limit=RECENT).items
     models = services.models.list(limit=RECENT).items
     runs = services.runs.list(limit=RECENT).items
@@ -65,7 +63,7 @@ def render_landing(services: Services) -> str:
         f"<style>{_STYLE}</style></head><body>",
         "<h1>LiveLine Studio</h1><p class='sub'>Simulated dual-arm live-line cell · human probe · fuzzy virtual "
         "data · LVQ contact states · discrete-event insertion</p>",
-        f"<p><a class='button' href='{html.escape(studio_url(services.settings))}'>Open the studio</a>"
+        f"<p><a class='button' href='{html.escape(studio_link(services.settings, with_token=with_token))}'>Open the studio</a>"
         "<a class='button' href='/docs'>API docs</a><a class='button' href='/api/health'>Health</a></p>",
         _table(
             "Recent datasets",
@@ -92,4 +90,6 @@ def render_landing(services: Services) -> str:
 
 @router.get("/", response_class=HTMLResponse)
 def landing(request: Request) -> HTMLResponse:
-    return HTMLResponse(render_landing(request.app.state.services))
+    services = request.app.state.services
+    # The studio link carries the token only for a visitor who showed it (?token= or a bearer header).
+    return HTMLResponse(render_landing(services, with_token=request_knows_token(request, services.settings.api_token)))

@@ -52,7 +52,7 @@ def is_loopback(host: str) -> bool:
 def studio_host(settings: Settings) -> str:
     """The studio's bind address: the API's when that is loopback, else 127.0.0.1.
 
-    The studio has no token check, so it stays on loopback even when the API is exposed with a token.
+    The studio stays on loopback even when the API is exposed with a token: its operator sits at this machine.
     """
     return settings.host if is_loopback(settings.host) else "127.0.0.1"
 
