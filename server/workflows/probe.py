@@ -44,8 +44,10 @@ class CaseRecording:
         roll_deg: (m,) window mean of the commanded sleeve roll, degrees.
         flagged: (m,) label audit flags; ``reasons[i]`` says why ("" when not flagged).
         take_ends: per take, what ended it ("depth", "timeout" or an episode event).
-        trace: 1 kHz arrays of the whole case (``time_s``, ``wrench``, ``line_offset_m``, ``tip_pos_m``,
-            ``insertion_depth_m``) when recorded with ``keep_trace=True``, else empty.
+        trace: 1 kHz arrays of the whole case (``time_s``, ``wrench``, commanded ``line_offset_m`` and
+            ``sleeve_roll_rad``, measured ``tip_pos_m``, ``insertion_depth_m``, and ``take`` — the take index
+            of each step, so exports can cut episodes at re-seats) when recorded with ``keep_trace=True``,
+            else empty.
     """
 
     case: int
@@ -172,6 +174,8 @@ def record_case(
                 ("line_offset_m", offset),
                 ("tip_pos_m", tip),
                 ("insertion_depth_m", depth),
+                ("sleeve_roll_rad", roll),
+                ("take", np.full(len(wrench), take)),
             ):
                 trace_parts.setdefault(name, []).append(np.asarray(values, dtype=float))
         clock_steps += len(w)

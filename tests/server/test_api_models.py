@@ -86,11 +86,11 @@ def test_exports_hold_every_sample(client, tmp_path):
     assert f'filename="{dataset_id}-lerobot.zip"' in lerobot.headers["content-disposition"]
     with zipfile.ZipFile(io.BytesIO(lerobot.content)) as zf:
         names = set(zf.namelist())
-        assert {"data/chunk-000/file-000.parquet", "meta/info.json", "meta/stats.json", "meta/tasks.jsonl"} <= names
+        assert {"data/chunk-000/file-000.parquet", "meta/info.json", "meta/stats.json", "meta/tasks.parquet"} <= names
         info = json.loads(zf.read("meta/info.json"))
         assert info["total_frames"] == len(dataset) and info["total_episodes"] == 18 and info["fps"] == 15
-        tasks = [json.loads(line) for line in zf.read("meta/tasks.jsonl").decode().splitlines()]
-        assert [t["task_index"] for t in tasks] == list(range(18))
+        tasks = pq.read_table(io.BytesIO(zf.read("meta/tasks.parquet")))
+        assert tasks.column("task_index").to_pylist() == list(range(18))
         frames = pq.read_table(io.BytesIO(zf.read("data/chunk-000/file-000.parquet")))
         assert frames.num_rows == len(dataset)
         stats = json.loads(zf.read("meta/stats.json"))

@@ -14,7 +14,8 @@ from server.api.routes.files import BINARY_RESPONSE, download
 from server.api.schemas.common import PagePublic
 from server.api.schemas.data import DatasetCreate, DatasetDetail, DatasetPublic, UploadCreate
 from server.errors import Invalid
-from server.services.exports import EXPORT_FORMATS, export
+from server.exports import EXPORT_FORMATS, build, export_bytes
+from server.exports.source import load_stored
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])
 IdPath = Annotated[str, Path(min_length=1, max_length=64)]
@@ -78,13 +79,16 @@ def download_dataset(
 def export_dataset(
     dataset_id: IdPath,
     services: ServicesDep,
-    format: Annotated[Literal["parquet", "csv", "lerobot"], Query()] = "parquet",
+    format: Annotated[Literal["lerobot", "hdf5", "parquet", "csv", "csv-metadata"], Query()] = "parquet",
+    rate: Annotated[Literal["frames", "raw"], Query()] = "frames",
 ) -> Response:
-    """Parquet, CSV, or a zipped LeRobot-v3-style folder (parquet data + meta/info.json, stats.json, tasks.jsonl)."""
-    row = services.datasets.get(dataset_id)
-    content = export(services.datasets.load(dataset_id), format, name=row.name)
+    """The dataset as a zipped LeRobot v3.0 folder, robomimic-style HDF5, Parquet, CSV or the CSV's sidecar
+    JSON; ``rate=frames`` (15 Hz feature samples) or ``rate=raw`` (the takes' 1 kHz record)."""
+    dataset, traces, _name = load_stored(services, dataset_id)
+    table = build(dataset, rate, traces, dataset_id=dataset_id)
+    stem = f"{dataset_id}-1khz" if rate == "raw" else dataset_id
     media_type, suffix = EXPORT_FORMATS[format]
-    return download(content, filename=f"{dataset_id}{suffix}", media_type=media_type)
+    return download(export_bytes(table, format, stem=stem), filename=f"{stem}{suffix}", media_type=media_type)
 
 
 @router.get(
