@@ -9,8 +9,9 @@ Two rates are built from the same dataset:
 One episode is one continuous take: the line is re-seated at the sleeve entrance between takes, so a case's
 takes are never glued together. A take is found from the trace's ``take`` column when the trace has one;
 otherwise from the 15 Hz window grid: within a take window ``j`` ends ``floor((j + 1)·r)`` steps after the
-take's start (``r`` = stream rate / sample rate), and a sample off that grid starts a new take (a take
-that ended exactly on a window boundary, followed by a 66-step window, cannot be told from the next one).
+take's start (``r`` = stream rate / sample rate), and a sample off that grid starts a new take. A take
+that ended 0 or 1 step past a window boundary cannot be told from the next one this way (the next take's
+first window lands on its grid) and shares its episode; traces with a ``take`` column have no such case.
 Samples timed on the sample clock instead (every time a whole multiple of ``1 / sample rate``: uploads,
 synthetic data) have no takes to find; they are cut where that multiple does not step by one. A take from
 which samples were dropped (a dataset built without flagged samples) is split at the gap, because an episode's
