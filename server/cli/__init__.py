@@ -13,7 +13,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from server.cli import bench, experiments, lines, serve
+from server.cli import bench, experiments, export, lines, serve
 
 
 def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse.ArgumentParser:
@@ -30,6 +30,7 @@ def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse
     experiments.register(sub)
     serve.register(sub, start_studio=start_studio)
     bench.register(sub)
+    export.register(sub)
     return parser
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -87,6 +87,8 @@ class ExportTable:
     features: dict[str, Feature]
     episodes: tuple[EpisodeInfo, ...]
     provenance: dict[str, Any]
+    #: ``frames``: the dataset row of each frame (so episodes map back to samples); ``raw``: None.
+    dataset_rows: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(len(self.columns["index"]))
@@ -291,7 +293,8 @@ def build_frames(
         "label_audit_flagged": Feature("int64", (1,), None, "1 when the label audit flagged the sample"),
         "time_in_recording_s": Feature("float32", (1,), None, "window end time on the recording's clock, s"),
     }
-    return _finish("frames", protocol.sample_rate_hz, columns, features, episodes, labels, dataset, dataset_id)
+    table = _finish("frames", protocol.sample_rate_hz, columns, features, episodes, labels, dataset, dataset_id)
+    return replace(table, dataset_rows=rows)
 
 
 def _raw_takes(

@@ -6,6 +6,8 @@ generation job, or uploaded; it is never modified afterwards (no update route ex
 
 from __future__ import annotations
 
+import builtins
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,7 @@ from server.services.common import (
     fetch_or_not_found,
     newest_first_page,
 )
+from server.services.deletion import delete_atomically, refuse_if_in_use
 
 #: Longest dataset name.
 MAX_NAME_LENGTH = 128
@@ -208,3 +211,83 @@ class DatasetService:
             rule_base = FuzzyRuleBase.from_measurements(dataset.X[keep], dataset.y[keep])
             path = plot_membership_functions(rule_base, scratch / "membership.png", label=label)
             return Path(path).read_bytes()
+
+    # ---- deleting and deriving -------------------------------------------------------------------
+    def delete(self, dataset_id: str) -> None:
+        """Delete the dataset's row and files together (:class:`Conflict` while a queued or running job
+        uses it). Models trained on it keep its id in their ``dataset_ids`` as provenance."""
+
+        def remove(session: Session) -> builtins.list[str | None]:
+            row = fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id")
+            refuse_if_in_use(session, dataset_id, field="dataset_id")
+            artifacts: builtins.list[str | None] = [row.npz_artifact_id, row.manifest_artifact_id]
+            session.delete(row)
+            return artifacts
+
+        delete_atomically(self._ctx, remove)
+
+    def derive(
+        self,
+        dataset_id: str,
+        *,
+        drop_episodes: Sequence[int] | None = None,
+        drop_recordings: Sequence[str] | None = None,
+        merge_with: Sequence[str] | None = None,
+        name: str | None = None,
+    ) -> DatasetRow:
+        """A new dataset: this one's samples less the dropped episodes (indices of its 15 Hz export, one
+        per take) and recordings, followed by the samples of ``merge_with`` datasets.
+
+        The new dataset's ``meta["derived_from"]`` lists the sources and every dropped episode (recording,
+        case, take, sample count). Raises :class:`Invalid` naming ``drop_episodes`` / ``drop_recordings``
+        for indices or ids that are not in the dataset, or when nothing would be left.
+        """
+        from server.exports.record import build_frames  # the episode cut of the exports, one definition
+
+        source = self.load(dataset_id)
+        table = build_frames(source, {})
+        drop_episodes = tuple(dict.fromkeys(drop_episodes or ()))
+        drop_recordings = tuple(dict.fromkeys(drop_recordings or ()))
+        n_episodes = len(table.episodes)
+        for index in drop_episodes:
+            if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < n_episodes:
+                raise Invalid(f"{index!r} is not an episode", field="drop_episodes", allowed=f"0..{n_episodes - 1}")
+        unknown = [r for r in drop_recordings if r not in set(source.recording.tolist())]
+        if unknown:
+            raise Invalid(
+                f"{unknown[0]!r} is not a recording of the dataset",
+                field="drop_recordings",
+                allowed="recording ids of the dataset's samples",
+            )
+        keep_rows = np.ones(len(source), dtype=bool)
+        order = np.asarray(table.dataset_rows)  # the dataset row of each frame
+        dropped = []
+        for episode in table.episodes:
+            if episode.index in drop_episodes or episode.recording in drop_recordings:
+                keep_rows[order[episode.start : episode.stop]] = False
+                dropped.append(
+                    {
+                        "episode": episode.index,
+                        "recording": episode.recording,
+                        "case": episode.case,
+                        "take": episode.take,
+                        "n_samples": episode.length,
+                    }
+                )
+        merged = self.load_many(builtins.list(merge_with), field="merge_with") if merge_with else []
+        if not keep_rows.any() and not any(len(d) for d in merged):
+            raise Invalid("nothing would be left", field="drop_episodes", allowed="keep at least one sample")
+        derived_from = {
+            "dataset_id": dataset_id,
+            "merged_with": builtins.list(merge_with or ()),
+            "dropped_episodes": dropped,
+            "dropped_recordings": builtins.list(drop_recordings),
+        }
+        meta = dict(source.meta, name=name or f"{source.meta.get('name') or dataset_id} (derived)")
+        meta["derived_from"] = derived_from
+        if merged:
+            meta["merged_meta"] = [d.meta for d in merged]
+        with domain_errors("dataset"):
+            parts = [source.subset(keep_rows)] if keep_rows.any() else []
+            dataset = Dataset.concat(parts + merged, meta=meta)
+        return self.store(dataset, origin="derived", name=meta["name"])

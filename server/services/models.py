@@ -9,13 +9,15 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from learning.model_file import load_model_bytes, save_model
-from server.db.models import Artifact, ModelRow
-from server.errors import Invalid
+from server.db.models import Artifact, ModelRow, Run
+from server.errors import Conflict, Invalid
 from server.services.common import Page, ServiceContext, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.datasets import MAX_NAME_LENGTH
+from server.services.deletion import delete_atomically, refuse_if_in_use
 
 
 def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
@@ -138,3 +140,23 @@ class ModelService:
         npz_bytes, manifest = self.files(model_id)
         model, _ = load_model_bytes(npz_bytes, manifest)
         return model
+
+    def delete(self, model_id: str) -> None:
+        """Delete the model's row and file together; :class:`Conflict` while a queued or running job uses
+        it or while runs of it are stored (delete those first: a run without its model is unexplained)."""
+
+        def remove(session: Session) -> list[str | None]:
+            row = fetch_or_not_found(session, ModelRow, model_id, "model", field="model_id")
+            refuse_if_in_use(session, model_id, field="model_id")
+            runs = session.scalar(select(func.count()).select_from(Run).where(Run.model_id == model_id))
+            if runs:
+                raise Conflict(
+                    f"{runs} stored run(s) use model {model_id}",
+                    field="model_id",
+                    allowed="a model without runs (DELETE /api/runs/{id} first)",
+                )
+            artifact = row.npz_artifact_id
+            session.delete(row)
+            return [artifact]
+
+        delete_atomically(self._ctx, remove)

@@ -6,11 +6,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
+from server.services.deletion import delete_atomically, refuse_if_in_use
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from server.workflows.insertion import InsertionResult, run_insertion
@@ -207,3 +209,17 @@ class RunService:
     def trace(self, run_id: str) -> dict[str, np.ndarray]:
         """The run's trace arrays (time_s, tip_pos_m, insertion_depth_m, wrench, ...) for replay."""
         return self._ctx.store.load_arrays(self.trace_artifact(run_id))
+
+    def delete(self, run_id: str) -> None:
+        """Delete the run's row and trace file together; :class:`Conflict` while it is queued or running."""
+
+        def remove(session: Session) -> list[str | None]:
+            row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
+            if row.status in ("queued", "running"):
+                raise Conflict(f"run {run_id} is {row.status}", field="run_id", allowed="finished runs")
+            refuse_if_in_use(session, run_id, field="run_id")
+            artifact = row.trace_artifact_id
+            session.delete(row)
+            return [artifact]
+
+        delete_atomically(self._ctx, remove)

@@ -8,6 +8,7 @@ import json
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
+from pydantic import BaseModel, ConfigDict, Field
 
 from server.api.deps import PagingDep, ServicesDep
 from server.api.routes.files import BINARY_RESPONSE, download
@@ -34,7 +35,7 @@ def list_datasets(
     services: ServicesDep,
     paging: PagingDep,
     line: Annotated[str | None, Query(max_length=64)] = None,
-    origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload)$")] = None,
+    origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload|derived)$")] = None,
 ) -> PagePublic[DatasetPublic]:
     page = services.datasets.list(limit=paging.limit, offset=paging.offset, line=line, origin=origin)
     return PagePublic(
@@ -101,3 +102,35 @@ def membership_functions(
 ) -> Response:
     """Fuzzy membership functions designed from the dataset's measured samples (paper Fig. 14 analogue)."""
     return Response(services.datasets.membership_png(dataset_id, label=label), media_type="image/png")
+
+
+class DatasetDerive(BaseModel):
+    """A new dataset from this one: episodes (indices of its 15 Hz export, one per take) and recordings
+    dropped, other datasets appended."""
+
+    model_config = ConfigDict(extra="forbid")
+    drop_episodes: list[int] = Field(default_factory=list, max_length=100_000)
+    drop_recordings: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=1000)
+    merge_with: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=100)
+    name: str | None = Field(default=None, max_length=128)
+
+
+@router.post("/{dataset_id}/derive", response_model=DatasetDetail, status_code=201)
+def derive_dataset(dataset_id: IdPath, body: DatasetDerive, services: ServicesDep) -> DatasetDetail:
+    """Store a derived dataset; its ``meta.derived_from`` records the source, the merged datasets and every
+    dropped episode (recording, case, take, sample count)."""
+    row = services.datasets.derive(
+        dataset_id,
+        drop_episodes=body.drop_episodes,
+        drop_recordings=body.drop_recordings,
+        merge_with=body.merge_with,
+        name=body.name,
+    )
+    return DatasetDetail.model_validate(row)
+
+
+@router.delete("/{dataset_id}", status_code=204, response_class=Response)
+def delete_dataset(dataset_id: IdPath, services: ServicesDep) -> Response:
+    """Delete the dataset and its files (409 while a queued or running job uses it)."""
+    services.datasets.delete(dataset_id)
+    return Response(status_code=204)

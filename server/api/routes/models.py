@@ -74,3 +74,10 @@ def download_model(
             media_type="application/json",
         )
     return download(npz, filename=f"{model_id}.npz", media_type="application/octet-stream")
+
+
+@router.delete("/{model_id}", status_code=204, response_class=Response)
+def delete_model(model_id: IdPath, services: ServicesDep) -> Response:
+    """Delete the model and its file (409 while a job uses it or runs of it are stored)."""
+    services.models.delete(model_id)
+    return Response(status_code=204)

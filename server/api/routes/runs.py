@@ -55,6 +55,13 @@ def download_run_trace(run_id: IdPath, services: ServicesDep) -> Response:
     )
 
 
+@router.delete("/runs/{run_id}", status_code=204, response_class=Response)
+def delete_run(run_id: IdPath, services: ServicesDep) -> Response:
+    """Delete a finished run and its trace (409 while it is queued or running)."""
+    services.runs.delete(run_id)
+    return Response(status_code=204)
+
+
 @router.post("/sweeps", response_model=SweepPublic, status_code=202, tags=["sweeps"])
 def start_sweep(body: SweepCreate, services: ServicesDep) -> SweepPublic:
     """Models × lines × conditions × seeds; the summary table fills in when the sweep job finishes."""

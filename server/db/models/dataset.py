@@ -11,7 +11,7 @@ from sqlalchemy.orm import Mapped, mapped_column
 from server.db.base import Base, created_at_column, id_column
 
 #: How a dataset came to be.
-DATASET_ORIGINS = ("recordings", "generation", "upload")
+DATASET_ORIGINS = ("recordings", "generation", "upload", "derived")
 
 
 class DatasetRow(Base):
