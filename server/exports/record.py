@@ -9,9 +9,10 @@ Two rates are built from the same dataset:
 One episode is one continuous take: the line is re-seated at the sleeve entrance between takes, so a case's
 takes are never glued together. A take is found from the trace's ``take`` column when the trace has one;
 otherwise from the 15 Hz window grid: within a take window ``j`` ends ``floor((j + 1)·r)`` steps after the
-take's start (``r`` = stream rate / sample rate), and a sample off that grid starts a new take. A take
-that ended 0 or 1 step past a window boundary cannot be told from the next one this way (the next take's
-first window lands on its grid) and shares its episode; traces with a ``take`` column have no such case.
+take's start (``r`` = stream rate / sample rate), and a sample off that grid starts a new take (looking
+back a few samples for where it began). A take that ended 0 or 1 step past a window boundary puts the next
+take's first window on the old grid, so its boundary can be off by a sample or two (or, with a whole-number
+``r``, missed); traces with a ``take`` column have no such case.
 Samples timed on the sample clock instead (every time a whole multiple of ``1 / sample rate``: uploads,
 synthetic data) have no takes to find; they are cut where that multiple does not step by one. A take from
 which samples were dropped (a dataset built without flagged samples) is split at the gap, because an episode's
@@ -131,18 +132,50 @@ def _takes_from_sample_clock(time_s: np.ndarray, sample_rate_hz: float) -> tuple
     return take, tick - tick[first_of_take][take]
 
 
+def _grid_windows(ends: list[int], ratio: float) -> list[int] | None:
+    """Window indices of ``ends`` as one take whose first window is ``ends[0]``, or None if they are not."""
+    start = ends[0] - int(_window_end(0, ratio))
+    windows = [0]
+    for end in ends[1:]:
+        j = _window_index(end - start, ratio)
+        if j is None or j <= windows[-1]:
+            return None
+        windows.append(j)
+    return windows
+
+
+#: Samples before an off-grid one that may still belong to the next take (a take that ended 0 or 1 step
+#: past a window boundary puts the next take's first windows on the old take's grid for a sample or two).
+_GRID_LOOKBACK = 3
+
+
 def _takes_from_grid(ends: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Take number and window index of each sample end (steps), from the window grid alone."""
-    take = np.zeros(len(ends), dtype=np.int64)
-    window = np.zeros(len(ends), dtype=np.int64)
-    start = int(ends[0]) - int(_window_end(0, ratio)) if len(ends) else 0
-    current = 0
-    for k, end in enumerate(ends.tolist()):
-        j = _window_index(end - start, ratio) if k else 0
-        if j is None or (k and j <= window[k - 1]):
-            current += 1
-            start, j = end - int(_window_end(0, ratio)), 0
-        take[k], window[k] = current, j
+    """Take number and window index of each sample end (steps), from the window grid alone.
+
+    A sample off its take's grid starts a new take, which began at the earliest of the last few samples
+    from which every sample up to this one lies on one take's grid (starting with its window 0).
+    """
+    values = [int(e) for e in ends.tolist()]
+    take = np.zeros(len(values), dtype=np.int64)
+    window = np.zeros(len(values), dtype=np.int64)
+    first, current = 0, 0  # the current take's first sample, and its number
+    start = values[0] - int(_window_end(0, ratio)) if values else 0
+    for k in range(1, len(values)):
+        j = _window_index(values[k] - start, ratio)
+        if j is not None and j > window[k - 1]:
+            take[k], window[k] = current, j
+            continue
+        current += 1
+        earliest = max(k - _GRID_LOOKBACK, first + 1)  # the old take keeps at least its first sample
+        first, fitted = k, [0]
+        for m in range(earliest, k):
+            candidate = _grid_windows(values[m : k + 1], ratio)
+            if candidate is not None:
+                first, fitted = m, candidate
+                break
+        take[first : k + 1] = current
+        window[first : k + 1] = fitted
+        start = values[first] - int(_window_end(0, ratio))
     return take, window
 
 
