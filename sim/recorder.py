@@ -29,7 +29,7 @@ from sim.protocol import ProbeCase, ProbeProtocol
 #: A case whose takes keep ending before a single window closes is a broken cell, not a slow one.
 MAX_TAKES_PER_CASE = 200
 #: 1 kHz arrays kept in :attr:`ProbeRecording.trace` (the non-diverged takes, back to back).
-TRACE_FIELDS = ("time_s", "wrench", "line_offset_m", "tip_pos_m", "insertion_depth_m")
+TRACE_FIELDS = ("time_s", "wrench", "line_offset_m", "sleeve_roll_rad", "tip_pos_m", "insertion_depth_m", "take")
 
 
 class Operator(Protocol):
@@ -238,6 +238,7 @@ def record_loop(
             have += len(windows.bounds)
         if keep_trace:
             columns = rows.arrays(0, len(rows), clock_steps=clock_steps, dt=dt)
+            columns["take"] = np.full(len(rows), take, dtype=np.int64)
             for name in TRACE_FIELDS:
                 trace_parts[name].append(columns[name])
         clock_steps += len(rows)

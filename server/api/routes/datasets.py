@@ -8,13 +8,15 @@ import json
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
+from pydantic import BaseModel, ConfigDict, Field
 
 from server.api.deps import PagingDep, ServicesDep
 from server.api.routes.files import BINARY_RESPONSE, download
 from server.api.schemas.common import PagePublic
 from server.api.schemas.data import DatasetCreate, DatasetDetail, DatasetPublic, UploadCreate
 from server.errors import Invalid
-from server.services.exports import EXPORT_FORMATS, export
+from server.exports import EXPORT_FORMATS, build, export_bytes
+from server.exports.source import load_stored
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])
 IdPath = Annotated[str, Path(min_length=1, max_length=64)]
@@ -33,7 +35,7 @@ def list_datasets(
     services: ServicesDep,
     paging: PagingDep,
     line: Annotated[str | None, Query(max_length=64)] = None,
-    origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload)$")] = None,
+    origin: Annotated[str | None, Query(pattern="^(recordings|generation|upload|derived)$")] = None,
 ) -> PagePublic[DatasetPublic]:
     page = services.datasets.list(limit=paging.limit, offset=paging.offset, line=line, origin=origin)
     return PagePublic(
@@ -78,13 +80,16 @@ def download_dataset(
 def export_dataset(
     dataset_id: IdPath,
     services: ServicesDep,
-    format: Annotated[Literal["parquet", "csv", "lerobot"], Query()] = "parquet",
+    format: Annotated[Literal["lerobot", "hdf5", "parquet", "csv", "csv-metadata"], Query()] = "parquet",
+    rate: Annotated[Literal["frames", "raw"], Query()] = "frames",
 ) -> Response:
-    """Parquet, CSV, or a zipped LeRobot-v3-style folder (parquet data + meta/info.json, stats.json, tasks.jsonl)."""
-    row = services.datasets.get(dataset_id)
-    content = export(services.datasets.load(dataset_id), format, name=row.name)
+    """The dataset as a zipped LeRobot v3.0 folder, robomimic-style HDF5, Parquet, CSV or the CSV's sidecar
+    JSON; ``rate=frames`` (15 Hz feature samples) or ``rate=raw`` (the takes' 1 kHz record)."""
+    dataset, traces, _name = load_stored(services, dataset_id)
+    table = build(dataset, rate, traces, dataset_id=dataset_id)
+    stem = f"{dataset_id}-1khz" if rate == "raw" else dataset_id
     media_type, suffix = EXPORT_FORMATS[format]
-    return download(content, filename=f"{dataset_id}{suffix}", media_type=media_type)
+    return download(export_bytes(table, format, stem=stem), filename=f"{stem}{suffix}", media_type=media_type)
 
 
 @router.get(
@@ -97,3 +102,35 @@ def membership_functions(
 ) -> Response:
     """Fuzzy membership functions designed from the dataset's measured samples (paper Fig. 14 analogue)."""
     return Response(services.datasets.membership_png(dataset_id, label=label), media_type="image/png")
+
+
+class DatasetDerive(BaseModel):
+    """A new dataset from this one: episodes (indices of its 15 Hz export, one per take) and recordings
+    dropped, other datasets appended."""
+
+    model_config = ConfigDict(extra="forbid")
+    drop_episodes: list[int] = Field(default_factory=list, max_length=100_000)
+    drop_recordings: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=1000)
+    merge_with: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=100)
+    name: str | None = Field(default=None, max_length=128)
+
+
+@router.post("/{dataset_id}/derive", response_model=DatasetDetail, status_code=201)
+def derive_dataset(dataset_id: IdPath, body: DatasetDerive, services: ServicesDep) -> DatasetDetail:
+    """Store a derived dataset; its ``meta.derived_from`` records the source, the merged datasets and every
+    dropped episode (recording, case, take, sample count)."""
+    row = services.datasets.derive(
+        dataset_id,
+        drop_episodes=body.drop_episodes,
+        drop_recordings=body.drop_recordings,
+        merge_with=body.merge_with,
+        name=body.name,
+    )
+    return DatasetDetail.model_validate(row)
+
+
+@router.delete("/{dataset_id}", status_code=204, response_class=Response)
+def delete_dataset(dataset_id: IdPath, services: ServicesDep) -> Response:
+    """Delete the dataset and its files (409 while a queued or running job uses it)."""
+    services.datasets.delete(dataset_id)
+    return Response(status_code=204)
