@@ -18,7 +18,7 @@ Control law for a control point (site) with pose error ``e = (x_c − x, log(R_c
 * The torque command goes through the 12-bit D/A of :mod:`sim.hydraulics`; the valve lag and the torque
   limit are then applied by the MuJoCo actuators.
 
-The per-step work is a handful of preallocated-array operations (no allocation per step).
+The per-step work is two ``mj_jacSite`` calls and one compiled kernel (:func:`impedance_step`).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from sim.errors import SimError
 from sim.hydraulics import DA_BITS
@@ -54,6 +55,128 @@ def quantize_angles(q: np.ndarray, resolution_rad: float, out: np.ndarray) -> np
     np.rint(out, out=out)
     out *= resolution_rad
     return out
+
+
+# Rows of the per-joint constants handed to :func:`impedance_step`.
+_ROW_RESOLUTION = 0  # encoder resolution, rad
+_ROW_ALPHA_INV_DT = 1  # α / dt of the velocity low-pass, 1/s
+_ROW_ONE_MINUS_ALPHA = 2  # 1 − α
+_ROW_STIFFNESS = 3  # K
+_ROW_MINUS_STIFFNESS = 4  # −K (weights the encoder correction J (q̂ − q))
+_ROW_MINUS_DAMPING = 5  # −D
+_ROW_CODE_SCALE = 6  # h / τ_max, 1/(N·m)
+_ROW_CODE_OFFSET = 7  # h
+_ROW_CODE_TOP = 8  # 2 h
+_ROW_CODE_STEP = 9  # 1 / h
+_N_ROWS = 10
+
+
+@njit(cache=True, nogil=True)
+def orientation_error(target_quat: np.ndarray, quat: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (rad, (3,), in the frame of ``quat``) from unit quaternion ``quat`` to ``target_quat``.
+
+    Same arithmetic as ``mujoco.mju_subQuat(out, target_quat, quat)``: ``quat ⊗ exp(out / 2) = target_quat``,
+    angle wrapped to (−π, π]. Quaternions are (w, x, y, z).
+    """
+    # q = conj(quat) ⊗ target_quat, term by term as mju_mulQuat writes it.
+    a0, a1, a2, a3 = quat[0], -quat[1], -quat[2], -quat[3]
+    b0, b1, b2, b3 = target_quat[0], target_quat[1], target_quat[2], target_quat[3]
+    w = a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3
+    x = a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2
+    y = a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1
+    z = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
+    sin_half = math.sqrt(x * x + y * y + z * z)
+    if sin_half < 1e-15:  # mjMINVAL: no defined axis, MuJoCo takes x
+        x, y, z = 1.0, 0.0, 0.0
+    else:
+        inv = 1.0 / sin_half
+        x, y, z = x * inv, y * inv, z * inv
+    angle = 2.0 * math.atan2(sin_half, w)
+    if angle > math.pi:
+        angle -= 2.0 * math.pi
+    out[0], out[1], out[2] = x * angle, y * angle, z * angle
+
+
+@njit(cache=True, nogil=True)
+def impedance_step(
+    q_true: np.ndarray,
+    ctrl: np.ndarray,
+    q_meas: np.ndarray,
+    qdot: np.ndarray,
+    site_jac: np.ndarray,
+    indices: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    xquat: np.ndarray,
+    target_pos: np.ndarray,
+    target_quat: np.ndarray,
+    coefficients: np.ndarray,
+    feedforward: np.ndarray,
+) -> None:
+    """One 1 kHz period of the stacked impedance controllers (module docstring), in place.
+
+    ``q_true`` (n,) true joint angles (rad) of the arms' block of qpos, n = 6 · arms; ``ctrl`` (n,) their
+    valve commands (written, in [−1, 1], D/A-quantised); ``q_meas`` (n,) the previous encoder reading and
+    ``qdot`` (n,) the velocity estimate (rad/s), both updated. ``site_jac`` (arms, 6, nv): each arm's site
+    Jacobian (translation rows, then rotation) from ``mj_jacSite`` at this state. ``indices`` (arms, 3):
+    site id, its body id and the arm's first dof. ``site_xpos``/``site_xmat``/``xquat``: the data's arrays
+    (world frame). ``target_pos`` (arms, 3) m, ``target_quat`` (arms, 4), ``feedforward`` (n,) N, N·m
+    (world, about the site); ``coefficients`` (10, n) the per-joint constants (``_ROW_*``).
+    """
+    n = q_true.shape[0]
+    delta = np.empty(n)
+    for i in range(n):
+        resolution = coefficients[_ROW_RESOLUTION, i]
+        reading = np.rint(q_true[i] / resolution) * resolution
+        # Encoder velocity: finite difference of the counts through a first-order low-pass,
+        # q̇ ← (1 − α) q̇ + (α / dt) Δq̂.
+        change = (reading - q_meas[i]) * coefficients[_ROW_ALPHA_INV_DT, i]
+        qdot[i] = qdot[i] * coefficients[_ROW_ONE_MINUS_ALPHA, i] + change
+        q_meas[i] = reading
+        # What the encoders say differs from the true pose by J (q̂ − q); the controller only knows q̂.
+        delta[i] = reading - q_true[i]
+    error = np.empty(6)
+    rot = np.empty(3)
+    wrench = np.empty(6)
+    for k in range(indices.shape[0]):
+        site, body, dof = indices[k, 0], indices[k, 1], indices[k, 2]
+        for i in range(3):
+            error[i] = target_pos[k, i] - site_xpos[site, i]
+        # Orientation error in the site frame (aligned with its body), rotated into the world frame.
+        orientation_error(target_quat[k], xquat[body], rot)
+        for i in range(3):
+            frame_row = 3 * i
+            error[3 + i] = (
+                site_xmat[site, frame_row] * rot[0]
+                + site_xmat[site, frame_row + 1] * rot[1]
+                + site_xmat[site, frame_row + 2] * rot[2]
+            )
+        # F = K e − K J (q̂ − q) − D J q̇ + F_ff
+        r = 6 * k
+        for i in range(6):
+            jac_delta = 0.0
+            jac_vel = 0.0
+            for j in range(6):
+                jac_delta += site_jac[k, i, dof + j] * delta[r + j]
+                jac_vel += site_jac[k, i, dof + j] * qdot[r + j]
+            wrench[i] = (
+                error[i] * coefficients[_ROW_STIFFNESS, r + i]
+                + jac_delta * coefficients[_ROW_MINUS_STIFFNESS, r + i]
+                + jac_vel * coefficients[_ROW_MINUS_DAMPING, r + i]
+                + feedforward[r + i]
+            )
+        # τ = Jᵀ F, then the D/A code rint(clip(τ h / τ_max + h, 0, 2 h)) and the command code / h − 1.
+        for j in range(6):
+            tau = 0.0
+            for i in range(6):
+                tau += wrench[i] * site_jac[k, i, dof + j]
+            code = tau * coefficients[_ROW_CODE_SCALE, r + j] + coefficients[_ROW_CODE_OFFSET, r + j]
+            top = coefficients[_ROW_CODE_TOP, r + j]
+            if code > top:  # noqa: PLR1730 (NaN must pass through, as with np.minimum; min() may not)
+                code = top
+            if code < 0.0:  # noqa: PLR1730
+                code = 0.0
+            ctrl[r + j] = np.rint(code) * coefficients[_ROW_CODE_STEP, r + j] - 1.0
 
 
 @dataclass(frozen=True)
@@ -99,55 +222,42 @@ class ImpedanceController:
         self._ctrl = slice(a0, a0 + n)
         self.stiffness = np.concatenate([np.asarray(g.stiffness, dtype=float) for g in gains])
         self.resolution = encoder_resolution_rad
-        self._inv_limit = 1.0 / np.asarray(torque_limit, dtype=float)
+        for arm in arms:
+            # The kernel reads the site orientation from its body's quaternion, which MuJoCo computes anyway.
+            if not np.all(model.site_quat[arm.site] == (1.0, 0.0, 0.0, 0.0)):
+                raise SimError(f"control site {arm.site} must be aligned with its body (site quat 1 0 0 0)")
+        inv_limit = 1.0 / np.asarray(torque_limit, dtype=float)
         dt = model.opt.timestep
-        self._alpha = np.concatenate(
-            [np.full(6, 1.0 - math.exp(-2.0 * math.pi * g.velocity_cutoff_hz * dt)) for g in gains]
-        )
-        self._inv_dt = 1.0 / dt
+        alpha = np.concatenate([np.full(6, 1.0 - math.exp(-2.0 * math.pi * g.velocity_cutoff_hz * dt)) for g in gains])
         self.apparent_mass = np.ones(n)
         self.damping = np.zeros(n)
-        # Per-axis constants as arrays: an array operand is cheaper for numpy than a Python scalar.
-        self._resolution = np.full(n, encoder_resolution_rad)
-        self._alpha_inv_dt = self._alpha * self._inv_dt
-        self._one_minus_alpha = 1.0 - self._alpha
-        # F = K e − K J (q̂ − q) − D J q̇ + F_ff: both J products come from one matrix product (``_jac_terms``,
-        # columns J (q̂ − q) and J q̇), weighted by the columns [−K, −D] of ``_jac_weights``.
-        self._jac_terms = np.zeros((n, 2))
-        self._jac_weights = np.zeros((n, 2))
-        # Right-hand sides of J, one column each: q̂ − q and the velocity estimate q̇ (kept here between steps).
-        self._stack = np.zeros((n, 2))
         self.feedforward = np.zeros(n)
         self.target_pos = np.zeros((len(arms), 3))
         self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(arms), 1))
         self.q_meas = np.zeros(n)  # last encoder reading; the next step differentiates against it
-        self._q_new = np.zeros(n)
-        self._dq = np.zeros(n)
-        self._qdot = self._stack[:, 1]
+        self._qdot = np.zeros(n)  # low-passed encoder velocity, rad/s
         # mj_jacSite writes (3, nv) blocks: rows 0-2 translation and 3-5 rotation of each arm's site.
         self._site_jac = np.zeros((len(arms), 6, model.nv))
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
-        self._bound: mujoco.MjData | None = None
-        self._jac = np.zeros((n, n))
-        self._err = np.zeros(n)
-        self._delta = self._stack[:, 0]
-        self._term_delta, self._term_vel = self._jac_terms[:, 0], self._jac_terms[:, 1]
-        self._rot = np.zeros(3)
-        self._quat = np.zeros(4)
-        self._wrench = np.zeros(n)
-        self._tau = np.zeros(n)
-        # The D/A (:func:`sim.hydraulics.quantize_command`) folded into the torque scaling: the code is
+        self._indices = np.array(
+            [(arm.site, model.site_bodyid[arm.site], arm.dof) for arm in arms], dtype=np.int64
+        ).reshape(len(arms), 3)
+        # Per-joint constants of the kernel, one row each (see the ``_ROW_*`` indices). The D/A
+        # (:func:`sim.hydraulics.quantize_command`) is folded into the torque scaling: the code is
         # rint(clip(τ / τ_max, −1, 1) · h + h) with h = (2**bits − 1) / 2, computed as
         # rint(clip(τ · (h / τ_max) + h, 0, 2 h)); the valve command is then code / h − 1.
         half = (2.0**DA_BITS - 1.0) / 2.0
-        self._code_scale = self._inv_limit * half
-        self._code_offset = np.full(n, half)
-        self._code_top = np.full(n, 2.0 * half)
-        self._code_zero = np.zeros(n)
-        self._code_step = np.full(n, 1.0 / half)
-        self._code_one = np.ones(n)
-        self._code = np.zeros(n)
+        self._coefficients = np.zeros((_N_ROWS, n))
+        self._coefficients[_ROW_RESOLUTION] = encoder_resolution_rad
+        self._coefficients[_ROW_ALPHA_INV_DT] = alpha * (1.0 / dt)
+        self._coefficients[_ROW_ONE_MINUS_ALPHA] = 1.0 - alpha
+        self._coefficients[_ROW_STIFFNESS] = self.stiffness
+        self._coefficients[_ROW_CODE_SCALE] = inv_limit * half
+        self._coefficients[_ROW_CODE_OFFSET] = half
+        self._coefficients[_ROW_CODE_TOP] = 2.0 * half
+        self._coefficients[_ROW_CODE_STEP] = 1.0 / half
+        self._bound: mujoco.MjData | None = None
 
     def reset(self, data: mujoco.MjData) -> None:
         """Set D from each arm's apparent mass at ``data`` and restart the velocity estimate.
@@ -165,13 +275,21 @@ class ImpedanceController:
             self.apparent_mass[6 * k : 6 * k + 6] = 1.0 / np.diag(lam_inv)
         ratio = np.concatenate([np.full(6, g.damping_ratio) for g in self.gains])
         self.damping[:] = 2.0 * ratio * np.sqrt(self.stiffness * self.apparent_mass)
-        # K and D enter the step through these weights (see ``_jac_terms``).
-        self._jac_weights[:, 0] = -self.stiffness
-        self._jac_weights[:, 1] = -self.damping
+        self._coefficients[_ROW_MINUS_STIFFNESS] = -self.stiffness
+        self._coefficients[_ROW_MINUS_DAMPING] = -self.damping
         quantize_angles(data.qpos[self._q], self.resolution, self.q_meas)
         self._qdot[:] = 0.0
 
-    _STATE = ("apparent_mass", "damping", "_jac_weights", "feedforward", "target_pos", "target_quat", "q_meas", "_qdot")
+    _STATE = (
+        "apparent_mass",
+        "damping",
+        "_coefficients",
+        "feedforward",
+        "target_pos",
+        "target_quat",
+        "q_meas",
+        "_qdot",
+    )
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of everything :meth:`step` reads between calls (targets, estimates, gains in use)."""
@@ -183,92 +301,32 @@ class ImpedanceController:
             getattr(self, name)[...] = snapshot[name]
 
     def _bind(self, data: mujoco.MjData) -> None:
-        """Views into ``data`` and the scratch buffers used every step (``data``'s arrays never move)."""
+        """Views into ``data`` used every step (``data``'s arrays never move)."""
         self._bound = data
         self._qpos_view = data.qpos[self._q]
         self._ctrl_view = data.ctrl[self._ctrl]
-        self._per_arm = []
-        for k, arm in enumerate(self.arms):
-            r = 6 * k
-            site_jac = self._site_jac[k]
-            # A site aligned with its body has the body's orientation quaternion, which MuJoCo already
-            # computed; otherwise it is recovered from the site's rotation matrix every step.
-            aligned = bool(np.all(self.model.site_quat[arm.site] == (1.0, 0.0, 0.0, 0.0)))
-            body_quat = data.xquat[self.model.site_bodyid[arm.site]] if aligned else None
-            self._per_arm.append(
-                (
-                    arm.site,
-                    data.site_xpos[arm.site],
-                    data.site_xmat[arm.site],
-                    body_quat,
-                    data.site_xmat[arm.site].reshape(3, 3),
-                    self.target_pos[k],
-                    self.target_quat[k],
-                    site_jac[:3],
-                    site_jac[3:],
-                    self._jac[r : r + 6, r : r + 6],
-                    site_jac[:, self._dofs[k]],
-                    self._err[r : r + 3],
-                    self._err[r + 3 : r + 6],
-                )
-            )
+        self._site_xpos, self._site_xmat, self._xquat = data.site_xpos, data.site_xmat, data.xquat
+        self._jac_calls = [(arm.site, self._site_jac[k, :3], self._site_jac[k, 3:]) for k, arm in enumerate(self.arms)]
 
     def step(self, data: mujoco.MjData) -> None:
         """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
-        # Positional ``out`` and ``ndarray.dot``: numpy's keyword parsing costs as much as these tiny operations.
         if data is not self._bound:
             self._bind(data)
-        q_true, q_prev, q_meas, dq, qdot = self._qpos_view, self.q_meas, self._q_new, self._dq, self._qdot
-        np.divide(q_true, self._resolution, q_meas)
-        np.rint(q_meas, q_meas)
-        np.multiply(q_meas, self._resolution, q_meas)
-        # Encoder velocity: finite difference of the counts through a first-order low-pass,
-        # q̇ ← (1 − α) q̇ + (α / dt) Δq̂.
-        np.subtract(q_meas, q_prev, dq)
-        np.multiply(dq, self._alpha_inv_dt, dq)
-        np.multiply(qdot, self._one_minus_alpha, qdot)
-        np.add(qdot, dq, qdot)
-        # The reading becomes the previous one by swapping buffers rather than copying.
-        self.q_meas, self._q_new = q_meas, q_prev
-        model, quat, rot = self.model, self._quat, self._rot
-        for (
-            site,
-            xpos,
-            xmat,
-            body_quat,
-            frame,
-            target_pos,
-            target_quat,
-            jp,
-            jr,
-            jac_block,
-            jac_src,
-            e_pos,
-            e_rot,
-        ) in self._per_arm:
+        model = self.model
+        for site, jp, jr in self._jac_calls:
             mujoco.mj_jacSite(model, data, jp, jr, site)
-            jac_block[...] = jac_src
-            np.subtract(target_pos, xpos, e_pos)
-            if body_quat is None:
-                mujoco.mju_mat2Quat(quat, xmat)
-                body_quat = quat
-            # Orientation error in the site frame, rotated into the world frame.
-            mujoco.mju_subQuat(rot, target_quat, body_quat)
-            frame.dot(rot, e_rot)
-        jac, jac_terms, w, tau, code = self._jac, self._jac_terms, self._wrench, self._tau, self._code
-        # What the encoders say differs from the true pose by J (q̂ − q); the controller only knows q̂.
-        np.subtract(q_meas, q_true, self._delta)
-        jac.dot(self._stack, jac_terms)
-        np.multiply(jac_terms, self._jac_weights, jac_terms)
-        np.multiply(self._err, self.stiffness, w)
-        np.add(w, self._term_delta, w)
-        np.add(w, self._term_vel, w)
-        np.add(w, self.feedforward, w)
-        w.dot(jac, tau)
-        np.multiply(tau, self._code_scale, code)
-        np.add(code, self._code_offset, code)
-        np.minimum(code, self._code_top, out=code)
-        np.maximum(code, self._code_zero, out=code)
-        np.rint(code, code)
-        np.multiply(code, self._code_step, code)
-        np.subtract(code, self._code_one, self._ctrl_view)
+        impedance_step(
+            self._qpos_view,
+            self._ctrl_view,
+            self.q_meas,
+            self._qdot,
+            self._site_jac,
+            self._indices,
+            self._site_xpos,
+            self._site_xmat,
+            self._xquat,
+            self.target_pos,
+            self.target_quat,
+            self._coefficients,
+            self.feedforward,
+        )
