@@ -208,7 +208,6 @@ class Episode:
         # Inside the bore the end-cap centre is off-axis by at most half the clearance (+ contact penetration).
         self._bore_radial_limit = self._line.sleeve_inner_radius_m - self._line.radius_m + BORE_SLACK_M
         self._true = np.zeros(6)
-        self._wrench_world = np.zeros(6)
         self._cap_radial = 0.0
         self._instability_baseline = 0
         self._settled: _Settled | None = None
@@ -236,11 +235,7 @@ class Episode:
         mujoco.mj_resetData(m, d)
         d.qpos[:] = cell.qpos_init
         mujoco.mj_forward(m, d)
-        rows = clamp_constraint_rows(m, d, ("line_clamp0", "line_clamp1"))
-        first = int(rows[0, 0])
-        # Consecutive rows (as MuJoCo lays them out) are read as a slice, cheaper than fancy indexing.
-        consecutive = np.array_equal(rows.ravel(), np.arange(first, first + 6))
-        self._clamp_rows = slice(first, first + 6) if consecutive else rows
+        self._clamp_rows = clamp_constraint_rows(m, d, ("line_clamp0", "line_clamp1")).ravel()
         self._roll0 = math.radians(self._condition.sleeve_roll_deg)
         self._reference.reset(cell.left_target_pos, self._roll0)
         ctl = self.controller
@@ -330,7 +325,7 @@ class Episode:
     def _read_true_wrench(self) -> np.ndarray:
         """Wrench the line transmits to the clamp, sensor frame (6,) (see :mod:`sim.ft_sensor`)."""
         return clamp_wrench(
-            self.data, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true, self._wrench_world
+            self.data.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true
         )
 
     def _advance_physics(self, command: Command) -> None:
@@ -350,19 +345,21 @@ class Episode:
             self._finish("diverged")
             return
         self._sensor.update(
-            clamp_wrench(
-                d, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true, self._wrench_world
-            )
+            clamp_wrench(d.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true)
         )
         self._time += self.timestep_s
         self._steps += 1
         # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero. A dot
         # product with ones is finite exactly when the sum is (NaN/Inf propagate) and is cheaper than sum().
         if (
-            d.time <= time_before
-            or not math.isfinite(self._qacc.dot(self._ones_nv))
-            or not math.isfinite(self._qpos.dot(self._ones_nq))
-        ) or self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline:
+            (
+                d.time <= time_before
+                or not math.isfinite(self._qacc.dot(self._ones_nv))
+                or not math.isfinite(self._qpos.dot(self._ones_nq))
+            )
+            or self._steps % WARNING_CHECK_STEPS == 0
+            and self._instability_count() != self._instability_baseline
+        ):
             self._finish("diverged")
 
     def _instability_count(self) -> int:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 #: Samples of noise drawn at a time.
 _NOISE_BLOCK = 4096
@@ -77,30 +78,32 @@ def clamp_constraint_rows(model: mujoco.MjModel, data: mujoco.MjData, names: tup
     return np.array(rows)
 
 
+@njit(cache=True, nogil=True)
 def clamp_wrench(
-    data: mujoco.MjData,
+    efc_force: np.ndarray,
     rows: np.ndarray,
     point0: np.ndarray,
     point1: np.ndarray,
     frame: np.ndarray,
     out: np.ndarray,
-    scratch: np.ndarray,
 ) -> np.ndarray:
-    """Wrench (6,) the line exerts on the gripper at the clamp, about clamp point 0, in ``frame``.
+    """Wrench (6,) the line exerts on the gripper at the clamp, about clamp point 0, in ``frame``; writes ``out``.
 
-    ``rows`` (2, 3) are the efc rows of the two clamp connects (world-frame forces on the line vertex), or
-    the equivalent slice when they are consecutive,
-    ``point0``/``point1`` (3,) the world positions of the two clamped vertices, ``frame`` the sensor's
-    3x3 world-from-sensor rotation (rows as in ``site_xmat``); ``scratch`` is a (6,) work buffer.
+    ``efc_force`` is the data's constraint force array (read it from the data every step: MuJoCo
+    reallocates it), ``rows`` (6,) int the efc rows of the two clamp connects in order (world-frame forces
+    on the line vertices, x y z of connect 0 then of connect 1), ``point0``/``point1`` (3,) the world
+    positions of the two clamped vertices, m, ``frame`` the sensor's 3x3 world-from-sensor rotation (rows as
+    in ``site_xmat``). Rows beyond the array (no constraint solution) give NaN.
     """
-    # Constraint forces act on the line vertices; the line pushes the gripper with the opposite. Plain
-    # floats for the 6-vector maths, one matrix product for the rotation: tiny numpy calls cost more.
-    f0x, f0y, f0z, f1x, f1y, f1z = data.efc_force[rows].ravel().tolist()
-    x0, y0, z0 = point0.tolist()
-    x1, y1, z1 = point1.tolist()
-    rx, ry, rz = x1 - x0, y1 - y0, z1 - z0
-    world = scratch  # world-frame force and moment, rotated into the sensor frame below
-    world[:] = (
+    for row in rows:
+        if row >= efc_force.shape[0]:  # no constraint solution (MuJoCo reset a diverged state): unknown
+            out[:] = np.nan
+            return out
+    # Constraint forces act on the line vertices; the line pushes the gripper with the opposite.
+    f0x, f0y, f0z = efc_force[rows[0]], efc_force[rows[1]], efc_force[rows[2]]
+    f1x, f1y, f1z = efc_force[rows[3]], efc_force[rows[4]], efc_force[rows[5]]
+    rx, ry, rz = point1[0] - point0[0], point1[1] - point0[1], point1[2] - point0[2]
+    world = (
         -(f0x + f1x),
         -(f0y + f1y),
         -(f0z + f1z),
@@ -108,8 +111,45 @@ def clamp_wrench(
         -(rz * f1x - rx * f1z),
         -(rx * f1y - ry * f1x),
     )
-    world.reshape(2, 3).dot(frame, out.reshape(2, 3))
+    # Into the sensor frame: each 3-vector times the rotation, v_sensor = v_world · R.
+    for half in range(2):
+        for j in range(3):
+            out[3 * half + j] = (
+                world[3 * half] * frame[0, j] + world[3 * half + 1] * frame[1, j] + world[3 * half + 2] * frame[2, j]
+            )
     return out
+
+
+@njit(cache=True, nogil=True)
+def _sensor_step(
+    true_wrench: np.ndarray,
+    noise: np.ndarray,
+    sample: int,
+    alpha: float,
+    lsb: np.ndarray,
+    top: np.ndarray,
+    filtered: np.ndarray,
+    reading: np.ndarray,
+    tare: np.ndarray,
+    output: np.ndarray,
+) -> None:
+    """One sample of the chain (module docstring, steps 2-5) on (6,) arrays, in place.
+
+    ``noise[sample]`` the noise of this sample (N, N·m), ``alpha`` the low-pass coefficient, ``lsb`` and ``top``
+    the A/D step and full scale per channel; ``filtered`` (the filter state) and ``reading`` (the raw A/D
+    value) are updated, ``output`` = ``reading`` − ``tare``.
+    """
+    for i in range(6):
+        noisy = true_wrench[i] + noise[sample, i]
+        state = filtered[i] + (noisy - filtered[i]) * alpha
+        filtered[i] = state
+        value = np.rint(state / lsb[i]) * lsb[i]
+        if value > top[i]:  # noqa: PLR1730 (NaN must pass through, as with np.minimum; min() may not)
+            value = top[i]
+        if value < -top[i]:  # noqa: PLR1730
+            value = -top[i]
+        reading[i] = value
+        output[i] = value - tare[i]
 
 
 class FTSensor:
@@ -121,11 +161,8 @@ class FTSensor:
     def __init__(self, config: FTSensorConfig, timestep_s: float, rng: np.random.Generator) -> None:
         self.config = config
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * timestep_s)
-        self._alpha_arr = np.full(6, self._alpha)
-        self._change = np.zeros(6)
         self._lsb = config.lsb()
         self._top = config.full_scale()
-        self._bottom = -self._top
         self._sigma = np.array([config.force_noise_N] * 3 + [config.moment_noise_Nm] * 3)
         self._rng = rng
         self._noise = np.zeros((_NOISE_BLOCK, 6))
@@ -153,20 +190,19 @@ class FTSensor:
             self._rng.standard_normal(out=self._noise)
             self._noise *= self._sigma
             self._next = 0
-        # Positional ``out`` and array constants throughout: numpy's keyword and scalar handling costs as
-        # much as these 6-element operations.
-        noisy, filtered, change = self._reading, self._filtered, self._change
-        np.add(true_wrench, self._noise[self._next], noisy)
+        _sensor_step(
+            true_wrench,
+            self._noise,
+            self._next,
+            self._alpha,
+            self._lsb,
+            self._top,
+            self._filtered,
+            self._reading,
+            self._tare,
+            self.output,
+        )
         self._next += 1
-        np.subtract(noisy, filtered, change)
-        np.multiply(change, self._alpha_arr, change)
-        np.add(filtered, change, filtered)
-        np.divide(filtered, self._lsb, noisy)
-        np.rint(noisy, noisy)
-        np.multiply(noisy, self._lsb, noisy)
-        np.minimum(noisy, self._top, out=noisy)
-        np.maximum(noisy, self._bottom, out=noisy)
-        np.subtract(noisy, self._tare, self.output)
         return self.output
 
     def accumulate_tare(self) -> None:
