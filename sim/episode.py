@@ -37,6 +37,7 @@ from sim.ft_sensor import FTSensor, clamp_constraint_rows, clamp_wrench
 from sim.hydraulics import torque_limits_Nm
 from sim.impedance import ArmBinding, ImpedanceController
 from sim.line_type import LineType
+from sim.readout import N_READOUT, all_finite, read_step
 from sim.reference import ReferenceTrajectory
 from sim.sleeve import CHAMFER_DEPTH_M, CHAMFER_RADIAL_M
 
@@ -180,6 +181,7 @@ class Episode:
             cfg.max_offset_rate_m_s,
             cfg.max_roll_rad,
             cfg.max_roll_rate_rad_s,
+            position=self.controller.target_pos[0],  # x_r + x_d is the line arm's impedance target
         )
         self._sensor = FTSensor(cfg.sensor, cfg.timestep_s, np.random.default_rng(self._seed))
         n = cell.disc.n_vertices
@@ -198,16 +200,14 @@ class Episode:
         self._sleeve_mat = d.site_xmat[cell.right_site]
         self._sensor_pos = d.site_xpos[cell.left_site]
         self._sensor_y_axis = self._sensor_frame[:, 1]  # a view: the column is not re-sliced every step
-        self._line_target = self.controller.target_pos[0]
         self._qpos, self._qacc = d.qpos, d.qacc
         self._line_speed = d.qvel[self._line_dofs]
-        self._ones_nv = np.ones(cell.model.nv)
-        self._ones_nq = np.ones(cell.model.nq)
         self._speed_sq_limit = 0.99 * cfg.diverge_speed_m_s**2
         self._mouth_radius = self._line.sleeve_inner_radius_m + CHAMFER_RADIAL_M
         # Inside the bore the end-cap centre is off-axis by at most half the clearance (+ contact penetration).
         self._bore_radial_limit = self._line.sleeve_inner_radius_m - self._line.radius_m + BORE_SLACK_M
         self._true = np.zeros(6)
+        self._readout = np.zeros(N_READOUT)
         self._cap_radial = 0.0
         self._instability_baseline = 0
         self._settled: _Settled | None = None
@@ -332,7 +332,6 @@ class Episode:
         m, d, ref, ctl = self.model, self.data, self._reference, self.controller
         time_before = d.time
         ref.step(command.line_offset_m, command.sleeve_roll_rad, command.advance)
-        self._line_target[:] = ref.position
         half = 0.5 * ref.roll_rad
         if half != self._roll_half:  # the roll reference only moves while it slews
             self._roll_half = half
@@ -349,16 +348,9 @@ class Episode:
         )
         self._time += self.timestep_s
         self._steps += 1
-        # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero. A dot
-        # product with ones is finite exactly when the sum is (NaN/Inf propagate) and is cheaper than sum().
-        if (
-            (
-                d.time <= time_before
-                or not math.isfinite(self._qacc.dot(self._ones_nv))
-                or not math.isfinite(self._qpos.dot(self._ones_nq))
-            )
-            or self._steps % WARNING_CHECK_STEPS == 0
-            and self._instability_count() != self._instability_baseline
+        # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero.
+        if (d.time <= time_before or not all_finite(self._qacc, self._qpos)) or (
+            self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline
         ):
             self._finish("diverged")
 
@@ -383,72 +375,60 @@ class Episode:
         return obs
 
     # ------------------------------------------------------------------ observation and events
-    def _tip_in_sleeve(self) -> tuple[float, float, float]:
-        """Physical line end in the sleeve-entrance frame, m; also sets ``_cap_radial``, ``_roll`` and
-        ``_entrance_distance`` (sensor to entrance plane along the sensor's −y axis, m).
-
-        Plain floats: these 3-vectors cost less in Python than through a dozen small numpy calls.
-        """
-        tx, ty, tz, nx, ny, nz = self._tip_pair.tolist()
-        ex, ey, ez = self._sleeve_pos.tolist()
-        f00, f01, f02, f10, f11, f12, f20, f21, f22 = self._sleeve_mat.tolist()
-        # Roll about x: angle of the sleeve's y axis (column 1) in the y-z plane.
-        self._roll = math.atan2(f21, f11)
-        rx, ry, rz = tx - nx, ty - ny, tz - nz
-        scale = self._line.radius_m / max(math.sqrt(rx * rx + ry * ry + rz * rz), 1e-12)
-        # The physical end lies one radius beyond the tip vertex along the last edge.
-        px, py, pz = tx + rx * scale - ex, ty + ry * scale - ey, tz + rz * scale - ez
-        # Where the sensor's −y axis (along the clamped line) crosses the entrance plane (normal: the sleeve
-        # axis), so the moment moves along the sensor frame's own y axis: t = (s − e)·n / (y_s·n).
-        sx, sy, sz = self._sensor_pos.tolist()
-        s01, s11, s21 = self._sensor_y_axis.tolist()
-        along = s01 * f01 + s11 * f11 + s21 * f21
-        offset = (sx - ex) * f01 + (sy - ey) * f11 + (sz - ez) * f21
-        self._entrance_distance = offset / along if along > 0.1 else math.nan
-        # Centre of the end cap (the tip vertex): inside the bore it is within half the clearance of the axis.
-        cx, cy, cz = tx - ex, ty - ey, tz - ez
-        self._cap_radial = math.hypot(cx * f00 + cy * f10 + cz * f20, cx * f02 + cy * f12 + cz * f22)
-        return (px * f00 + py * f10 + pz * f20, px * f01 + py * f11 + pz * f21, px * f02 + py * f12 + pz * f22)
-
     def _observe(self) -> Observation:
-        tip = self._tip_in_sleeve()
-        depth = -tip[1]
+        readout = read_step(
+            self._tip_pair,
+            self._sleeve_pos,
+            self._sleeve_mat,
+            self._sensor_pos,
+            self._sensor_y_axis,
+            self._line_speed,
+            self._sensor.output,
+            self._line.radius_m,
+            self._readout,
+        )
+        tx, ty, tz, roll, entrance, cap_u, cap_w, speed_sq, speed_max, force = readout.tolist()
+        self._cap_radial = math.hypot(cap_u, cap_w)
+        depth = -ty
         contact = self.data.ncon > 0
-        wrench = self._sensor.output
         event = self.last_event
         if event is None:
-            event = self._check_events(tip, depth, contact, wrench)
+            event = self._check_events(tx, tz, depth, contact, speed_sq, speed_max, force)
             if event is not None:
                 self._finish(event)
         return _new_observation(
             time_s=self._time,
-            wrench=wrench.copy(),
-            tip_pos_m=np.array(tip),
+            wrench=self._sensor.output.copy(),
+            tip_pos_m=readout[:3].copy(),
             insertion_depth_m=depth,
             sleeve_length_m=self._line.sleeve_length_m,
-            sleeve_roll_rad=self._roll,
+            sleeve_roll_rad=roll,
             line_offset_m=self._reference.offset.copy(),
             in_contact=contact,
             event=event,
-            entrance_distance_m=self._entrance_distance,
+            entrance_distance_m=entrance,
         )
 
-    def _check_events(
-        self, tip: tuple[float, float, float], depth: float, contact: bool, wrench: np.ndarray
+    def _check_events(  # noqa: PLR0911 (one return per event rule)
+        self,
+        tip_x: float,
+        tip_z: float,
+        depth: float,
+        contact: bool,
+        speed_sq: float,
+        speed_max: float,
+        force: float,
     ) -> str | None:
+        """The terminal event of this step, if any (module docstring); lengths in m, speeds m/s, force N."""
         cfg = self.config
         in_bore = self._cap_radial < self._bore_radial_limit
         if depth >= self._line.sleeve_length_m - cfg.insert_tolerance_m and in_bore:
             return "inserted"
         # The sum of squares bounds every vertex speed: only when it comes near the limit (or is NaN) is
         # the exact per-component test needed.
-        speed = self._line_speed
-        if not speed.dot(speed) < self._speed_sq_limit:
-            if max(float(speed.max()), -float(speed.min())) > cfg.diverge_speed_m_s:
-                return "diverged"
-        fx, fy, fz = wrench[:3].tolist()
-        magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)
-        self._force_avg += self._force_alpha * (magnitude - self._force_avg)
+        if not speed_sq < self._speed_sq_limit and speed_max > cfg.diverge_speed_m_s:
+            return "diverged"
+        self._force_avg += self._force_alpha * (force - self._force_avg)
         if self._force_avg > cfg.force_limit_N:
             return "jammed"
         if depth > self._stall_depth + cfg.stall_progress_m or not contact:
@@ -457,7 +437,7 @@ class Episode:
         elif self._push_clock - self._stall_clock > cfg.stall_time_s:
             return "jammed"
         if depth < 0.0:
-            if math.hypot(tip[0], tip[2]) > self._mouth_radius + cfg.escape_margin_m or depth < -cfg.escape_margin_m:
+            if math.hypot(tip_x, tip_z) > self._mouth_radius + cfg.escape_margin_m or depth < -cfg.escape_margin_m:
                 return "escaped"
         elif depth > CHAMFER_DEPTH_M + self._line.radius_m and not in_bore:
             return "escaped"  # past the mouth but not in the bore: the line slid along the outside

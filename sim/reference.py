@@ -28,7 +28,10 @@ class ReferenceTrajectory:
         max_offset_rate_m_s: float,
         max_roll_rad: float,
         max_roll_rate_rad_s: float,
+        position: np.ndarray | None = None,
     ) -> None:
+        """``position``: the (3,) array :attr:`position` is written into (default: a new one), e.g. a
+        controller's target row, so that the reference reaches it without a copy per step."""
         self.timestep_s = timestep_s
         self.speed_m_s = speed_m_s
         self.max_offset_m = max_offset_m
@@ -39,7 +42,7 @@ class ReferenceTrajectory:
         self.travel_m = 0.0
         self.offset = np.zeros(3)
         self.roll_rad = 0.0
-        self.position = np.zeros(3)
+        self.position = np.zeros(3) if position is None else position
 
     def reset(self, start: np.ndarray, roll_rad: float) -> None:
         """Begin at clamp position ``start`` (m, world) with sleeve roll ``roll_rad``, no offset."""
@@ -64,8 +67,9 @@ class ReferenceTrajectory:
         offset = self._offset_xyz
         if not (type(line_offset_m) is tuple and line_offset_m == self._reached_goal):
             lim, step, slewed, reached = self.max_offset_m, self._offset_step, [], True
-            for goal, current in zip(line_offset_m, offset):
-                goal = min(max(float(goal), -lim), lim)
+            for commanded, previous in zip(line_offset_m, offset, strict=False):
+                goal = min(max(float(commanded), -lim), lim)
+                current = previous
                 if goal != current:
                     current += min(max(goal - current, -step), step)
                     reached = reached and current == goal
