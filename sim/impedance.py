@@ -18,7 +18,7 @@ Control law for a control point (site) with pose error ``e = (x_c − x, log(R_c
 * The torque command goes through the 12-bit D/A of :mod:`sim.hydraulics`; the valve lag and the torque
   limit are then applied by the MuJoCo actuators.
 
-The per-step work is two ``mj_jacSite`` calls and one compiled kernel (:func:`impedance_step`).
+The per-step work is one compiled kernel (:func:`impedance_step`), Jacobians included.
 """
 
 from __future__ import annotations
@@ -98,12 +98,30 @@ def orientation_error(target_quat: np.ndarray, quat: np.ndarray, out: np.ndarray
 
 
 @njit(cache=True, nogil=True)
+def site_jacobian(cdof: np.ndarray, root_com: np.ndarray, point: np.ndarray, dof: int, out: np.ndarray) -> None:
+    """Jacobian (6, 6) of a world ``point`` (m) on an arm whose six dofs start at ``dof``: rows x, y, z
+    translation (m/rad) then rotation, columns the arm's joints; the same arithmetic as ``mj_jacSite``.
+
+    ``cdof`` (nv, 6) the data's com-based motion axes (rotation, translation), ``root_com`` (3,) the subtree
+    centre of mass of the arm's root body. Only valid when those six dofs are the site's whole dof chain.
+    """
+    ox, oy, oz = point[0] - root_com[0], point[1] - root_com[1], point[2] - root_com[2]
+    for j in range(6):
+        ax, ay, az = cdof[dof + j, 0], cdof[dof + j, 1], cdof[dof + j, 2]
+        out[0, j] = cdof[dof + j, 3] + (ay * oz - az * oy)
+        out[1, j] = cdof[dof + j, 4] + (az * ox - ax * oz)
+        out[2, j] = cdof[dof + j, 5] + (ax * oy - ay * ox)
+        out[3, j], out[4, j], out[5, j] = ax, ay, az
+
+
+@njit(cache=True, nogil=True)
 def impedance_step(
     q_true: np.ndarray,
     ctrl: np.ndarray,
     q_meas: np.ndarray,
     qdot: np.ndarray,
-    site_jac: np.ndarray,
+    cdof: np.ndarray,
+    subtree_com: np.ndarray,
     indices: np.ndarray,
     site_xpos: np.ndarray,
     site_xmat: np.ndarray,
@@ -117,11 +135,11 @@ def impedance_step(
 
     ``q_true`` (n,) true joint angles (rad) of the arms' block of qpos, n = 6 · arms; ``ctrl`` (n,) their
     valve commands (written, in [−1, 1], D/A-quantised); ``q_meas`` (n,) the previous encoder reading and
-    ``qdot`` (n,) the velocity estimate (rad/s), both updated. ``site_jac`` (arms, 6, nv): each arm's site
-    Jacobian (translation rows, then rotation) from ``mj_jacSite`` at this state. ``indices`` (arms, 3):
-    site id, its body id and the arm's first dof. ``site_xpos``/``site_xmat``/``xquat``: the data's arrays
-    (world frame). ``target_pos`` (arms, 3) m, ``target_quat`` (arms, 4), ``feedforward`` (n,) N, N·m
-    (world, about the site); ``coefficients`` (10, n) the per-joint constants (``_ROW_*``).
+    ``qdot`` (n,) the velocity estimate (rad/s), both updated. ``cdof`` (nv, 6), ``subtree_com`` (nbody, 3),
+    ``site_xpos``, ``site_xmat``, ``xquat``: the data's arrays after the forward pass (world frame).
+    ``indices`` (arms, 4): site id, its body id, the arm's first dof and the arm's root body (its six dofs
+    are all that move the site). ``target_pos`` (arms, 3) m, ``target_quat`` (arms, 4), ``feedforward``
+    (n,) N, N·m (world, about the site); ``coefficients`` (10, n) the per-joint constants (``_ROW_*``).
     """
     n = q_true.shape[0]
     delta = np.empty(n)
@@ -138,8 +156,10 @@ def impedance_step(
     error = np.empty(6)
     rot = np.empty(3)
     wrench = np.empty(6)
+    jac = np.empty((6, 6))
     for k in range(indices.shape[0]):
-        site, body, dof = indices[k, 0], indices[k, 1], indices[k, 2]
+        site, body, dof, root = indices[k, 0], indices[k, 1], indices[k, 2], indices[k, 3]
+        site_jacobian(cdof, subtree_com[root], site_xpos[site], dof, jac)
         for i in range(3):
             error[i] = target_pos[k, i] - site_xpos[site, i]
         # Orientation error in the site frame (aligned with its body), rotated into the world frame.
@@ -157,8 +177,8 @@ def impedance_step(
             jac_delta = 0.0
             jac_vel = 0.0
             for j in range(6):
-                jac_delta += site_jac[k, i, dof + j] * delta[r + j]
-                jac_vel += site_jac[k, i, dof + j] * qdot[r + j]
+                jac_delta += jac[i, j] * delta[r + j]
+                jac_vel += jac[i, j] * qdot[r + j]
             wrench[i] = (
                 error[i] * coefficients[_ROW_STIFFNESS, r + i]
                 + jac_delta * coefficients[_ROW_MINUS_STIFFNESS, r + i]
@@ -169,7 +189,7 @@ def impedance_step(
         for j in range(6):
             tau = 0.0
             for i in range(6):
-                tau += wrench[i] * site_jac[k, i, dof + j]
+                tau += wrench[i] * jac[i, j]
             code = tau * coefficients[_ROW_CODE_SCALE, r + j] + coefficients[_ROW_CODE_OFFSET, r + j]
             top = coefficients[_ROW_CODE_TOP, r + j]
             if code > top:  # noqa: PLR1730 (NaN must pass through, as with np.minimum; min() may not)
@@ -187,6 +207,22 @@ class ArmBinding:
     qpos: int
     dof: int
     act: int
+
+
+def _arm_root(model: mujoco.MjModel, arm: ArmBinding) -> int:
+    """Root body of ``arm`` after checking that its six dofs are all that move its control site.
+
+    Raises :class:`SimError` otherwise (the compiled Jacobian covers those six columns only).
+    """
+    body = int(model.body_weldid[model.site_bodyid[arm.site]])
+    chain = []
+    dof = int(model.body_dofadr[body] + model.body_dofnum[body] - 1) if model.body_dofnum[body] else -1
+    while dof >= 0:
+        chain.append(dof)
+        dof = int(model.dof_parentid[dof])
+    if sorted(chain) != list(range(arm.dof, arm.dof + 6)):
+        raise SimError(f"control site {arm.site} must be moved by exactly the arm's dofs {arm.dof}..{arm.dof + 5}")
+    return int(model.body_rootid[model.site_bodyid[arm.site]])
 
 
 class ImpedanceController:
@@ -236,13 +272,11 @@ class ImpedanceController:
         self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(arms), 1))
         self.q_meas = np.zeros(n)  # last encoder reading; the next step differentiates against it
         self._qdot = np.zeros(n)  # low-passed encoder velocity, rad/s
-        # mj_jacSite writes (3, nv) blocks: rows 0-2 translation and 3-5 rotation of each arm's site.
-        self._site_jac = np.zeros((len(arms), 6, model.nv))
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self._indices = np.array(
-            [(arm.site, model.site_bodyid[arm.site], arm.dof) for arm in arms], dtype=np.int64
-        ).reshape(len(arms), 3)
+            [(arm.site, model.site_bodyid[arm.site], arm.dof, _arm_root(model, arm)) for arm in arms], dtype=np.int64
+        ).reshape(len(arms), 4)
         # Per-joint constants of the kernel, one row each (see the ``_ROW_*`` indices). The D/A
         # (:func:`sim.hydraulics.quantize_command`) is folded into the torque scaling: the code is
         # rint(clip(τ / τ_max, −1, 1) · h + h) with h = (2**bits − 1) / 2, computed as
@@ -306,21 +340,19 @@ class ImpedanceController:
         self._qpos_view = data.qpos[self._q]
         self._ctrl_view = data.ctrl[self._ctrl]
         self._site_xpos, self._site_xmat, self._xquat = data.site_xpos, data.site_xmat, data.xquat
-        self._jac_calls = [(arm.site, self._site_jac[k, :3], self._site_jac[k, 3:]) for k, arm in enumerate(self.arms)]
+        self._cdof, self._subtree_com = data.cdof, data.subtree_com
 
     def step(self, data: mujoco.MjData) -> None:
         """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
         if data is not self._bound:
             self._bind(data)
-        model = self.model
-        for site, jp, jr in self._jac_calls:
-            mujoco.mj_jacSite(model, data, jp, jr, site)
         impedance_step(
             self._qpos_view,
             self._ctrl_view,
             self.q_meas,
             self._qdot,
-            self._site_jac,
+            self._cdof,
+            self._subtree_com,
             self._indices,
             self._site_xpos,
             self._site_xmat,
