@@ -1,6 +1,6 @@
 """Speed of the simulated cell: a full Type A insertion episode against bare ``mj_step`` on the same model.
 
-    .venv/bin/python -m benchmarks.bench_sim [--repeats N] [--line A] [--json]
+    .venv/bin/python -m benchmarks.bench_sim [--repeats N] [--line A] [--json] [--profile]
     liveline bench sim [--repeats N] [--line A] [--json]
 
 The episode is the aligned straight push (condition x = z = 0, roll 0) from the entrance to the sleeve end:
@@ -17,6 +17,13 @@ overhead of the episode over bare stepping; on a shared machine also the median 
 ratios (``paired_overhead_median``, ``best_*``) and the same figures from this thread's CPU time (``cpu_*``),
 which leave out the time other processes held the core.
 Targets (one core): real-time factor >= 5, overhead <= 25 %. Output is one JSON document on stdout.
+
+``--profile`` adds ``profile``: the same interleaved repeats once more with every stage of ``Episode.step``
+wrapped in a timer — ``reference``, ``controller`` (both impedance controllers), ``physics`` (``mj_step``
+inside the episode), ``ft_sensor`` (clamp wrench + sensor chain), ``observation`` (readout, events,
+``Observation``) and ``other`` (the rest of the step) — as µs per step, medians over the repeats, next
+to ``bare_mj_step`` from the bare slices of the same repeats. The timers' own cost is measured on a no-op
+and taken out, so the stages add up to the un-instrumented step only roughly (about ±1 µs).
 """
 
 from __future__ import annotations
@@ -26,15 +33,21 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import mujoco
 import numpy as np
 
+import sim.episode
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
 from sim.episode import Command, Episode
 
 TARGETS = {"real_time_factor_min": 5.0, "overhead_max": 0.25}
+#: ``mj_step`` itself: the bare replay calls this even while the episode's stages are wrapped in timers.
+_MJ_STEP = mujoco.mj_step
+STAGES = ("reference", "controller", "physics", "ft_sensor", "observation")
 
 
 def _record(ep: Episode) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
@@ -67,7 +80,7 @@ def _time_interleaved(
     model = ep.model
     mujoco.mj_setState(model, bare_data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
     mujoco.mj_forward(model, bare_data)
-    command, ctrl, step = Command(), bare_data.ctrl, mujoco.mj_step
+    command, ctrl, step = Command(), bare_data.ctrl, _MJ_STEP
     wall, cpu = time.perf_counter, time.thread_time
     times = dict.fromkeys(("episode_wall", "episode_cpu", "bare_wall", "bare_cpu"), 0.0)
     steps = 0
@@ -99,10 +112,104 @@ def _replay(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, ctrls
     mujoco.mj_forward(model, data)
     for row in ctrls:
         data.ctrl[:] = row
-        mujoco.mj_step(model, data)
+        _MJ_STEP(model, data)
 
 
-def run(repeats: int = 5, line_name: str = "A") -> dict:
+class _StageClock:
+    """Seconds and calls accumulated per stage by :meth:`wrap`-ped callables."""
+
+    def __init__(self) -> None:
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self.calls = dict.fromkeys(STAGES, 0)
+
+    def wrap(self, stage: str, fn: Callable) -> Callable:
+        seconds, calls, clock = self.seconds, self.calls, time.perf_counter
+
+        def timed(*args):
+            t0 = clock()
+            out = fn(*args)
+            seconds[stage] += clock() - t0
+            calls[stage] += 1
+            return out
+
+        return timed
+
+
+def _timer_cost(n: int = 20000) -> tuple[float, float]:
+    """(inside, whole) seconds a wrapped no-op adds per call: what its timer reads, and what the call costs."""
+
+    def noop(*args):
+        return None
+
+    clock = _StageClock()
+    timed = clock.wrap("reference", noop)
+    best_plain = best_timed = best_inside = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            noop(1, 2)
+        t1 = time.perf_counter()
+        clock.seconds["reference"] = 0.0
+        for _ in range(n):
+            timed(1, 2)
+        t2 = time.perf_counter()
+        best_plain, best_timed = min(best_plain, t1 - t0), min(best_timed, t2 - t1)
+        best_inside = min(best_inside, clock.seconds["reference"])
+    return best_inside / n, (best_timed - best_plain) / n
+
+
+@contextmanager
+def _instrumented(ep: Episode, clock: _StageClock) -> Iterator[None]:
+    """Wrap the stages of ``ep``'s step in ``clock``'s timers (instance and module attributes, restored after)."""
+    patches = [
+        (ep._reference, "step", "reference"),
+        (ep.controller, "step", "controller"),
+        (mujoco, "mj_step", "physics"),
+        (sim.episode, "clamp_wrench", "ft_sensor"),
+        (ep._sensor, "update", "ft_sensor"),
+        (ep, "_observe", "observation"),
+    ]
+    saved = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
+    for owner, name, stage in patches:
+        setattr(owner, name, clock.wrap(stage, getattr(owner, name)))
+    try:
+        yield
+    finally:
+        for owner, name, original in saved:
+            if original is None:  # was a class attribute (a method): drop the instance's wrapper
+                delattr(owner, name)
+            else:
+                setattr(owner, name, original)
+
+
+def profile_stages(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray, repeats: int) -> dict:
+    """Per-stage µs per episode step (medians over ``repeats`` instrumented, interleaved runs; module docstring)."""
+    inside, whole = _timer_cost()
+    per_repeat: dict[str, list[float]] = {name: [] for name in (*STAGES, "other", "bare_mj_step", "episode_total")}
+    for _ in range(repeats):
+        clock = _StageClock()
+        with _instrumented(ep, clock):
+            times, steps, _ = _time_interleaved(ep, bare_data, state, ctrls)
+        attributed = 0.0
+        for stage in STAGES:
+            net = clock.seconds[stage] - clock.calls[stage] * inside
+            per_repeat[stage].append(net / steps * 1e6)
+            attributed += net + clock.calls[stage] * whole
+        per_repeat["other"].append((times["episode_wall"] - attributed) / steps * 1e6)
+        per_repeat["bare_mj_step"].append(times["bare_wall"] / len(ctrls) * 1e6)
+        per_repeat["episode_total"].append(
+            (times["episode_wall"] - sum(clock.calls.values()) * (whole - inside)) / steps * 1e6
+        )
+    result = {name: round(statistics.median(values), 2) for name, values in per_repeat.items()}
+    result["python_stages"] = round(
+        sum(result[name] for name in ("reference", "controller", "ft_sensor", "observation", "other")), 2
+    )
+    result["timer_cost_us"] = {"inside": round(inside * 1e6, 3), "per_call": round(whole * 1e6, 3)}
+    result["unit"] = "us per step"
+    return result
+
+
+def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict:
     """Run the benchmark; returns the JSON-able result (see module docstring)."""
     line = get_line(line_name)
     t0 = time.perf_counter()
@@ -148,9 +255,11 @@ def run(repeats: int = 5, line_name: str = "A") -> dict:
         "bare_real_time_factor": round(sim_time_s / bare_med, 2),
         "overhead": round(ep_med / bare_med - 1.0, 4),
         "python_us_per_step": round((ep_med - bare_med) / n_steps * 1e6, 2),
-        "paired_overhead_median": round(statistics.median(e / b for e, b in zip(episode_s, bare_s)) - 1.0, 4),
+        "paired_overhead_median": round(
+            statistics.median(e / b for e, b in zip(episode_s, bare_s, strict=True)) - 1.0, 4
+        ),
         "best_real_time_factor": round(sim_time_s / min(episode_s), 2),
-        "best_overhead": round(min(e / b for e, b in zip(episode_s, bare_s)) - 1.0, 4),
+        "best_overhead": round(min(e / b for e, b in zip(episode_s, bare_s, strict=True)) - 1.0, 4),
         # CPU time of this thread: what the work costs without the time other processes held the core.
         "cpu_real_time_factor": round(sim_time_s / ep_cpu_med, 2),
         "cpu_bare_real_time_factor": round(sim_time_s / bare_cpu_med, 2),
@@ -165,6 +274,8 @@ def run(repeats: int = 5, line_name: str = "A") -> dict:
         "real_time_factor": result["real_time_factor"] >= TARGETS["real_time_factor_min"],
         "overhead": result["overhead"] <= TARGETS["overhead_max"],
     }
+    if profile:
+        result["profile"] = profile_stages(ep, bare_data, state, ctrls, repeats)
     return result
 
 
@@ -173,10 +284,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats (median reported), default 5")
     parser.add_argument("--line", default="A", help="built-in line type name or JSON file, default A")
     parser.add_argument("--json", action="store_true", help="compact one-line JSON (default: indented)")
+    parser.add_argument("--profile", action="store_true", help="add per-stage µs per step (instrumented repeats)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    result = run(args.repeats, args.line)
+    result = run(args.repeats, args.line, profile=args.profile)
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))
     return 0
 
