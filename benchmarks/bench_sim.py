@@ -35,6 +35,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -122,10 +123,10 @@ class _StageClock:
         self.seconds = dict.fromkeys(STAGES, 0.0)
         self.calls = dict.fromkeys(STAGES, 0)
 
-    def wrap(self, stage: str, fn: Callable) -> Callable:
+    def wrap(self, stage: str, fn: Callable[..., Any]) -> Callable[..., Any]:
         seconds, calls, clock = self.seconds, self.calls, time.perf_counter
 
-        def timed(*args):
+        def timed(*args: Any) -> Any:
             t0 = clock()
             out = fn(*args)
             seconds[stage] += clock() - t0
@@ -138,7 +139,7 @@ class _StageClock:
 def _timer_cost(n: int = 20000) -> tuple[float, float]:
     """(inside, whole) seconds a wrapped no-op adds per call: what its timer reads, and what the call costs."""
 
-    def noop(*args):
+    def noop(*args: Any) -> None:
         return None
 
     clock = _StageClock()
@@ -182,7 +183,9 @@ def _instrumented(ep: Episode, clock: _StageClock) -> Iterator[None]:
                 setattr(owner, name, original)
 
 
-def profile_stages(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray, repeats: int) -> dict:
+def profile_stages(
+    ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctrls: np.ndarray, repeats: int
+) -> dict[str, Any]:
     """Per-stage µs per episode step (medians over ``repeats`` instrumented, interleaved runs; module docstring)."""
     inside, whole = _timer_cost()
     per_repeat: dict[str, list[float]] = {name: [] for name in (*STAGES, "other", "bare_mj_step", "episode_total")}
@@ -200,7 +203,7 @@ def profile_stages(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctr
         per_repeat["episode_total"].append(
             (times["episode_wall"] - sum(clock.calls.values()) * (whole - inside)) / steps * 1e6
         )
-    result = {name: round(statistics.median(values), 2) for name, values in per_repeat.items()}
+    result: dict[str, Any] = {name: round(statistics.median(values), 2) for name, values in per_repeat.items()}
     result["python_stages"] = round(
         sum(result[name] for name in ("reference", "controller", "ft_sensor", "observation", "other")), 2
     )
@@ -209,7 +212,7 @@ def profile_stages(ep: Episode, bare_data: mujoco.MjData, state: np.ndarray, ctr
     return result
 
 
-def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict:
+def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict[str, Any]:
     """Run the benchmark; returns the JSON-able result (see module docstring)."""
     line = get_line(line_name)
     t0 = time.perf_counter()
@@ -234,7 +237,7 @@ def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict:
     sim_time_s = n_steps * ep.timestep_s
     ep_med, bare_med = statistics.median(episode_s), statistics.median(bare_s)
     ep_cpu_med, bare_cpu_med = statistics.median(episode_cpu), statistics.median(bare_cpu)
-    result = {
+    result: dict[str, Any] = {
         "benchmark": "sim.episode",
         "line": line.name,
         "condition": InitialCondition().to_dict(),
