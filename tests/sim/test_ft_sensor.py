@@ -2,9 +2,12 @@
 
 import math
 
+import mujoco
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from sim.ft_sensor import FTSensor, FTSensorConfig
+from sim.ft_sensor import FTSensor, FTSensorConfig, clamp_wrench
 
 
 def _run(config, wrench, steps, seed=0, tare_steps=200):
@@ -63,3 +66,56 @@ def test_noise_level_and_seed_determinism():
     assert not np.array_equal(a, c)
     sd = a.std(axis=0)
     assert 0.2 < sd[0] < 0.5 and 0.02 < sd[3] < 0.05  # the low-pass removes part of the white noise
+
+
+# ---------------------------------------------------------------- compiled kernels vs plain references
+
+finite = st.floats(-100.0, 100.0, allow_nan=False)
+
+
+def _rotation(values):
+    quat = np.array(values, dtype=float)
+    quat = quat / np.linalg.norm(quat) if np.linalg.norm(quat) > 1e-3 else np.array([1.0, 0.0, 0.0, 0.0])
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    return mat.reshape(3, 3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(finite, min_size=8, max_size=8),
+    st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6),
+    st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+)
+def test_clamp_wrench_is_the_reaction_about_clamp_point_0_in_the_sensor_frame(forces, points, quat):
+    efc_force = np.array(forces)
+    rows = np.array([7, 1, 2, 3, 4, 0])  # any order: connect 0 is rows[:3], connect 1 rows[3:]
+    point0, point1 = np.array(points[:3]), np.array(points[3:])
+    frame = _rotation(quat)
+    got = clamp_wrench(efc_force, rows, point0, point1, frame, np.zeros(6))
+    f0, f1 = efc_force[rows[:3]], efc_force[rows[3:]]
+    world = np.concatenate([-(f0 + f1), -np.cross(point1 - point0, f1)])
+    np.testing.assert_allclose(got, np.concatenate([frame.T @ world[:3], frame.T @ world[3:]]), rtol=1e-12, atol=1e-9)
+
+
+def test_clamp_rows_beyond_the_constraint_array_give_nan():
+    out = clamp_wrench(np.zeros(4), np.arange(6), np.zeros(3), np.ones(3), np.eye(3), np.zeros(6))
+    assert np.all(np.isnan(out))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-200.0, 200.0), min_size=6, max_size=6), st.integers(0, 2**32 - 1))
+def test_sensor_chain_matches_the_plain_numpy_chain_bit_for_bit(load, seed):
+    config = FTSensorConfig()
+    wrench = np.array(load)
+    sensor, out = _run(config, wrench, 50, seed=seed, tare_steps=20)
+    # The same chain in numpy: noise, low-pass, 12-bit A/D with clipping, tare of the mean raw reading.
+    noise = np.random.default_rng(seed).standard_normal((4096, 6)) * np.array([0.05] * 3 + [0.004] * 3)
+    alpha = 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * 0.001)
+    lsb, top = config.lsb(), config.full_scale()
+    filtered, raw = wrench.copy(), []
+    for k in range(70):
+        filtered = filtered + (wrench + noise[k] - filtered) * alpha
+        raw.append(np.maximum(np.minimum(np.rint(filtered / lsb) * lsb, top), -top))
+    tare = np.sum(raw[:20], axis=0) / 20
+    assert np.array_equal(out, np.array(raw[20:]) - tare)

@@ -10,8 +10,15 @@ from hypothesis import strategies as st
 
 from sim.arm import ArmGeometry, actuators_mjcf, arm_mjcf, solve_ik
 from sim.errors import SimError
-from sim.hydraulics import torque_limits_Nm
-from sim.impedance import ArmBinding, ImpedanceController, ImpedanceGains, quantize_angles
+from sim.hydraulics import quantize_command, torque_limits_Nm
+from sim.impedance import (
+    ArmBinding,
+    ImpedanceController,
+    ImpedanceGains,
+    orientation_error,
+    quantize_angles,
+    site_jacobian,
+)
 
 RESOLUTION = math.radians(0.044)
 WALL_Y = -0.005  # wall face (normal +y) 5 mm in front of the gripper's start
@@ -120,3 +127,96 @@ def test_non_contiguous_arms_are_refused():
     gains = (ImpedanceGains(stiffness=(1.0,) * 6),) * 2
     with pytest.raises(SimError):
         ImpedanceController(model, arms, gains, np.ones(12), RESOLUTION)
+
+
+# ---------------------------------------------------------------- compiled kernels vs plain references
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+def _unit_quat(values):
+    q = np.array(values)
+    norm = np.linalg.norm(q)
+    return q / norm if norm > 1e-3 else np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(unit, min_size=4, max_size=4), st.lists(unit, min_size=4, max_size=4))
+def test_orientation_error_matches_mujoco_subquat(a, b):
+    target, quat = _unit_quat(a), _unit_quat(b)
+    expected = np.zeros(3)
+    mujoco.mju_subQuat(expected, target, quat)
+    got = np.zeros(3)
+    orientation_error(target, quat, got)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-1.5, 1.5, allow_nan=False), min_size=6, max_size=6))
+def test_site_jacobian_matches_mj_jac_site(angles):
+    model, data = _arm_with_wall()
+    data.qpos[:6] = angles
+    mujoco.mj_forward(model, data)
+    site = model.site("left/ft").id
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jacp, jacr, site)
+    got = np.zeros((6, 6))
+    root = model.body_rootid[model.site_bodyid[site]]
+    site_jacobian(data.cdof, data.subtree_com[root], data.site_xpos[site], 0, got)
+    np.testing.assert_allclose(got, np.vstack([jacp[:, :6], jacr[:, :6]]), rtol=1e-12, atol=1e-12)
+
+
+def _reference_step(ctl, model, data, q_prev, qdot_prev):
+    """The control law of the module docstring in plain numpy: (valve commands, encoder reading, velocity)."""
+    res = ctl.resolution
+    q_true = data.qpos[:6]
+    q_meas = np.rint(q_true / res) * res
+    alpha = 1.0 - math.exp(-2.0 * math.pi * ctl.gains[0].velocity_cutoff_hz * model.opt.timestep)
+    qdot = qdot_prev * (1.0 - alpha) + (q_meas - q_prev) * (alpha * (1.0 / model.opt.timestep))
+    site = ctl.arms[0].site
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jacp, jacr, site)
+    jac = np.vstack([jacp[:, :6], jacr[:, :6]])
+    rot = np.zeros(3)
+    site_quat = np.zeros(4)
+    mujoco.mju_mat2Quat(site_quat, data.site_xmat[site])
+    mujoco.mju_subQuat(rot, ctl.target_quat[0], site_quat)
+    error = np.concatenate([ctl.target_pos[0] - data.site_xpos[site], data.site_xmat[site].reshape(3, 3) @ rot])
+    wrench = ctl.stiffness * (error - jac @ (q_meas - q_true)) - ctl.damping * (jac @ qdot) + ctl.feedforward
+    tau = jac.T @ wrench
+    return quantize_command(tau / torque_limits_Nm(), np.empty(6)), q_meas, qdot
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.floats(-0.02, 0.02), min_size=6, max_size=6),
+    st.lists(st.floats(-0.2, 0.2), min_size=6, max_size=6),
+    st.lists(unit, min_size=4, max_size=4),
+    st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3),
+    st.lists(st.floats(-50.0, 50.0), min_size=6, max_size=6),
+)
+def test_impedance_step_matches_the_plain_control_law(dq, qdot0, quat, target, feedforward):
+    model, data = _arm_with_wall()
+    ctl = _controller(model, (20000.0, 5000.0, 20000.0, 1000.0, 1000.0, 1000.0))
+    ctl.reset(data)
+    data.qpos[:6] += dq
+    mujoco.mj_forward(model, data)
+    ctl.target_pos[0] += target
+    ctl.target_quat[0] = _unit_quat(quat)
+    ctl.feedforward[:] = feedforward
+    ctl._qdot[:] = qdot0
+    q_prev, qdot_prev = ctl.q_meas.copy(), ctl._qdot.copy()
+    expected_u, expected_q, expected_qdot = _reference_step(ctl, model, data, q_prev, qdot_prev)
+    ctl.step(data)
+    # Encoder and velocity are element-wise maths: the same to the last bit.
+    assert np.array_equal(ctl.q_meas, expected_q) and np.array_equal(ctl._qdot, expected_qdot)
+    # The torque sums may round differently from BLAS: at most one D/A code apart, nearly always equal.
+    np.testing.assert_allclose(data.ctrl[:6], expected_u, rtol=0, atol=2.0 / 4095 + 1e-12)
+
+
+def test_misaligned_control_site_is_refused():
+    xml = """<mujoco><worldbody><body><joint type="hinge"/><geom size="0.1" mass="1"/>
+      <site name="s" quat="0.7071 0.7071 0 0"/></body></worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    with pytest.raises(SimError, match="aligned"):
+        ImpedanceController(model, (ArmBinding(0, 0, 0, 0),), (ImpedanceGains((1.0,) * 6),), np.ones(6), RESOLUTION)

@@ -1,0 +1,73 @@
+"""The compiled per-step readout against the plain-float formulas it computes, and the NaN/Inf test."""
+
+import math
+
+import mujoco
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim import readout
+from sim.readout import all_finite, read_step
+
+coord = st.floats(-0.2, 0.2, allow_nan=False)
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+def _rotation(values):
+    quat = np.array(values, dtype=float)
+    quat = quat / np.linalg.norm(quat) if np.linalg.norm(quat) > 1e-3 else np.array([1.0, 0.0, 0.0, 0.0])
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    return mat
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(coord, min_size=12, max_size=12),
+    st.lists(unit, min_size=4, max_size=4),
+    st.lists(unit, min_size=4, max_size=4),
+    st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=9, max_size=9),
+    st.lists(st.floats(-100.0, 100.0, allow_nan=False), min_size=6, max_size=6),
+)
+def test_read_step_matches_the_geometry_in_numpy(points, sleeve_q, sensor_q, speeds, wrench):
+    tip_pair, sleeve_pos, sensor_pos = np.array(points[:6]), np.array(points[6:9]), np.array(points[9:])
+    sleeve_mat, sensor_mat = _rotation(sleeve_q), _rotation(sensor_q).reshape(3, 3)
+    speed, force = np.array(speeds), np.array(wrench)
+    radius = 0.009
+    out = read_step(tip_pair, sleeve_pos, sleeve_mat, sensor_pos, sensor_mat[:, 1], speed, force, radius, np.zeros(10))
+    frame = sleeve_mat.reshape(3, 3)  # world from sleeve frame (columns: the sleeve's axes)
+    tip, neighbour = tip_pair[:3], tip_pair[3:]
+    edge = tip - neighbour
+    end = tip + edge * radius / max(np.linalg.norm(edge), 1e-12)
+    np.testing.assert_allclose(out[:3], frame.T @ (end - sleeve_pos), rtol=1e-12, atol=1e-12)
+    assert math.isclose(out[readout.ROLL], math.atan2(frame[2, 1], frame[1, 1]), rel_tol=1e-12, abs_tol=1e-12)
+    along = sensor_mat[:, 1] @ frame[:, 1]
+    if along > 0.1:
+        expected = (sensor_pos - sleeve_pos) @ frame[:, 1] / along
+        assert math.isclose(out[readout.ENTRANCE_DISTANCE], expected, rel_tol=1e-9, abs_tol=1e-12)
+    else:
+        assert math.isnan(out[readout.ENTRANCE_DISTANCE])
+    cap = frame.T @ (tip - sleeve_pos)
+    np.testing.assert_allclose(out[[readout.CAP_U, readout.CAP_W]], cap[[0, 2]], rtol=1e-12, atol=1e-12)
+    assert math.isclose(out[readout.SPEED_SQ], speed @ speed, rel_tol=1e-12, abs_tol=1e-15)
+    assert out[readout.SPEED_MAX] == np.abs(speed).max()
+    assert math.isclose(out[readout.FORCE], np.linalg.norm(force[:3]), rel_tol=1e-12, abs_tol=1e-15)
+
+
+def test_read_step_reports_a_nan_line_speed_as_nan():
+    speed = np.array([0.1, np.nan, 5.0])
+    out = read_step(
+        np.ones(6), np.zeros(3), np.eye(3).ravel(), np.zeros(3), np.eye(3)[:, 1], speed, np.zeros(6), 0.01, np.zeros(10)
+    )
+    assert math.isnan(out[readout.SPEED_MAX]) and math.isnan(out[readout.SPEED_SQ])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
+)
+def test_all_finite_is_numpys_isfinite_of_both(a, b):
+    x, y = np.array(a, dtype=float), np.array(b, dtype=float)
+    assert all_finite(x, y) == bool(np.isfinite(x).all() and np.isfinite(y).all())
