@@ -168,8 +168,11 @@ def _instrumented(ep: Episode, clock: _StageClock) -> Iterator[None]:
         (mujoco, "mj_step", "physics"),
         (sim.episode, "clamp_wrench", "ft_sensor"),
         (ep._sensor, "update", "ft_sensor"),
+        (ep._sensor, "update_from_clamp", "ft_sensor"),
         (ep, "_observe", "observation"),
     ]
+    # The same benchmark profiles older trees too, whose sensor has no ``update_from_clamp``.
+    patches = [patch for patch in patches if hasattr(patch[0], patch[1])]
     saved = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
     for owner, name, stage in patches:
         setattr(owner, name, clock.wrap(stage, getattr(owner, name)))

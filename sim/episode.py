@@ -343,8 +343,8 @@ class Episode:
         except mujoco.FatalError:
             self._finish("diverged")
             return
-        self._sensor.update(
-            clamp_wrench(d.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true)
+        self._sensor.update_from_clamp(
+            d.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true
         )
         self._time += self.timestep_s
         self._steps += 1

@@ -152,6 +152,29 @@ def _sensor_step(
         output[i] = value - tare[i]
 
 
+@njit(cache=True, nogil=True)
+def _clamp_sample(
+    efc_force: np.ndarray,
+    rows: np.ndarray,
+    point0: np.ndarray,
+    point1: np.ndarray,
+    frame: np.ndarray,
+    true_wrench: np.ndarray,
+    noise: np.ndarray,
+    sample: int,
+    alpha: float,
+    lsb: np.ndarray,
+    top: np.ndarray,
+    filtered: np.ndarray,
+    reading: np.ndarray,
+    tare: np.ndarray,
+    output: np.ndarray,
+) -> None:
+    """:func:`clamp_wrench` into ``true_wrench``, then :func:`_sensor_step` on it: one call per 1 kHz step."""
+    clamp_wrench(efc_force, rows, point0, point1, frame, true_wrench)
+    _sensor_step(true_wrench, noise, sample, alpha, lsb, top, filtered, reading, tare, output)
+
+
 class FTSensor:
     """Stateful sensor model: feed the true wrench every step, read the processed wrench.
 
@@ -187,9 +210,7 @@ class FTSensor:
     def update(self, true_wrench: np.ndarray) -> np.ndarray:
         """Process one sample of the true wrench (6,); returns the tared reading (a view, do not keep)."""
         if self._next == _NOISE_BLOCK:
-            self._rng.standard_normal(out=self._noise)
-            self._noise *= self._sigma
-            self._next = 0
+            self._refill()
         _sensor_step(
             true_wrench,
             self._noise,
@@ -204,6 +225,45 @@ class FTSensor:
         )
         self._next += 1
         return self.output
+
+    def update_from_clamp(
+        self,
+        efc_force: np.ndarray,
+        rows: np.ndarray,
+        point0: np.ndarray,
+        point1: np.ndarray,
+        frame: np.ndarray,
+        true_wrench: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`update` with the true wrench computed by :func:`clamp_wrench` (same arguments), written to
+        ``true_wrench`` (6,); returns the tared reading (a view, do not keep)."""
+        if self._next == _NOISE_BLOCK:
+            self._refill()
+        _clamp_sample(
+            efc_force,
+            rows,
+            point0,
+            point1,
+            frame,
+            true_wrench,
+            self._noise,
+            self._next,
+            self._alpha,
+            self._lsb,
+            self._top,
+            self._filtered,
+            self._reading,
+            self._tare,
+            self.output,
+        )
+        self._next += 1
+        return self.output
+
+    def _refill(self) -> None:
+        """Draw the next block of noise samples."""
+        self._rng.standard_normal(out=self._noise)
+        self._noise *= self._sigma
+        self._next = 0
 
     def accumulate_tare(self) -> None:
         """Add the current raw reading to the tare average (call during settling)."""
