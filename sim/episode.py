@@ -376,7 +376,8 @@ class Episode:
 
     # ------------------------------------------------------------------ observation and events
     def _observe(self) -> Observation:
-        readout = read_step(
+        readout = self._readout
+        read_step(
             self._tip_pair,
             self._sleeve_pos,
             self._sleeve_mat,
@@ -385,7 +386,7 @@ class Episode:
             self._line_speed,
             self._sensor.output,
             self._line.radius_m,
-            self._readout,
+            readout,
         )
         tx, ty, tz, roll, entrance, cap_u, cap_w, speed_sq, speed_max, force = readout.tolist()
         self._cap_radial = math.hypot(cap_u, cap_w)

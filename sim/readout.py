@@ -36,8 +36,8 @@ def read_step(
     wrench: np.ndarray,
     radius_m: float,
     out: np.ndarray,
-) -> np.ndarray:
-    """Fill ``out`` (:data:`N_READOUT`,) from one step's state; returns ``out``.
+) -> None:
+    """Fill ``out`` (:data:`N_READOUT`,) from one step's state (returning it would cost a numba boxing).
 
     ``tip_pair`` (6,): the tip vertex and its neighbour, world, m. ``sleeve_pos`` (3,) / ``sleeve_mat`` (9,):
     the sleeve entrance site's position and row-major rotation. ``sensor_pos`` (3,) / ``sensor_y_axis`` (3,):
@@ -82,7 +82,6 @@ def read_step(
     out[SPEED_SQ] = speed_sq
     out[SPEED_MAX] = speed_max
     out[FORCE] = math.sqrt(wrench[0] * wrench[0] + wrench[1] * wrench[1] + wrench[2] * wrench[2])
-    return out
 
 
 @njit(cache=True, nogil=True)

@@ -35,7 +35,8 @@ def test_read_step_matches_the_geometry_in_numpy(points, sleeve_q, sensor_q, spe
     sleeve_mat, sensor_mat = _rotation(sleeve_q), _rotation(sensor_q).reshape(3, 3)
     speed, force = np.array(speeds), np.array(wrench)
     radius = 0.009
-    out = read_step(tip_pair, sleeve_pos, sleeve_mat, sensor_pos, sensor_mat[:, 1], speed, force, radius, np.zeros(10))
+    out = np.zeros(readout.N_READOUT)
+    read_step(tip_pair, sleeve_pos, sleeve_mat, sensor_pos, sensor_mat[:, 1], speed, force, radius, out)
     frame = sleeve_mat.reshape(3, 3)  # world from sleeve frame (columns: the sleeve's axes)
     tip, neighbour = tip_pair[:3], tip_pair[3:]
     edge = tip - neighbour
@@ -57,9 +58,8 @@ def test_read_step_matches_the_geometry_in_numpy(points, sleeve_q, sensor_q, spe
 
 def test_read_step_reports_a_nan_line_speed_as_nan():
     speed = np.array([0.1, np.nan, 5.0])
-    out = read_step(
-        np.ones(6), np.zeros(3), np.eye(3).ravel(), np.zeros(3), np.eye(3)[:, 1], speed, np.zeros(6), 0.01, np.zeros(10)
-    )
+    out = np.zeros(readout.N_READOUT)
+    read_step(np.ones(6), np.zeros(3), np.eye(3).ravel(), np.zeros(3), np.eye(3)[:, 1], speed, np.zeros(6), 0.01, out)
     assert math.isnan(out[readout.SPEED_MAX]) and math.isnan(out[readout.SPEED_SQ])
 
 
