@@ -229,9 +229,10 @@ class ImpedanceController:
     """Cartesian impedance controllers of several arms, evaluated together (see module docstring).
 
     Each arm has its own gains, targets and feed-forward; the arms are stacked into one vector of
-    ``6 · n_arms`` joints so that the per-step numpy work does not grow with the number of arms. The arms'
-    joints must occupy one contiguous block of qpos, dofs and actuators, in the order given (the cell
-    builds them so). ``torque_limit`` ((6·n_arms,), N·m) scales torques to valve commands.
+    ``6 · n_arms`` joints and stepped by one kernel call. The arms' joints must occupy one contiguous block
+    of qpos, dofs and actuators, in the order given (the cell builds them so); each control site must be
+    aligned with its body and moved by its arm's six dofs only (fixed base). :class:`SimError` otherwise.
+    ``torque_limit`` ((6·n_arms,), N·m) scales torques to valve commands.
     """
 
     def __init__(
