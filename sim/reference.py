@@ -43,6 +43,7 @@ class ReferenceTrajectory:
         self.offset = np.zeros(3)
         self.roll_rad = 0.0
         self.position = np.zeros(3) if position is None else position
+        self._position_stale = True
 
     def reset(self, start: np.ndarray, roll_rad: float) -> None:
         """Begin at clamp position ``start`` (m, world) with sleeve roll ``roll_rad``, no offset."""
@@ -52,8 +53,10 @@ class ReferenceTrajectory:
         self.roll_rad = float(roll_rad)
         self.position[:] = start
         self._start_xyz = tuple(self.start.tolist())
-        self._offset_xyz = (0.0, 0.0, 0.0)
-        self._reached_goal = None  # the x_d command (a tuple) the offset has fully slewed to, if any
+        self._offset_xyz: tuple[float, ...] = (0.0, 0.0, 0.0)
+        # The x_d command (a tuple) the offset has fully slewed to, if any.
+        self._reached_goal: tuple[float, ...] | None = None
+        self._position_stale = True  # the first step writes the whole position (others may have written it)
 
     def step(self, line_offset_m: tuple[float, float, float], roll_rad: float, advance: bool) -> None:
         """Advance one period with the commanded ``x_d`` (m), absolute roll (rad) and advance flag."""
@@ -65,6 +68,7 @@ class ReferenceTrajectory:
         # so the slew is only evaluated when the command differs from the one reached (tuples only: other
         # sequences, e.g. arrays, do not compare as one bool).
         offset = self._offset_xyz
+        rewrite = self._position_stale
         if not (type(line_offset_m) is tuple and line_offset_m == self._reached_goal):
             lim, step, slewed, reached = self.max_offset_m, self._offset_step, [], True
             for commanded, previous in zip(line_offset_m, offset, strict=False):
@@ -78,8 +82,14 @@ class ReferenceTrajectory:
             if offset != self._offset_xyz:
                 self._offset_xyz = offset
                 self.offset[:] = offset
+                rewrite = True
             self._reached_goal = tuple(line_offset_m) if reached else None
-        (sx, sy, sz), (ox, oy, oz) = self._start_xyz, offset
-        self.position[:] = (sx + ox, (sy + oy) - self.travel_m, sz + oz)  # x_r + x_d, x_r moving in −y
+        # x_r + x_d, x_r moving in −y. Only what changed is written: x and z move with the offset alone.
+        if rewrite:
+            self._position_stale = False
+            (sx, sy, sz), (ox, oy, oz) = self._start_xyz, offset
+            self.position[:] = (sx + ox, (sy + oy) - self.travel_m, sz + oz)
+        elif advance:
+            self.position[1] = (self._start_xyz[1] + offset[1]) - self.travel_m
         target = min(max(float(roll_rad), -self.max_roll_rad), self.max_roll_rad)
         self.roll_rad += min(max(target - self.roll_rad, -self._roll_step), self._roll_step)

@@ -46,3 +46,25 @@ def test_offset_and_roll_are_limited_and_slewed(offset, roll, steps):
     if steps * 0.02 * 0.001 >= 0.016:
         assert np.allclose(ref.offset, goal)
     assert np.allclose(ref.position, np.array([0.001, 0.2, 0.0]) + ref.offset)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.tuples(st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01)),
+            st.booleans(),
+            st.integers(1, 300),
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_position_is_start_plus_offset_minus_travel_after_every_step(segments):
+    ref = _ref()
+    ref.position[:] = 99.0  # someone else wrote the array since the reset: the first step must rewrite it all
+    for offset, advance, steps in segments:
+        for _ in range(steps):
+            ref.step(offset, 0.0, advance)
+            (sx, sy, sz), (ox, oy, oz) = ref.start.tolist(), ref.offset.tolist()
+            assert ref.position.tolist() == [sx + ox, (sy + oy) - ref.travel_m, sz + oz]
