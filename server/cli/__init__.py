@@ -16,6 +16,7 @@ from collections.abc import Sequence
 COMMAND_MODULES = (
     "server.cli.lines",
     "server.cli.experiments",
+    "server.cli.study",
     "server.cli.serve",
     "server.cli.bench",
 )

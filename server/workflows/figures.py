@@ -195,3 +195,30 @@ def plot_sweep(report, path: str | os.PathLike) -> Path | None:
     ax.set_title(f"line {report.line}: insertion success by initial condition")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_study(report, path: str | os.PathLike) -> Path:
+    """Heat map of a :class:`~server.workflows.study.StudyReport`: success (%) per target (rows, sorted by
+    bending-stiffness ratio to the source) and per model × condition (columns)."""
+    from server.workflows.study import MODEL_KINDS
+
+    columns = [(m, c) for m in MODEL_KINDS for c in report.conditions]
+    grid = np.array(
+        [[100 * report.cell(t["name"], m, c).success_rate for m, c in columns] for t in report.targets], dtype=float
+    )
+    fig, ax = plt.subplots(figsize=(max(6.0, 2.4 + 0.42 * len(columns)), max(3.0, 1.6 + 0.32 * len(report.targets))))
+    image = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
+    ax.set_xticks(range(len(columns)), [f"{m}\nc{c}" for m, c in columns], fontsize=7)
+    ax.set_yticks(
+        range(len(report.targets)), [f"{t['name']} ({t['stiffness_ratio']:.2f})" for t in report.targets], fontsize=7
+    )
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            ax.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=6)
+    for k in range(1, len(MODEL_KINDS)):
+        ax.axvline(k * len(report.conditions) - 0.5, color="black", lw=1)
+    ax.set_ylabel("target (EI ratio to source)", fontsize=8)
+    ax.set_title(f"Insertion success (%), source {report.source}, {report.seeds} seeds a cell", fontsize=9)
+    fig.colorbar(image, ax=ax, fraction=0.03, pad=0.02)
+    fig.tight_layout()
+    return _save(fig, path)

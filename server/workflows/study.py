@@ -1,0 +1,450 @@
+"""The line-kind transfer study: one probed source line, every target line, four models.
+
+For each target line type the study measures insertion success over the initial conditions and jittered
+seeds for four classifiers (the paper's transfer claim, Figs. 11, 12 and 15):
+
+* ``source`` — the LVQ trained on the source line's probe alone;
+* ``fuzzy`` — the source probe plus fuzzy virtual data generated for the target;
+* ``rescaled`` — the source probe plus the source probe rescaled to the target's magnitude (no fuzzy rules);
+* ``oracle`` — the LVQ trained on the target's own probe.
+
+Beside the success rates it reports each model's per-axis accuracy (x push, z push, roll sign) on the target's
+real probe. Every probe, and every finished (target, model, condition) cell, is written to ``out_dir`` as soon
+as it exists, so an interrupted study resumes without redoing them; a cache entry is keyed by everything that
+determines it (line parameters, seeds, protocol, controller), never by a line's name alone.
+
+Fan-out is injected: ``map_tasks(fn, tasks)`` runs ``fn(**kwargs)`` for every ``task_id → kwargs`` and yields
+``(task_id, result)`` as each finishes (a Dask or thread executor's ``map``, or the in-process default).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learning.classes import MOTIONS
+from learning.dataset import Dataset
+from learning.model_file import save_model
+from server.workflows.generation import generate_for_line, rescale_for_line
+from server.workflows.insertion import insertion_task, jitter_condition
+from server.workflows.probe import record_case, recordings_to_dataset
+from server.workflows.training import train_model
+from sim.conditions import PAPER_CONDITIONS, InitialCondition
+from sim.discrete_event import ControllerConfig, CorrectionTable
+from sim.errors import InvalidParameterError
+from sim.line_type import LineType
+from sim.protocol import N_CASES, ProbeProtocol
+
+#: The four classifiers of the study, in table order, with what each is trained on.
+MODEL_KINDS = {
+    "source": "source probe only",
+    "fuzzy": "source probe + fuzzy virtual data for the target",
+    "rescaled": "source probe + source probe rescaled to the target",
+    "oracle": "the target's own probe",
+}
+#: Per-axis accuracy columns: motion sign of x push, z push and sleeve roll.
+AXES = ("x", "z", "roll")
+#: Largest number of insertions one study may run (targets × models × conditions × seeds).
+MAX_INSERTIONS = 20_000
+MapTasks = Callable[[Callable[..., Any], Mapping[str, Mapping[str, Any]]], Iterator[tuple[str, Any]]]
+ProgressHook = Callable[[str, int, int], None]
+
+
+def in_process_map(fn: Callable[..., Any], tasks: Mapping[str, Mapping[str, Any]]) -> Iterator[tuple[str, Any]]:
+    """The default ``map_tasks``: every task in this process, in order."""
+    for task_id, kwargs in tasks.items():
+        yield task_id, fn(**kwargs)
+
+
+def axis_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
+    """Share of samples whose predicted class has the true class's sign on each axis (x, z, roll)."""
+    true, pred = MOTIONS[np.asarray(y_true) - 1], MOTIONS[np.asarray(y_pred) - 1]
+    if len(true) == 0:
+        return {axis: float("nan") for axis in AXES}
+    return {axis: float(np.mean(true[:, i] == pred[:, i])) for i, axis in enumerate(AXES)}
+
+
+def stiffness_ratio(target: LineType, source: LineType) -> float:
+    """Bending stiffness EI of ``target`` over that of ``source`` (the table's sort key)."""
+    return target.bending_stiffness_Nm2 / source.bending_stiffness_Nm2
+
+
+@dataclass(frozen=True)
+class StudyCell:
+    """Success of one model on one target in one condition, over ``n`` seeds."""
+
+    target: str
+    model: str
+    condition: str
+    n: int
+    successes: int
+    events: dict[str, int]
+    mean_insertion_time_s: float | None
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.n if self.n else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.__dict__, "success_rate": self.success_rate}
+
+
+@dataclass
+class StudyReport:
+    """The study's cells, the models' per-axis accuracies and the settings that produced them."""
+
+    source: str
+    targets: list[dict[str, Any]]
+    conditions: list[str]
+    seeds: int
+    cells: list[StudyCell]
+    accuracy: dict[str, dict[str, dict[str, float]]]
+    settings: dict[str, Any] = field(default_factory=dict)
+    figures: dict[str, str] = field(default_factory=dict)
+
+    def cell(self, target: str, model: str, condition: str) -> StudyCell:
+        for c in self.cells:
+            if (c.target, c.model, c.condition) == (target, model, condition):
+                return c
+        raise KeyError((target, model, condition))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "targets": self.targets,
+            "conditions": self.conditions,
+            "seeds": self.seeds,
+            "cells": [c.to_dict() for c in self.cells],
+            "accuracy": self.accuracy,
+            "settings": self.settings,
+            "figures": self.figures,
+        }
+
+    def markdown(self) -> str:
+        """Targets sorted by stiffness ratio; per model the successes per condition and x/z/roll accuracy."""
+        conds = "/".join(self.conditions)
+        head = ["target", "EI ratio"] + [f"{m} ({conds})" for m in MODEL_KINDS]
+        head += [f"{m} acc. x/z/roll %" for m in MODEL_KINDS]
+        lines = [
+            f"Source line {self.source}; success over {self.seeds} seeds per condition ({conds}).",
+            "",
+            "| " + " | ".join(head) + " |",
+            "|" + "---|" * len(head),
+        ]
+        for t in self.targets:
+            name = t["name"]
+            row = [name, f"{t['stiffness_ratio']:.2f}"]
+            for m in MODEL_KINDS:
+                row.append(" ".join(f"{self.cell(name, m, c).successes}/{self.seeds}" for c in self.conditions))
+            for m in MODEL_KINDS:
+                acc = self.accuracy[name][m]
+                row.append("/".join(f"{100 * acc[a]:.0f}" for a in AXES))
+            lines.append("| " + " | ".join(row) + " |")
+        totals = {
+            m: (sum(c.successes for c in self.cells if c.model == m), sum(c.n for c in self.cells if c.model == m))
+            for m in MODEL_KINDS
+        }
+        lines += ["", "Totals: " + ", ".join(f"{m} {s}/{n}" for m, (s, n) in totals.items())]
+        return "\n".join(lines)
+
+
+def _digest(data: Any) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _record_case_task(*, line: dict[str, Any], case: int, seed: int, protocol: dict[str, Any]) -> Any:
+    """Worker: one scripted probe case of ``line`` (plain data in, a CaseRecording out)."""
+    return record_case(LineType.from_dict(line), case, seed=seed, protocol=ProbeProtocol.from_dict(protocol))
+
+
+class _Cache:
+    """Probes (``probe-<key>.npz``) and finished cells (``cells.jsonl``, one JSON object a line) in a folder."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        root.mkdir(parents=True, exist_ok=True)
+        self.cells_path = root / "cells.jsonl"
+
+    def probe_path(self, key: str) -> Path:
+        return self.root / f"probe-{key}"
+
+    def load_probe(self, key: str) -> Dataset | None:
+        path = self.probe_path(key).with_suffix(".npz")
+        return Dataset.load(path) if path.exists() else None
+
+    def cells(self) -> dict[str, dict[str, Any]]:
+        """Finished cells by key; a torn last line (an interrupted append) is ignored."""
+        if not self.cells_path.exists():
+            return {}
+        done = {}
+        for text in self.cells_path.read_text(encoding="utf-8").splitlines():
+            try:
+                entry = json.loads(text)
+            except json.JSONDecodeError:
+                continue
+            done[entry["key"]] = entry
+        return done
+
+    def add_cell(self, entry: dict[str, Any]) -> None:
+        with self.cells_path.open("a", encoding="utf-8") as f:
+            f.write(json.dumps(entry, separators=(",", ":")) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _check(seeds: int, targets: Sequence[LineType], conditions: Sequence[InitialCondition]) -> None:
+    if not isinstance(seeds, int) or seeds < 1:
+        raise InvalidParameterError("seeds", f"{seeds!r} is not a positive integer", allowed=">= 1")
+    if not targets:
+        raise InvalidParameterError("targets", "is empty", allowed="at least one line type")
+    names = [t.name for t in targets]
+    if len(set(names)) != len(names):
+        raise InvalidParameterError("targets", f"names repeat: {names}", allowed="distinct line-type names")
+    if not conditions:
+        raise InvalidParameterError("conditions", "is empty", allowed="at least one initial condition")
+    total = len(targets) * len(MODEL_KINDS) * len(conditions) * seeds
+    if total > MAX_INSERTIONS:
+        raise InvalidParameterError(
+            "seeds",
+            f"{total} insertions are too many",
+            allowed=f"targets × 4 models × conditions × seeds ≤ {MAX_INSERTIONS}",
+        )
+
+
+def run_study(
+    source: LineType,
+    targets: Sequence[LineType],
+    *,
+    out_dir: str | os.PathLike,
+    seeds: int = 10,
+    conditions: Sequence[InitialCondition] | None = None,
+    condition_names: Sequence[str] | None = None,
+    probe_seed: int = 0,
+    protocol: ProbeProtocol | None = None,
+    config: ControllerConfig | None = None,
+    table: CorrectionTable | None = None,
+    jitter_offset_mm: float = 0.5,
+    jitter_roll_deg: float = 0.5,
+    map_tasks: MapTasks = in_process_map,
+    on_progress: ProgressHook | None = None,
+    figure: bool = True,
+) -> StudyReport:
+    """Run (or resume) the study into ``out_dir``: ``cache/``, ``study.json``, ``study.md``, ``study.png``.
+
+    ``on_progress(stage, done, total)`` is called as probes and insertions finish (stage "probe" or "insert").
+    Raises :class:`~sim.errors.InvalidParameterError` naming the bad argument.
+    """
+    conds = list(conditions) if conditions is not None else [PAPER_CONDITIONS[k] for k in sorted(PAPER_CONDITIONS)]
+    names = [str(n) for n in condition_names] if condition_names else [str(i + 1) for i in range(len(conds))]
+    if len(names) != len(conds):
+        raise InvalidParameterError("condition_names", f"{len(names)} for {len(conds)} conditions", allowed="one each")
+    _check(seeds, targets, conds)
+    protocol = protocol or ProbeProtocol()
+    config = config or ControllerConfig()
+    table = table or CorrectionTable.restoring()
+    out = Path(out_dir)
+    cache = _Cache(out / "cache")
+    progress = on_progress or (lambda stage, done, total: None)
+
+    lines = {source.name: source, **{t.name: t for t in targets}}
+    probe_seeds = {name: probe_seed if name == source.name else probe_seed + 1 for name in lines}
+    if source.name in {t.name for t in targets}:
+        # A target equal to the source still gets its own, independent probe for its oracle.
+        lines[f"{source.name} (own probe)"] = source
+        probe_seeds[f"{source.name} (own probe)"] = probe_seed + 1
+    probes = _probe_all(lines, probe_seeds, protocol, cache, map_tasks, progress)
+    source_probe = probes[source.name]
+
+    def target_probe(t: LineType) -> Dataset:
+        return probes[f"{t.name} (own probe)" if t.name == source.name else t.name]
+
+    trained = {"source": train_model([source_probe], seed=probe_seed).model}
+    accuracy: dict[str, dict[str, dict[str, float]]] = {}
+    models: dict[tuple[str, str], Any] = {}
+    for t in targets:
+        own = target_probe(t)
+        models[(t.name, "source")] = trained["source"]
+        fuzzy = generate_for_line(source_probe, t, seed=probe_seed, require_all_classes=False)
+        models[(t.name, "fuzzy")] = train_model([source_probe, fuzzy], seed=probe_seed).model
+        models[(t.name, "rescaled")] = train_model(
+            [source_probe, rescale_for_line(source_probe, t)], seed=probe_seed
+        ).model
+        models[(t.name, "oracle")] = train_model([own], seed=probe_seed).model
+        keep = ~own.flagged
+        accuracy[t.name] = {
+            m: axis_accuracy(own.y[keep], models[(t.name, m)].predict(own.X[keep])) for m in MODEL_KINDS
+        }
+
+    starts = [
+        [
+            cond
+            if s == 0
+            else jitter_condition(
+                cond, np.random.default_rng([probe_seed, ci, s]), offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg
+            )
+            for s in range(seeds)
+        ]
+        for ci, cond in enumerate(conds)
+    ]
+    cells = _insert_all(
+        targets, names, starts, models, config, table, cache, map_tasks, progress,
+        settings_key=_digest([protocol.to_dict(), config.to_dict(), table.to_dict(), probe_seed, probe_seeds,
+                              jitter_offset_mm, jitter_roll_deg]),
+    )  # fmt: skip
+    report = StudyReport(
+        source=source.name,
+        targets=sorted(
+            ({"name": t.name, "stiffness_ratio": stiffness_ratio(t, source), "line": t.to_dict()} for t in targets),
+            key=lambda d: d["stiffness_ratio"],
+        ),
+        conditions=names,
+        seeds=seeds,
+        cells=cells,
+        accuracy=accuracy,
+        settings={
+            "probe_seed": probe_seed,
+            "protocol": protocol.to_dict(),
+            "controller": config.to_dict(),
+            "table": table.to_dict(),
+            "conditions": {n: c.to_dict() for n, c in zip(names, conds, strict=True)},
+            "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg},
+        },
+    )
+    if figure:
+        from server.workflows.figures import plot_study
+
+        report.figures["heatmap"] = str(plot_study(report, out / "study.png"))
+    _write_text(out / "study.json", json.dumps(report.to_dict(), indent=2, default=float))
+    _write_text(out / "study.md", report.markdown() + "\n")
+    return report
+
+
+def _probe_all(
+    lines: Mapping[str, LineType],
+    seeds: Mapping[str, int],
+    protocol: ProbeProtocol,
+    cache: _Cache,
+    map_tasks: MapTasks,
+    progress: ProgressHook,
+) -> dict[str, Dataset]:
+    """Every line's 18-case scripted probe, from the cache or recorded (all missing cases in one fan-out)."""
+    keys = {name: _digest([line.to_dict(), seeds[name], protocol.to_dict()]) for name, line in lines.items()}
+    probes = {name: ds for name in lines if (ds := cache.load_probe(keys[name])) is not None}
+    missing = [name for name in lines if name not in probes]
+    case_of = {f"probe-{i}-{case}": (name, case) for i, name in enumerate(missing) for case in range(1, N_CASES + 1)}
+    tasks = {
+        task_id: {"line": lines[name].to_dict(), "case": case, "seed": seeds[name], "protocol": protocol.to_dict()}
+        for task_id, (name, case) in case_of.items()
+    }
+    pending: dict[str, dict[int, Any]] = {name: {} for name in missing}
+    total, done = len(lines) * N_CASES, (len(lines) - len(missing)) * N_CASES
+    progress("probe", done, total)
+    for task_id, recording in map_tasks(_record_case_task, tasks):
+        name, case = case_of[task_id]
+        pending[name][case] = recording
+        done += 1
+        progress("probe", done, total)
+        if len(pending[name]) == N_CASES:
+            by_case = pending.pop(name)
+            recs = tuple(by_case[k] for k in range(1, N_CASES + 1))
+            dataset = recordings_to_dataset(lines[name], recs, seed=seeds[name], protocol=protocol)
+            dataset.save(cache.probe_path(keys[name]))
+            probes[name] = dataset
+    return probes
+
+
+def _insert_all(
+    targets: Sequence[LineType],
+    names: Sequence[str],
+    starts: Sequence[Sequence[InitialCondition]],
+    models: Mapping[tuple[str, str], Any],
+    config: ControllerConfig,
+    table: CorrectionTable,
+    cache: _Cache,
+    map_tasks: MapTasks,
+    progress: ProgressHook,
+    *,
+    settings_key: str,
+) -> list[StudyCell]:
+    """Every (target, model, condition, seed) insertion not in the cache; a cell is stored once all seeds end."""
+    seeds = len(starts[0])
+    done = cache.cells()
+    cell_keys = {
+        (t.name, m, c): _digest([settings_key, t.to_dict(), m, c, seeds, starts[ci][0].to_dict()])
+        for t in targets
+        for m in MODEL_KINDS
+        for ci, c in enumerate(names)
+    }
+    results: dict[tuple[str, str, str], dict[int, dict[str, Any]]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        payloads = {}
+        for i, (key, model) in enumerate(models.items()):
+            path = Path(save_model(model, Path(tmp) / f"m{i}"))
+            payloads[key] = (path.read_bytes(), path.with_suffix(".json").read_text(encoding="utf-8"))
+        tasks, cell_of = {}, {}
+        for ti, t in enumerate(targets):
+            for mi, m in enumerate(MODEL_KINDS):
+                for ci, c in enumerate(names):
+                    if cell_keys[(t.name, m, c)] in done:
+                        continue
+                    results[(t.name, m, c)] = {}
+                    npz, manifest = payloads[(t.name, m)]
+                    for s in range(seeds):
+                        # Plain ids: a Dask key must not depend on what a user put in a line name.
+                        task_id = f"{ti}-{mi}-{ci}-{s}"
+                        cell_of[task_id] = (t.name, m, c, s)
+                        tasks[task_id] = {
+                            "model_npz": npz,
+                            "model_manifest": manifest,
+                            "line": t.to_dict(),
+                            "condition": starts[ci][s].to_dict(),
+                            "seed": 1000 + s,
+                            "config": config.to_dict(),
+                            "table": table.to_dict(),
+                        }
+        total = len(cell_keys) * seeds
+        finished = total - len(tasks)
+        progress("insert", finished, total)
+        for task_id, summary in map_tasks(insertion_task, tasks):
+            target, model_kind, cond, seed = cell_of[task_id]
+            per_seed = results[(target, model_kind, cond)]
+            per_seed[seed] = {k: summary[k] for k in ("success", "event", "insertion_time_s")}
+            finished += 1
+            progress("insert", finished, total)
+            if len(per_seed) == seeds:
+                runs = [per_seed[s] for s in range(seeds)]
+                entry = {"key": cell_keys[(target, model_kind, cond)], "runs": runs}
+                cache.add_cell(entry)
+                done[entry["key"]] = entry
+    return [_cell(t, m, c, done[key]["runs"]) for (t, m, c), key in cell_keys.items()]
+
+
+def _cell(target: str, model: str, condition: str, runs: Sequence[Mapping[str, Any]]) -> StudyCell:
+    events: dict[str, int] = {}
+    for r in runs:
+        events[r["event"]] = events.get(r["event"], 0) + 1
+    times = [r["insertion_time_s"] for r in runs if r["success"]]
+    return StudyCell(
+        target=target,
+        model=model,
+        condition=condition,
+        n=len(runs),
+        successes=sum(bool(r["success"]) for r in runs),
+        events=dict(sorted(events.items())),
+        mean_insertion_time_s=float(np.mean(times)) if times else None,
+    )
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
