@@ -13,7 +13,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from server.cli import bench, experiments, export, lines, serve
+from server.cli import bench, experiments, export, lines, serve, study
 
 
 def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse.ArgumentParser:
@@ -28,6 +28,7 @@ def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse
     # In the order ``--help`` lists them.
     lines.register(sub)
     experiments.register(sub)
+    study.register(sub)
     serve.register(sub, start_studio=start_studio)
     bench.register(sub)
     export.register(sub)
