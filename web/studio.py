@@ -21,6 +21,7 @@ from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Episode
 from web.autonomous_tab import AutonomousTab
+from web.camera import frame_cell
 from web.cell_runner import CellRunner
 from web.context import StudioContext
 from web.control import ControlLock, ControlPanel
@@ -30,11 +31,6 @@ from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
 from web.services_port import StudioServices
 from web.train_tab import TrainTab
-
-#: Camera on the +x side, slightly above, centred left of the GUI panel so both arms are in view (+y is
-#: screen-right from there).
-CAMERA_POSITION = (1.6, 0.4, 0.35)
-CAMERA_LOOK_AT = (0.0, 0.4, -0.15)
 
 
 class Studio:
@@ -104,8 +100,7 @@ class Studio:
         server.gui.configure_theme(
             control_width="large", dark_mode=False, show_share_button=False, titlebar_content=None
         )
-        server.initial_camera.position = CAMERA_POSITION
-        server.initial_camera.look_at = CAMERA_LOOK_AT
+        frame_cell(server.initial_camera)
         server.scene.set_up_direction("+z")
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)

@@ -1,0 +1,34 @@
+"""Camera presets of the studio: where a browser's view looks (world = paper frame, metres).
+
+The sleeve entrance is the world origin (``sim.cell``); the line comes in from +y and moves in −y.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+#: Whole cell: both arms in view, from the +x side, slightly above.
+CELL_POSITION_M = (1.6, 0.4, 0.35)
+CELL_LOOK_AT_M = (0.0, 0.4, -0.15)
+#: The contact zone: the sleeve mouth and the last ~0.15 m of line, from +x and a little above.
+CONTACT_POSITION_M = (0.32, 0.12, 0.12)
+CONTACT_LOOK_AT_M = (0.0, 0.03, 0.0)
+
+
+class CameraLike(Protocol):
+    """What a preset sets: viser's ``CameraHandle`` (``client.camera``) and ``server.initial_camera``."""
+
+    position: tuple[float, float, float]
+    look_at: tuple[float, float, float]
+
+
+def frame_contact(camera: CameraLike) -> None:
+    """Point ``camera`` at the sleeve entrance, close enough that a 1 mm clearance reads."""
+    camera.look_at = CONTACT_LOOK_AT_M
+    camera.position = CONTACT_POSITION_M
+
+
+def frame_cell(camera: CameraLike) -> None:
+    """Point ``camera`` at the whole cell (both arms)."""
+    camera.look_at = CELL_LOOK_AT_M
+    camera.position = CELL_POSITION_M
