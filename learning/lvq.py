@@ -4,8 +4,16 @@ A competitive layer ``W1`` (S1 prototypes × d features) and a fixed linear laye
 one 1 per column): the output is the class of the nearest prototype. Neurons are given to classes as
 ``newlvq`` does, ``indices = [0, floor(cumsum(PC) · S1)]`` (class i owns neurons indices[i]..indices[i+1]−1),
 with PC the class shares of the targets unless given; for S1 = 30 and 18 equal shares, 6 classes get one
-neuron and 12 get two. Training is LVQ1 (eq. 1) for ``max_epochs`` epochs, each over a fresh random order
-of the samples (``trainr``), optionally followed by ``lvq2_epochs`` of textbook LVQ2.1.
+neuron and 12 get two. Training runs ``max_epochs`` epochs, each over a fresh random order of the samples
+(``trainr``), of one rule (``algorithm``), optionally followed by ``lvq2_epochs`` of textbook LVQ2.1:
+
+- ``"lvq1"``: the paper's eq. (1), MATLAB ``learnlv1``; with ``lr_schedule="constant"`` it is the MATLAB
+  default. On overlapping classes it diverges: a wrong winner is pushed away by (1 + lr) of its distance,
+  and a prototype out of the data keeps winning the samples nobody nearer claims, so it grows
+  geometrically (:mod:`learning.lvq_kernels`).
+- ``"olvq1"``: Kohonen's optimized-learning-rate LVQ1, one step size per prototype (``step_sizes_``).
+- ``"glvq"`` (default): generalized LVQ (Sato & Yamada 1996), gradient descent on the relative distance
+  difference; the repulsion of a wrong prototype fades with its distance, so it cannot run away.
 
 Units: the features are whatever ``X`` holds (here N and N·m, :data:`learning.features.FEATURE_NAMES`).
 With ``standardize=True`` the model works in the standardized space z = (x − mean_) / scale_, and
@@ -25,6 +33,9 @@ from learning import lvq_kernels
 from learning.errors import InvalidInputError
 
 INITS: tuple[str, ...] = ("class_samples", "midpoint")
+ALGORITHMS: tuple[str, ...] = ("glvq", "lvq1", "olvq1")
+#: ``constant``: MATLAB's fixed rate; ``linear``: decreasing linearly to zero over the ``max_epochs`` epochs.
+LR_SCHEDULES: tuple[str, ...] = ("constant", "linear")
 #: ``class_samples`` init: a neuron starts at its class mean moved this fraction of the way toward one
 #: random sample of the class, so neurons sharing a class start apart but inside the class.
 INIT_SAMPLE_FRACTION = 0.5
@@ -67,19 +78,24 @@ def allocate_neurons(shares: np.ndarray, n_prototypes: int) -> np.ndarray:
 
 
 class LVQClassifier(ClassifierMixin, BaseEstimator):
-    """LVQ1 network (paper eq. 1) with optional LVQ2.1 fine-tuning and feature standardization.
+    """LVQ network (paper eq. 1 and its stable variants) with optional LVQ2.1 fine-tuning and standardization.
 
     Parameters
     ----------
     n_prototypes : S1, competitive neurons (paper: 30).
-    learning_rate : λ of eq. (1), in (0, 1] (paper: 0.01).
-    max_epochs : LVQ1 epochs, each a fresh random order of all samples (MATLAB ``trainr`` default 100).
+    learning_rate : λ of eq. (1), in (0, 1] (paper: 0.01): the step at the first presentation; for
+        ``olvq1`` the ceiling of every prototype's step size; for ``glvq`` relative to the training data's
+        total variance (so it has no unit and rescaling the features rescales the fit).
+    max_epochs : epochs of ``algorithm``, each a fresh random order of all samples (``trainr`` default 100).
+    algorithm : ``"glvq"`` (default), ``"lvq1"`` (MATLAB ``learnlv1``) or ``"olvq1"`` (module docstring).
+    lr_schedule : ``"linear"`` (default, the rate falls linearly to zero over ``max_epochs``) or
+        ``"constant"`` (MATLAB). ``algorithm="lvq1", lr_schedule="constant"`` is the paper's MATLAB network.
     init : ``"class_samples"`` (default) starts each neuron at its class mean moved half-way toward a random
         sample of that class; ``"midpoint"`` (MATLAB) starts all neurons at the centre of the input ranges.
         Midpoint neurons are identical, so the first one wins every tie and the others start dead; it cost
         ~10 accuracy points in the LVQ note's test and ~30 on the synthetic data of ``tests/learning``,
         hence the class-sample default.
-    lvq2_epochs : textbook LVQ2.1 epochs run after LVQ1 (0 = none). Kohonen's rule, not MATLAB ``learnlv2``,
+    lvq2_epochs : textbook LVQ2.1 epochs run after the ``max_epochs`` (0 = none). Kohonen's rule, not MATLAB ``learnlv2``,
         which also updates same-class pairs and degrades with epochs. Keep it short: on the benchmark's
         stretched data 10 epochs gain ~1 point over LVQ1 alone, 30 epochs lose ~13.
     lvq2_window : relative window w of LVQ2.1; a pair is updated when d1/d2 > (1 − w)/(1 + w).
@@ -91,7 +107,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
     Attributes
     ----------
     classes_ (S2,), prototypes_ (S1, d) W1, prototype_classes_ (S1,) class of each neuron, W2_ (S2, S1) 0/1,
-    n_features_in_, n_iter_ (epochs run), mean_ / scale_ (d,) only when ``standardize``.
+    n_features_in_, n_iter_ (epochs run), mean_ / scale_ (d,) only when ``standardize``,
+    step_sizes_ (S1,) final OLVQ1 step sizes in (0, learning_rate] only when ``algorithm="olvq1"``.
     """
 
     def __init__(
@@ -99,6 +116,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         n_prototypes=30,
         learning_rate=0.01,
         max_epochs=100,
+        algorithm="glvq",
+        lr_schedule="linear",
         init="class_samples",
         lvq2_epochs=0,
         lvq2_window=0.25,
@@ -109,6 +128,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         self.n_prototypes = n_prototypes
         self.learning_rate = learning_rate
         self.max_epochs = max_epochs
+        self.algorithm = algorithm
+        self.lr_schedule = lr_schedule
         self.init = init
         self.lvq2_epochs = lvq2_epochs
         self.lvq2_window = lvq2_window
@@ -132,6 +153,14 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         w = self.lvq2_window
         if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 < w < 1.0:
             raise InvalidInputError("lvq2_window", f"{w!r} is invalid", allowed="0 < lvq2_window < 1")
+        if self.algorithm not in ALGORITHMS:
+            raise InvalidInputError(
+                "algorithm", f"{self.algorithm!r} is not an algorithm", allowed=", ".join(ALGORITHMS)
+            )
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise InvalidInputError(
+                "lr_schedule", f"{self.lr_schedule!r} is not a schedule", allowed=", ".join(LR_SCHEDULES)
+            )
         if self.init not in INITS:
             raise InvalidInputError("init", f"{self.init!r} is not an init", allowed=", ".join(INITS))
         if not isinstance(self.standardize, (bool, np.bool_)):
@@ -208,8 +237,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             Z = np.ascontiguousarray(X)
 
         W = self._initial_prototypes(Z, y_idx, proto_idx, rng)
-        for orders in self._epoch_orders(rng, Z.shape[0], self.max_epochs):
-            lvq_kernels.lvq1_train(W, proto_idx, Z, y_idx, orders, float(self.learning_rate))
+        self._train(W, proto_idx, Z, y_idx, rng)
         threshold = (1.0 - self.lvq2_window) / (1.0 + self.lvq2_window)
         for orders in self._epoch_orders(rng, Z.shape[0], self.lvq2_epochs):
             lvq_kernels.lvq21_train(W, proto_idx, Z, y_idx, orders, float(self.learning_rate), threshold)
@@ -219,6 +247,29 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         self.W2_ = one_hot_layer(proto_idx, self.classes_.size)
         self.n_iter_ = int(self.max_epochs + self.lvq2_epochs)
         return self
+
+    def _train(
+        self, W: np.ndarray, proto_idx: np.ndarray, Z: np.ndarray, y_idx: np.ndarray, rng: np.random.Generator
+    ) -> None:
+        """Run ``max_epochs`` of ``algorithm`` on W in place (one learning-rate schedule over all epochs)."""
+        lr = float(self.learning_rate)
+        total_steps = self.max_epochs * Z.shape[0] if self.lr_schedule == "linear" else 0
+        alpha = np.full(W.shape[0], lr)
+        variance = float(Z.var(axis=0).sum())
+        scale2 = variance if variance > np.finfo(np.float64).tiny else 1.0
+        step = 0
+        for orders in self._epoch_orders(rng, Z.shape[0], self.max_epochs):
+            if self.algorithm == "lvq1":
+                lvq_kernels.lvq1_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps)
+            elif self.algorithm == "olvq1":
+                lvq_kernels.olvq1_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps, alpha)
+            else:
+                lvq_kernels.glvq_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps, scale2)
+            step += orders.size
+        if self.algorithm == "olvq1":
+            self.step_sizes_ = alpha
+        else:
+            self.__dict__.pop("step_sizes_", None)
 
     # -- recall ----------------------------------------------------------------------------------------
     def _transform(self, X) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""LVQClassifier: scikit-learn conformance, newlvq neuron allocation, LVQ1/LVQ2.1 rules, compiled vs numpy."""
+"""LVQClassifier: scikit-learn conformance, newlvq neuron allocation, LVQ1/OLVQ1/GLVQ/LVQ2.1 rules, compiled vs numpy,
+and the stability of training with more epochs on overlapping, probe-shaped data."""
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from learning.errors import InvalidInputError
 from learning.lvq import allocate_neurons
 
 
-@parametrize_with_checks([LVQClassifier()])
+@parametrize_with_checks([LVQClassifier(), LVQClassifier(algorithm="lvq1", lr_schedule="constant")])
 def test_sklearn_conventions(estimator, check):
     check(estimator)
 
@@ -30,6 +31,27 @@ def paper_like(n_per_class=60, seed=0, noise=0.7):
     y = np.repeat(np.arange(1, 19), n_per_class)
     X = centres[y - 1] * rng.lognormal(0, 0.2, (y.size, 1)) + rng.normal(0, noise, (y.size, 5))
     return X, y
+
+
+def probe_like(n_per_class=100, seed=0, no_contact=0.25, outliers=0.02):
+    """Synthetic probe-shaped data: each class a ray of contact wrenches from the origin (magnitude uniform in
+    [0, 1.5]), a share ``no_contact`` of every class at the zero wrench (the line not yet touching: the same
+    features for all 18 classes), and ``outliers`` scaled ×8 (a jam). Roll sign only tilts Mx a little."""
+    rng = np.random.default_rng(seed)
+    m = MOTIONS.astype(float)
+    dx, dz, dphi = m[:, 0], m[:, 1], m[:, 2]
+    direction = np.stack([-8 * dx, 3 + 2 * abs(dx) + 2 * abs(dz), 8 * dz, 1.2 * dz - 0.3 * dphi, -1.2 * dx], 1)
+    y = np.repeat(np.arange(1, 19), n_per_class)
+    magnitude = rng.uniform(0, 1.5, (y.size, 1))
+    magnitude[rng.random(y.size) < no_contact] = 0.0
+    X = direction[y - 1] * magnitude + rng.normal(0, 0.05, (y.size, 5))
+    jam = rng.random(y.size) < outliers
+    X[jam] *= 8
+    return X, y
+
+
+MATLAB = {"algorithm": "lvq1", "lr_schedule": "constant"}
+EPOCH_CURVE = (1, 2, 5, 10, 20, 50, 100)
 
 
 # -- neuron allocation (newlvq) -------------------------------------------------------------------------
@@ -105,7 +127,7 @@ def test_lvq1_moves_only_the_winner_by_lr_times_p_minus_w(name, rule, W, p, labe
     assume(np.sum(d == d.min()) == 1)
     winner = int(np.argmin(d))
     before = W.copy()
-    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr)
+    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr, 0, 0)
     sign = 1.0 if proto_label[winner] == label else -1.0
     expected = before.copy()
     expected[winner] = before[winner] + (sign * lr) * (p - before[winner])
@@ -136,23 +158,132 @@ def test_lvq21_updates_only_mixed_pairs_inside_the_window(rule):
         assert np.array_equal(W, W0)
 
 
-@pytest.mark.parametrize("lvq2", [False, True])
-def test_compiled_kernels_agree_with_the_numpy_reference(lvq2):
+KERNEL_PAIRS = {
+    "lvq1": (lvq_kernels.lvq1_train, lvq_kernels.lvq1_reference, ()),
+    "olvq1": (lvq_kernels.olvq1_train, lvq_kernels.olvq1_reference, ("alpha",)),
+    "glvq": (lvq_kernels.glvq_train, lvq_kernels.glvq_reference, ("scale2",)),
+}
+
+
+@pytest.mark.parametrize("total_steps", [0, 3 * 270])
+@pytest.mark.parametrize("name", sorted(KERNEL_PAIRS))
+def test_compiled_kernels_agree_with_the_numpy_reference(name, total_steps):
     X, y = paper_like(15, seed=3)
     y_idx = y - 1
     rng = np.random.default_rng(1)
     proto_label = np.repeat(np.arange(18), allocate_neurons(np.full(18, 1 / 18), 30))
     W0 = X[rng.integers(0, len(X), 30)].copy()
     orders = rng.permuted(np.tile(np.arange(len(X)), (3, 1)), axis=1)
+    compiled, reference, extra = KERNEL_PAIRS[name]
     Wc, Wr = W0.copy(), W0.copy()
-    if lvq2:
-        lvq_kernels.lvq21_train(Wc, proto_label, X, y_idx, orders, 0.01, 0.6)
-        lvq_kernels.lvq21_reference(Wr, proto_label, X, y_idx, orders, 0.01, 0.6)
-    else:
-        lvq_kernels.lvq1_train(Wc, proto_label, X, y_idx, orders, 0.01)
-        lvq_kernels.lvq1_reference(Wr, proto_label, X, y_idx, orders, 0.01)
+    ac, ar = np.full(30, 0.05), np.full(30, 0.05)
+    for W, rule, alpha in ((Wc, compiled, ac), (Wr, reference, ar)):
+        args = {"alpha": alpha, "scale2": float(X.var(0).sum())}
+        # Two calls (epoch 0, then epochs 1-2) must give one schedule, as fit's chunked orders do.
+        rule(W, proto_label, X, y_idx, orders[:1], 0.05, 0, total_steps, *(args[k] for k in extra))
+        rule(W, proto_label, X, y_idx, orders[1:], 0.05, len(X), total_steps, *(args[k] for k in extra))
     assert not np.array_equal(Wc, W0)
     np.testing.assert_allclose(Wc, Wr, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ac, ar, rtol=1e-12)
+
+
+def test_compiled_lvq21_agrees_with_the_numpy_reference():
+    X, y = paper_like(15, seed=3)
+    rng = np.random.default_rng(1)
+    proto_label = np.repeat(np.arange(18), allocate_neurons(np.full(18, 1 / 18), 30))
+    W0 = X[rng.integers(0, len(X), 30)].copy()
+    orders = rng.permuted(np.tile(np.arange(len(X)), (3, 1)), axis=1)
+    Wc, Wr = W0.copy(), W0.copy()
+    lvq_kernels.lvq21_train(Wc, proto_label, X, y - 1, orders, 0.01, 0.6)
+    lvq_kernels.lvq21_reference(Wr, proto_label, X, y - 1, orders, 0.01, 0.6)
+    assert not np.array_equal(Wc, W0)
+    np.testing.assert_allclose(Wc, Wr, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("rule", [lvq_kernels.olvq1_train, lvq_kernels.olvq1_reference])
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    lr=st.floats(0.001, 1.0),
+    linear=st.booleans(),
+    start=st.floats(0.0, 1.0),
+)
+def test_olvq1_step_sizes_stay_in_zero_to_lr(rule, seed, lr, linear, start):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(40, 2))
+    y = rng.integers(0, 2, 40)  # random labels: many wrong wins push the step sizes up to the cap
+    W = rng.normal(size=(4, 2))
+    alpha = np.full(4, max(start * lr, 1e-12))
+    orders = rng.permuted(np.tile(np.arange(40), (5, 1)), axis=1)
+    rule(W, np.array([0, 0, 1, 1]), X, y, orders, lr, 0, 200 if linear else 0, alpha)
+    assert np.all(alpha > 0) and np.all(alpha <= lr)
+    assert np.all(np.isfinite(W))
+
+
+def test_olvq1_step_size_follows_kohonens_recursion():
+    W = np.array([[0.0, 0.0], [10.0, 10.0]])
+    X = np.array([[1.0, 0.0]])
+    alpha = np.array([0.25, 0.25])
+    right = np.zeros((1, 1), np.int64)
+    lvq_kernels.olvq1_train(W, np.array([0, 1]), X, np.array([0]), right, 0.5, 0, 0, alpha)
+    assert W[0, 0] == 0.25 and alpha[0] == 0.25 / 1.25  # right win: α/(1 + α)
+    lvq_kernels.olvq1_train(W, np.array([0, 1]), X, np.array([1]), right, 0.5, 0, 0, alpha)
+    assert alpha[0] == pytest.approx(0.2 / 0.8)  # wrong win: α/(1 − α)
+    for _ in range(5):
+        lvq_kernels.olvq1_train(W, np.array([0, 1]), X, np.array([1]), right, 0.5, 0, 0, alpha)
+    assert alpha[0] == 0.5 and alpha[1] == 0.25  # capped at lr; the loser's step size is untouched
+
+
+@pytest.mark.parametrize("rule", [lvq_kernels.glvq_train, lvq_kernels.glvq_reference])
+@settings(max_examples=60, deadline=None)
+@given(
+    W=arrays(np.float64, (4, 3), elements=finite),
+    p=arrays(np.float64, (3,), elements=finite),
+    label=st.integers(0, 1),
+    lr=st.floats(0.001, 0.2),
+)
+def test_glvq_pulls_the_nearest_right_and_pushes_the_nearest_wrong_prototype(rule, W, p, label, lr):
+    proto_label = np.array([0, 0, 1, 1])
+    d = ((W - p) ** 2).sum(axis=1)
+    own = proto_label == label
+    assume(np.unique(d[own]).size == 2 and np.unique(d[~own]).size == 2 and d.min() > 1e-6)
+    plus = int(np.flatnonzero(own)[np.argmin(d[own])])
+    minus = int(np.flatnonzero(~own)[np.argmin(d[~own])])
+    before = W.copy()
+    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr, 0, 0, 1.0)
+    after = ((W - p) ** 2).sum(axis=1)
+    assert after[plus] < d[plus] and after[minus] > d[minus]
+    others = [i for i in range(4) if i not in (plus, minus)]
+    assert np.array_equal(W[others], before[others])
+    # Gains clipped at 1: never past the sample, never pushed by more than its own distance.
+    assert np.sqrt(after[minus]) <= 2 * np.sqrt(d[minus]) + 1e-9
+    total = d[plus] + d[minus]
+    g_minus = min(4 * lr * d[plus] / total**2, 1.0)
+    np.testing.assert_allclose(W[minus], before[minus] - g_minus * (p - before[minus]), rtol=1e-12, atol=1e-12)
+
+
+def test_glvq_repulsion_fades_with_the_distance_of_the_wrong_prototype():
+    # LVQ1 pushes a far wrong winner away by lr of its distance (growing with it); GLVQ's push falls off.
+    p = np.array([[0.0, 0.0]])
+    pushes = []
+    for far in (2.0, 20.0, 200.0):
+        W = np.array([[1.0, 0.0], [far, 0.0]])
+        lvq_kernels.glvq_train(W, np.array([0, 1]), p, np.array([0]), np.zeros((1, 1), np.int64), 0.01, 0, 0, 1.0)
+        pushes.append(W[1, 0] - far)
+    assert pushes[0] > pushes[1] > pushes[2] > 0
+
+
+@pytest.mark.parametrize("params", [{}, MATLAB, {"algorithm": "olvq1"}, {"algorithm": "glvq", "standardize": True}])
+def test_every_rule_converges_on_separable_data(params):
+    rng = np.random.default_rng(0)
+    centres = rng.uniform(-20, 20, (6, 3))
+    y = np.repeat(np.arange(1, 7), 40)
+    X = centres[y - 1] + rng.normal(0, 0.3, (y.size, 3))
+    model = LVQClassifier(n_prototypes=12, random_state=0, **params).fit(X, y)
+    assert model.score(X, y) == 1.0
+    # Converged: ten more epochs at the (linearly decayed) end of training hardly move the prototypes.
+    longer = LVQClassifier(n_prototypes=12, random_state=0, max_epochs=110, **params).fit(X, y)
+    assert np.abs(longer.prototypes_ - model.prototypes_).max() < 0.5
 
 
 def test_nearest_one_kernel_matches_argmin_and_flags_non_finite():
@@ -168,10 +299,31 @@ def test_nearest_one_kernel_matches_argmin_and_flags_non_finite():
 def test_learns_paper_like_data_and_class_samples_beats_midpoint():
     X, y = paper_like(60, seed=0)
     Xt, yt = paper_like(60, seed=1)
-    ours = LVQClassifier(random_state=0).fit(X, y).score(Xt, yt)
-    midpoint = LVQClassifier(init="midpoint", random_state=0).fit(X, y).score(Xt, yt)
+    assert LVQClassifier(random_state=0).fit(X, y).score(Xt, yt) >= 0.88
+    ours = LVQClassifier(random_state=0, **MATLAB).fit(X, y).score(Xt, yt)
+    midpoint = LVQClassifier(init="midpoint", random_state=0, **MATLAB).fit(X, y).score(Xt, yt)
     assert ours >= 0.88
     assert ours > midpoint + 0.05
+
+
+def _epoch_curve(params, seed=0):
+    X, y = probe_like(seed=seed)
+    Xv, yv = probe_like(seed=seed + 100)
+    return [LVQClassifier(max_epochs=e, random_state=seed, **params).fit(X, y).score(Xv, yv) for e in EPOCH_CURVE]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_default_keeps_its_accuracy_with_more_epochs_on_overlapping_data(seed):
+    # The paper's 100 epochs (30 neurons, lr 0.01) must not be worse than the best shorter run beyond noise.
+    curve = _epoch_curve({}, seed)
+    assert curve[-1] >= max(curve) - 0.02, curve
+    assert curve[-1] > 2 / 18  # learnt something (chance is 1/18)
+
+
+def test_matlab_lvq1_collapses_on_the_same_data():
+    # Why the default is not learnlv1: on these data it peaks early, then its prototypes run away.
+    curve = _epoch_curve(MATLAB)
+    assert max(curve) > 0.35 and curve[-1] < 0.1, curve
 
 
 def test_inits_before_training():
@@ -179,7 +331,7 @@ def test_inits_before_training():
     mid = LVQClassifier(init="midpoint", max_epochs=0).fit(X, y).prototypes_
     assert np.allclose(mid, 0.5 * (X.min(0) + X.max(0)))
     model = LVQClassifier(max_epochs=0, random_state=0).fit(X, y)
-    for w, c in zip(model.prototypes_, model.prototype_classes_):
+    for w, c in zip(model.prototypes_, model.prototype_classes_, strict=True):
         members = X[y == c]
         assert np.all(w >= members.min(0)) and np.all(w <= members.max(0))  # inside its class's box
 
@@ -193,12 +345,13 @@ def test_same_seed_same_model_and_generator_accepted():
     assert np.array_equal(a, b) and not np.array_equal(a, c) and np.array_equal(a, g)
 
 
+@pytest.mark.parametrize("algorithm", ["glvq", "lvq1", "olvq1"])
 @settings(max_examples=15, deadline=None)
 @given(shift=arrays(np.float64, (5,), elements=st.floats(-50, 50)), k=st.floats(0.1, 10))
-def test_training_commutes_with_translation_and_scaling(shift, k):
+def test_training_commutes_with_translation_and_scaling(algorithm, shift, k):
     X, y = paper_like(8)
-    base = LVQClassifier(random_state=0, max_epochs=3).fit(X, y)
-    moved = LVQClassifier(random_state=0, max_epochs=3).fit(k * X + shift, y)
+    base = LVQClassifier(random_state=0, max_epochs=3, algorithm=algorithm).fit(X, y)
+    moved = LVQClassifier(random_state=0, max_epochs=3, algorithm=algorithm).fit(k * X + shift, y)
     np.testing.assert_allclose(moved.prototypes_, k * base.prototypes_ + shift, rtol=1e-7, atol=1e-6 * (1 + k))
 
 
@@ -270,6 +423,8 @@ def test_binary_decision_function_sign():
         ({"max_epochs": -1}, "max_epochs"),
         ({"max_epochs": 2.5}, "max_epochs"),
         ({"init": "random"}, "init"),
+        ({"algorithm": "lvq3"}, "algorithm"),
+        ({"lr_schedule": "exponential"}, "lr_schedule"),
         ({"lvq2_epochs": -2}, "lvq2_epochs"),
         ({"lvq2_window": 1.0}, "lvq2_window"),
         ({"standardize": "yes"}, "standardize"),
@@ -282,3 +437,10 @@ def test_bad_parameters_name_the_field(params, field):
     with pytest.raises(InvalidInputError) as info:
         LVQClassifier(**params).fit(X, y)
     assert info.value.field == field
+
+
+def test_olvq1_exposes_its_step_sizes_and_other_rules_do_not():
+    X, y = paper_like(10)
+    model = LVQClassifier(algorithm="olvq1", learning_rate=0.05, max_epochs=5, random_state=0).fit(X, y)
+    assert model.step_sizes_.shape == (30,) and np.all((model.step_sizes_ > 0) & (model.step_sizes_ <= 0.05))
+    assert not hasattr(model.set_params(algorithm="glvq").fit(X, y), "step_sizes_")
