@@ -1,8 +1,10 @@
 """The immutable labelled feature dataset and its ``.npz`` + JSON manifest file.
 
 One row is one feature sample (paper Section 3.3): the 15 Hz window mean of (Fx, Fy, Fz [N], Mx, Mz [N·m])
-with its class 1..18 and where it came from (line type, probe case, recording, time in the recording,
-measured or fuzzy-generated, label-audit flag).
+with its class 1..18 and where it came from (line type, probe case, recording, take within the recording,
+time in the recording, measured or fuzzy-generated, label-audit flag).
+
+File format 2 added the ``take`` column; format-1 files load with every ``take`` = :data:`NO_TAKE`.
 """
 
 from __future__ import annotations
@@ -22,7 +24,11 @@ from learning.errors import InvalidInputError
 from learning.features import FEATURE_NAMES, N_FEATURES
 
 FORMAT = "liveline-dataset"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :meth:`Dataset.from_bytes` reads (1 has no ``take`` column).
+READ_VERSIONS = (1, 2)
+#: ``take`` of a sample whose take was not recorded (virtual samples, format-1 files).
+NO_TAKE = -1
 SOURCES: tuple[str, ...] = ("measured", "virtual")
 #: Column name -> required on-disk dtype.
 _COLUMNS: dict[str, np.dtype] = {
@@ -34,7 +40,10 @@ _COLUMNS: dict[str, np.dtype] = {
     "time_s": np.dtype(np.float64),
     "source": np.dtype("U"),
     "flagged": np.dtype(np.bool_),
+    "take": np.dtype(np.int64),
 }
+#: Columns a file may lack, with the value every row then gets.
+_OPTIONAL_COLUMNS = {"take": NO_TAKE}
 
 
 def _json_copy(meta: object) -> dict:
@@ -83,6 +92,9 @@ class Dataset:
     1..18; ``line`` (n,) str line-type name; ``case`` (n,) int64 probe case 1..18 (0 for virtual samples);
     ``recording`` (n,) str recording id; ``time_s`` (n,) float64 sample time within its recording, s;
     ``source`` (n,) str ``"measured"`` | ``"virtual"``; ``flagged`` (n,) bool label-audit flag;
+    ``take`` (n,) int64 index >= 0 of the take (one continuous stretch of contact between two re-seats of
+    the line) within its recording, or :data:`NO_TAKE` (−1, the default) when not recorded; samples of one
+    take are correlated, so validation splits hold out whole takes (:meth:`take_groups`);
     ``meta`` JSON-able provenance (name, seed, line parameters, code version, ...).
     """
 
@@ -94,6 +106,7 @@ class Dataset:
     time_s: np.ndarray
     source: np.ndarray
     flagged: np.ndarray
+    take: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -134,6 +147,17 @@ class Dataset:
         flagged = np.asarray(self.flagged)
         if flagged.dtype != np.bool_ or flagged.shape != (n,):
             raise InvalidInputError("flagged", f"must be a ({n},) bool array, got {flagged.dtype} {flagged.shape}")
+        take = (
+            np.full(n, NO_TAKE, dtype=np.int64)
+            if self.take is None
+            else _numbers("take", self.take, n, np.dtype(np.int64))
+        )
+        if take.size and take.min() < NO_TAKE:
+            raise InvalidInputError(
+                "take",
+                f"value {take[take < NO_TAKE][0]} is out of range",
+                allowed=f">= 0, or {NO_TAKE} for not recorded",
+            )
         columns = {
             "X": X,
             "y": y,
@@ -143,11 +167,12 @@ class Dataset:
             "time_s": _numbers("time_s", self.time_s, n, np.dtype(np.float64)),
             "source": source,
             "flagged": flagged,
+            "take": take,
         }
-        for name, arr in columns.items():
-            arr = np.array(arr, copy=True)  # never share memory with the caller's arrays
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+        for name, column in columns.items():
+            private = np.array(column, copy=True)  # never share memory with the caller's arrays
+            private.setflags(write=False)
+            object.__setattr__(self, name, private)
         object.__setattr__(self, "meta", _json_copy(self.meta))
 
     @classmethod
@@ -162,13 +187,18 @@ class Dataset:
         time_s: float | Sequence[float] | None = None,
         source: str | Sequence[str] = "measured",
         flagged: bool | Sequence[bool] = False,
+        take: int | Sequence[int] = NO_TAKE,
         meta: dict | None = None,
     ) -> Dataset:
-        """Build a dataset, broadcasting scalar provenance to every row; ``time_s`` defaults to 0."""
+        """Build a dataset, broadcasting scalar provenance to every row; ``time_s`` defaults to 0.
+
+        ``take``: per-sample take index within its recording (a probe recorder passes the take each
+        feature window came from); default :data:`NO_TAKE`.
+        """
         X = np.asarray(X)
         n = X.shape[0] if X.ndim >= 1 else 0
 
-        def column(value, dtype):
+        def column(value: object, dtype: type | None) -> np.ndarray:
             arr = np.asarray(value, dtype=dtype)
             return np.broadcast_to(arr, (n,)).copy() if arr.ndim == 0 else arr
 
@@ -181,6 +211,7 @@ class Dataset:
             time_s=column(0.0 if time_s is None else time_s, None),
             source=column(source, str),
             flagged=column(flagged, None),
+            take=column(take, None),
             meta={} if meta is None else meta,
         )
 
@@ -194,7 +225,16 @@ class Dataset:
     def class_counts(self) -> dict[int, int]:
         """Samples per class 1..18 (zeros included)."""
         counts = np.bincount(self.y, minlength=N_CLASSES + 1)[1:]
-        return {k: int(c) for k, c in zip(CLASSES, counts)}
+        return {k: int(c) for k, c in zip(CLASSES, counts, strict=True)}
+
+    def take_groups(self) -> np.ndarray:
+        """(n,) int64 group id per sample, one id per (recording, take) pair, numbered from 0 in order of
+        first appearance; samples with ``take`` = :data:`NO_TAKE` share one group per recording."""
+        keys = np.char.add(np.char.add(self.recording, "\x00"), np.asarray(self.take).astype(str))
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        rank = np.empty(first.size, dtype=np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(first.size)
+        return rank[inverse.ravel()]
 
     def subset(self, mask: np.ndarray, *, meta: dict | None = None) -> Dataset:
         """Rows selected by a boolean mask or an index array, same ``meta`` unless given."""
@@ -234,9 +274,13 @@ class Dataset:
     @classmethod
     def from_bytes(cls, npz_data: bytes, manifest_json: str | bytes) -> Dataset:
         """Validate and build a dataset from uploaded npz bytes and manifest text (no filesystem access)."""
-        manifest = safe_npz.parse_manifest(manifest_json, kind=FORMAT, versions=(FORMAT_VERSION,))
+        manifest = safe_npz.parse_manifest(manifest_json, kind=FORMAT, versions=READ_VERSIONS)
         safe_npz.check_checksum(npz_data, manifest)
-        arrays = safe_npz.read_npz(npz_data, required=set(_COLUMNS))
+        absent = set(_OPTIONAL_COLUMNS) if manifest.get("format_version") == 1 else set()
+        arrays = safe_npz.read_npz(npz_data, required=set(_COLUMNS) - absent)
+        n_rows = arrays["X"].shape[0] if arrays["X"].ndim == 2 else 0
+        for name in absent:
+            arrays[name] = np.full(n_rows, _OPTIONAL_COLUMNS[name], dtype=_COLUMNS[name])
         for name, dtype in _COLUMNS.items():
             arr = arrays[name]
             ok = arr.dtype.kind == "U" if dtype.kind == "U" else arr.dtype == dtype

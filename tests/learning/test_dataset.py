@@ -1,4 +1,4 @@
-"""Dataset: construction checks, immutability, atomic save/load round trip, load validation, concat."""
+"""Dataset: construction checks, immutability, atomic save/load round trip, load validation, concat, takes."""
 
 import io
 import json
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from learning import safe_npz
-from learning.dataset import Dataset
+from learning.dataset import NO_TAKE, Dataset
 from learning.errors import InvalidInputError
 
 
@@ -24,6 +24,7 @@ def make(n=36, seed=0, line="A", source="measured"):
         time_s=np.arange(n) / 15.0,
         source=source,
         flagged=np.arange(n) % 7 == 0,
+        take=np.arange(n) // 6 % 3 if source == "measured" else NO_TAKE,
         meta={"name": f"probe-{line}", "seed": seed, "line": {"outer_diameter_mm": 12.5}},
     )
 
@@ -35,7 +36,7 @@ def test_columns_have_the_contract_dtypes_and_are_read_only():
     assert d.y.dtype == np.int64 and d.case.dtype == np.int64
     assert d.line.dtype.kind == d.recording.dtype.kind == d.source.dtype.kind == "U"
     assert d.time_s.dtype == np.float64 and d.flagged.dtype == np.bool_
-    for name in ("X", "y", "line", "case", "recording", "time_s", "source", "flagged"):
+    for name in ("X", "y", "line", "case", "recording", "time_s", "source", "flagged", "take"):
         with pytest.raises(ValueError):
             getattr(d, name)[0] = getattr(d, name)[1]
     with pytest.raises(AttributeError):
@@ -59,7 +60,7 @@ def test_save_load_round_trip_is_exact(tmp_path):
     assert path == tmp_path / "probe.npz" and (tmp_path / "probe.json").is_file()
     for spec in (tmp_path / "probe", tmp_path / "probe.npz", tmp_path / "probe.json"):
         back = Dataset.load(spec)
-        for name in ("X", "y", "line", "case", "recording", "time_s", "source", "flagged"):
+        for name in ("X", "y", "line", "case", "recording", "time_s", "source", "flagged", "take"):
             assert np.array_equal(getattr(back, name), getattr(d, name)), name
         assert back.meta == d.meta
     assert sorted(p.name for p in tmp_path.iterdir()) == ["probe.json", "probe.npz"]  # no temp files left
@@ -125,6 +126,9 @@ def test_class_counts_and_subset():
         ({"flagged": np.zeros(18)}, "flagged"),
         ({"time_s": np.full(18, np.nan)}, "time_s"),
         ({"meta": {"bad": object()}}, "meta"),
+        ({"take": np.full(18, -2)}, "take"),
+        ({"take": np.full(18, 0.5)}, "take"),
+        ({"take": np.zeros(17)}, "take"),
     ],
 )
 def test_bad_columns_name_the_field(change, field):
@@ -179,6 +183,8 @@ def _rewrite(tmp_path, mutate_arrays=None, mutate_manifest=None, fix_checksum=Tr
         (lambda a: a.update(line=np.array([b"A"] * len(a["line"]))), "npz[line]"),
         (lambda a: a.update(source=np.array(["other"] * len(a["source"]))), "npz[source]"),
         (lambda a: a.update(flagged=a["flagged"].astype(np.int64)), "npz[flagged]"),
+        (lambda a: a.pop("take"), "npz[take]"),  # required in format 2
+        (lambda a: a.update(take=a["take"].astype(np.float64)), "npz[take]"),
     ],
 )
 def test_load_rejects_malformed_npz_naming_the_entry(tmp_path, mutate, field):
@@ -240,3 +246,37 @@ def test_load_rejects_garbage_and_missing_files(tmp_path):
             ),
         )
     assert info.value.field == "npz"
+
+
+def test_take_defaults_to_not_recorded_and_groups_follow_recording_and_take():
+    d = Dataset.from_arrays(np.zeros((18, 5)), np.arange(1, 19), line="A", recording="r")
+    assert d.take.dtype == np.int64 and np.all(d.take == NO_TAKE)
+    assert np.all(d.take_groups() == 0)  # one recording, takes unknown: one group
+    with pytest.raises(ValueError):
+        d.take[0] = 3
+    d = Dataset.from_arrays(
+        np.zeros((6, 5)),
+        np.ones(6, dtype=int),
+        line="A",
+        recording=["b", "b", "a", "a", "b", "a"],
+        take=[0, 1, 0, 0, 0, 1],
+    )
+    # Take 0 of "b" and take 0 of "a" are different takes; ids follow first appearance.
+    assert d.take_groups().tolist() == [0, 1, 2, 2, 0, 3]
+    assert d.subset(np.array([5, 0])).take.tolist() == [1, 0]
+    assert Dataset.concat([d, d]).take.tolist() == d.take.tolist() * 2
+
+
+def test_format_1_files_load_with_takes_not_recorded(tmp_path):
+    def drop_take(arrays):
+        arrays.pop("take")
+
+    base = _rewrite(tmp_path, mutate_arrays=drop_take, mutate_manifest=lambda m: m.update(format_version=1))
+    back = Dataset.load(base)
+    assert np.all(back.take == NO_TAKE) and np.array_equal(back.X, make().X)
+    # A format-1 manifest over a format-2 npz is an unexpected entry, not silently accepted.
+    (tmp_path / "x").mkdir()
+    base = _rewrite(tmp_path / "x", mutate_manifest=lambda m: m.update(format_version=1))
+    with pytest.raises(InvalidInputError) as info:
+        Dataset.load(base)
+    assert info.value.field == "npz[take]"
