@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.classes import CLASSES, N_CLASSES, validate_labels
+from learning.classes import CLASSES, MOTIONS, N_CLASSES, validate_labels
 from learning.errors import InvalidInputError
 
 
@@ -30,6 +30,22 @@ def accuracy(y_true, y_pred) -> float:
     if t.size == 0:
         raise InvalidInputError("y_true", "is empty", allowed="at least one label")
     return float(np.mean(t == p))
+
+
+#: Axis name -> column of :data:`learning.classes.MOTIONS` (Dx, Dz, Dφ sign).
+AXES: dict[str, int] = {"x": 0, "z": 1, "roll": 2}
+
+
+def axis_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
+    """Per-axis accuracy in [0, 1]: the fraction of samples whose predicted class has the true class's
+    sign of Dx (``"x"``), of Dz (``"z"``) and of the sleeve roll Dφ (``"roll"``).
+
+    A class can be wrong while its x and z corrections are right, which is what the controller acts on.
+    """
+    t, p = _pair(y_true, y_pred)
+    if t.size == 0:
+        raise InvalidInputError("y_true", "is empty", allowed="at least one label")
+    return {name: float(np.mean(MOTIONS[t - 1, col] == MOTIONS[p - 1, col])) for name, col in AXES.items()}
 
 
 def confusion_matrix(y_true, y_pred) -> np.ndarray:
@@ -73,7 +89,7 @@ def plot_confusion(matrix: np.ndarray, path: str | os.PathLike, *, title: str) -
     ax.set_ylabel("true class")
     ax.set_title(title)
     threshold = m.max() / 2 if m.max() > 0 else 1
-    for i, j in zip(*np.nonzero(m)):
+    for i, j in zip(*np.nonzero(m), strict=True):
         value = m[i, j]
         text = f"{value:g}" if m.dtype.kind == "f" else str(int(value))
         ax.text(j, i, text, ha="center", va="center", fontsize=5.5, color="white" if value > threshold else "black")

@@ -5,15 +5,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from learning.classes import motion_of
 from learning.errors import InvalidInputError
-from learning.metrics import accuracy, confusion_matrix, per_class_recall, plot_confusion
+from learning.metrics import accuracy, axis_accuracy, confusion_matrix, per_class_recall, plot_confusion
 
 labels = st.lists(st.tuples(st.integers(1, 18), st.integers(1, 18)), min_size=1, max_size=200)
 
 
 @given(labels)
 def test_confusion_matrix_counts_pairs_rows_true(pairs):
-    t, p = (np.array(v) for v in zip(*pairs))
+    t, p = (np.array(v) for v in zip(*pairs, strict=True))
     m = confusion_matrix(t, p)
     assert m.shape == (18, 18) and m.dtype == np.int64 and m.sum() == len(pairs)
     for a, b in set(pairs):
@@ -24,7 +25,7 @@ def test_confusion_matrix_counts_pairs_rows_true(pairs):
 
 @given(labels)
 def test_recall_is_diagonal_over_support_and_nan_when_absent(pairs):
-    t, p = (np.array(v) for v in zip(*pairs))
+    t, p = (np.array(v) for v in zip(*pairs, strict=True))
     r = per_class_recall(t, p)
     assert r.shape == (18,)
     for k in range(1, 19):
@@ -68,3 +69,22 @@ def test_plot_confusion_writes_a_png(tmp_path):
     with pytest.raises(InvalidInputError) as info:
         plot_confusion(np.zeros((3, 3)), tmp_path / "x.png", title="bad")
     assert info.value.field == "matrix"
+
+
+@given(st.lists(st.tuples(st.integers(1, 18), st.integers(1, 18)), min_size=1, max_size=60))
+def test_axis_accuracy_counts_matching_motion_signs(pairs):
+    t, p = (np.array(v) for v in zip(*pairs, strict=True))
+    got = axis_accuracy(t, p)
+    assert set(got) == {"x", "z", "roll"}
+    for name, col in (("x", 0), ("z", 1), ("roll", 2)):
+        expected = np.mean([motion_of(int(a))[col] == motion_of(int(b))[col] for a, b in zip(t, p, strict=True)])
+        assert got[name] == pytest.approx(expected)
+        assert got[name] >= accuracy(t, p)  # a right class is right on every axis
+
+
+def test_axis_accuracy_examples_and_errors():
+    # 7 = (0, −, +) vs 8 = (0, −, −): only the roll sign differs; 1 = (−, −, +) vs 18 = (+, +, −): all differ.
+    assert axis_accuracy([7, 1], [8, 18]) == {"x": 0.5, "z": 0.5, "roll": 0.0}
+    with pytest.raises(InvalidInputError) as info:
+        axis_accuracy([], [])
+    assert info.value.field == "y_true"
