@@ -140,6 +140,9 @@ def _train(args: argparse.Namespace) -> int:
         epochs=args.epochs,
         seed=args.seed,
         on_progress=progress,
+        algorithm=args.algorithm,
+        lr_schedule=args.lr_schedule,
+        select_epochs=args.select_epochs,
     )
     bar.close()
     provenance = {"datasets": [d.meta.get("name") for d in datasets], "seed": args.seed}
@@ -296,6 +299,22 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_train_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", required=True, action="append", type=Path, help="dataset (repeat for more)")
+    p.add_argument("--out", required=True, type=Path, help="output model path (MODEL.npz)")
+    p.add_argument("--prototypes", type=_positive_int, default=30, help="competitive neurons (default 30)")
+    p.add_argument("--lr", type=float, default=0.01, help="learning rate (default 0.01)")
+    p.add_argument("--epochs", type=_positive_int, default=100, help="training epochs (default 100)")
+    # Values are checked by LVQClassifier (importing it here would load numba for every command).
+    p.add_argument("--algorithm", default="glvq", help="glvq (default), olvq1 or lvq1 (MATLAB learnlv1)")
+    p.add_argument("--lr-schedule", default="linear", help="linear (default) or constant (MATLAB)")
+    p.add_argument(
+        "--select-epochs", action="store_true", help="train the best of 1, 2, 5, ... epochs on the held-out takes"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     workers = default_workers()
 
@@ -332,13 +351,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train the LVQ network (paper: 30 neurons, lr 0.01) on one or more datasets; "
         "samples flagged by the label audit are left out.",
     )
-    p.add_argument("--data", required=True, action="append", type=Path, help="dataset (repeat for more)")
-    p.add_argument("--out", required=True, type=Path, help="output model path (MODEL.npz)")
-    p.add_argument("--prototypes", type=_positive_int, default=30, help="competitive neurons (default 30)")
-    p.add_argument("--lr", type=float, default=0.01, help="learning rate (default 0.01)")
-    p.add_argument("--epochs", type=_positive_int, default=100, help="LVQ1 epochs (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _add_train_options(p)
     p.set_defaults(func=_train)
 
     p = sub.add_parser(
