@@ -43,6 +43,8 @@ INIT_SAMPLE_FRACTION = 0.5
 _ORDER_CHUNK = 2_000_000
 # Rows per block of batch recall (block × S1 × d temporaries).
 _PREDICT_CHUNK = 8192
+# Beyond this the sigmoid is a step and exp(−β·μ) overflows for μ near −1.
+_MAX_BETA = 500.0
 # Exact shares like k/18 make floor(cumsum · S1) land a hair below an integer without this tolerance.
 _SHARE_EPS = 1e-9
 
@@ -90,6 +92,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
     algorithm : ``"glvq"`` (default), ``"lvq1"`` (MATLAB ``learnlv1``) or ``"olvq1"`` (module docstring).
     lr_schedule : ``"linear"`` (default, the rate falls linearly to zero over ``max_epochs``) or
         ``"constant"`` (MATLAB). ``algorithm="lvq1", lr_schedule="constant"`` is the paper's MATLAB network.
+    glvq_beta : steepness β in [0, 500] of GLVQ's sigmoid f(μ) (0: f(μ) = μ); a large β gives little
+        weight to samples deep inside another class (ambiguous or outlying ones).
     init : ``"class_samples"`` (default) starts each neuron at its class mean moved half-way toward a random
         sample of that class; ``"midpoint"`` (MATLAB) starts all neurons at the centre of the input ranges.
         Midpoint neurons are identical, so the first one wins every tie and the others start dead; it cost
@@ -118,6 +122,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         max_epochs=100,
         algorithm="glvq",
         lr_schedule="linear",
+        glvq_beta=10.0,
         init="class_samples",
         lvq2_epochs=0,
         lvq2_window=0.25,
@@ -130,6 +135,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         self.max_epochs = max_epochs
         self.algorithm = algorithm
         self.lr_schedule = lr_schedule
+        self.glvq_beta = glvq_beta
         self.init = init
         self.lvq2_epochs = lvq2_epochs
         self.lvq2_window = lvq2_window
@@ -153,6 +159,9 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         w = self.lvq2_window
         if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 < w < 1.0:
             raise InvalidInputError("lvq2_window", f"{w!r} is invalid", allowed="0 < lvq2_window < 1")
+        beta = self.glvq_beta
+        if isinstance(beta, bool) or not isinstance(beta, Real) or not 0.0 <= beta <= _MAX_BETA:
+            raise InvalidInputError("glvq_beta", f"{beta!r} is invalid", allowed=f"0 <= glvq_beta <= {_MAX_BETA:g}")
         if self.algorithm not in ALGORITHMS:
             raise InvalidInputError(
                 "algorithm", f"{self.algorithm!r} is not an algorithm", allowed=", ".join(ALGORITHMS)
@@ -264,7 +273,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             elif self.algorithm == "olvq1":
                 lvq_kernels.olvq1_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps, alpha)
             else:
-                lvq_kernels.glvq_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps, scale2)
+                beta = float(self.glvq_beta)
+                lvq_kernels.glvq_train(W, proto_idx, Z, y_idx, orders, lr, step, total_steps, scale2, beta)
             step += orders.size
         if self.algorithm == "olvq1":
             self.step_sizes_ = alpha

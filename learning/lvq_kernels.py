@@ -128,17 +128,21 @@ def glvq_train(
     first_step: int,
     total_steps: int,
     scale2: float,
+    beta: float,
 ) -> None:
-    """GLVQ (Sato & Yamada 1996), stochastic gradient descent of μ = (d⁺ − d⁻)/(d⁺ + d⁻).
+    """GLVQ (Sato & Yamada 1996), stochastic gradient descent of f(μ), μ = (d⁺ − d⁻)/(d⁺ + d⁻) in [−1, 1].
 
     d⁺ / d⁻ are the squared distances to the nearest prototype of the sample's class (w⁺) and of any
-    other class (w⁻). With rate r = lr·``scale2`` (``scale2`` = the data's total variance, which makes
-    ``lr`` dimensionless and the fit equivariant to scaling the features), w⁺ moves toward p by
-    g⁺ = 4r·d⁻/(d⁺ + d⁻)² of (p − w⁺) and w⁻ away by g⁻ = 4r·d⁺/(d⁺ + d⁻)² of (p − w⁻). g⁻ falls like
-    1/d⁻ for a far wrong prototype, so repulsion is bounded and prototypes cannot run away as in LVQ1.
-    Gains are clipped at 1 (never past the sample, never pushed by more than its own distance), which
-    only acts when d⁺ + d⁻ is tiny against the data spread. Samples without a prototype of their own
-    class or of another class are skipped.
+    other class (w⁻); f is the logistic sigmoid of β·μ, scaled so f'(0) = 1: f'(μ) = 4σ(βμ)(1 − σ(βμ))
+    (β = 0 gives f(μ) = μ). With rate r = lr·``scale2`` (``scale2`` = the data's total variance, which
+    makes ``lr`` dimensionless and the fit equivariant to scaling the features), w⁺ moves toward p by
+    g⁺ = 4r·f'(μ)·d⁻/(d⁺ + d⁻)² of (p − w⁺) and w⁻ away by g⁻ = 4r·f'(μ)·d⁺/(d⁺ + d⁻)² of (p − w⁻).
+    g⁻ falls like 1/d⁻ for a far wrong prototype, so repulsion is bounded and prototypes cannot run away
+    as in LVQ1; the sigmoid gives little weight to samples deep inside another class (μ near 1: the
+    ambiguous and outlying ones), which would otherwise keep dragging prototypes. Gains are clipped at
+    1 (never past the sample, never pushed by more than its own distance), which only acts when
+    d⁺ + d⁻ is tiny against the data spread. Samples without a prototype of their own class or of
+    another class are skipped.
     """
     n = first_step
     S1 = W.shape[0]
@@ -168,8 +172,10 @@ def glvq_train(
             total = d_plus + d_minus
             if total <= 0.0:
                 continue
-            g_plus = min(4.0 * rate * d_minus / (total * total), 1.0)
-            g_minus = min(4.0 * rate * d_plus / (total * total), 1.0)
+            sigma = 1.0 / (1.0 + np.exp(-beta * (d_plus - d_minus) / total))
+            slope = 4.0 * sigma * (1.0 - sigma)
+            g_plus = min(4.0 * rate * slope * d_minus / (total * total), 1.0)
+            g_minus = min(4.0 * rate * slope * d_plus / (total * total), 1.0)
             for j in range(W.shape[1]):
                 W[plus, j] += g_plus * (X[k, j] - W[plus, j])
                 W[minus, j] -= g_minus * (X[k, j] - W[minus, j])
@@ -318,6 +324,7 @@ def glvq_reference(
     first_step: int,
     total_steps: int,
     scale2: float,
+    beta: float,
 ) -> None:
     """numpy definition of :func:`glvq_train`."""
     n = first_step
@@ -334,8 +341,10 @@ def glvq_reference(
             total = d[plus] + d[minus]
             if total <= 0.0:
                 continue
-            g_plus = min(4.0 * rate * d[minus] / (total * total), 1.0)
-            g_minus = min(4.0 * rate * d[plus] / (total * total), 1.0)
+            sigma = 1.0 / (1.0 + np.exp(-beta * (d[plus] - d[minus]) / total))
+            slope = 4.0 * sigma * (1.0 - sigma)
+            g_plus = min(4.0 * rate * slope * d[minus] / (total * total), 1.0)
+            g_minus = min(4.0 * rate * slope * d[plus] / (total * total), 1.0)
             W[plus] += g_plus * (X[k] - W[plus])
             W[minus] -= g_minus * (X[k] - W[minus])
 

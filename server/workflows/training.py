@@ -29,8 +29,10 @@ from learning.metrics import accuracy, axis_accuracy, confusion_matrix, per_clas
 
 #: Epoch counts tried on the hold-out when ``select_epochs`` is on.
 EPOCH_CANDIDATES = (1, 2, 5, 10, 20, 50, 100)
-#: Consecutive samples (2 s of 15 Hz windows) of a recording held out together when takes were not recorded.
+#: Consecutive samples (2 s of 15 Hz windows) of a recording held out together when takes were not recorded;
+#: short recordings are cut into at least ``FALLBACK_MIN_BLOCKS`` blocks so that one can be held out.
 FALLBACK_TAKE_SAMPLES = 30
+FALLBACK_MIN_BLOCKS = 5
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,8 @@ class TrainResult:
 
 def _take_groups(data: Dataset) -> tuple[np.ndarray, str]:
     """(n,) group id per sample and the split kind: ``"take"``; ``"time_block"`` when no take is known
-    (blocks of ``FALLBACK_TAKE_SAMPLES`` in time order per recording); ``"take+time_block"`` when mixed."""
+    (blocks of ``FALLBACK_TAKE_SAMPLES`` in time order per recording, smaller for recordings shorter than
+    ``FALLBACK_MIN_BLOCKS`` blocks); ``"take+time_block"`` when mixed."""
     groups = data.take_groups()
     unknown = np.asarray(data.take) == NO_TAKE
     if not unknown.any():
@@ -62,7 +65,8 @@ def _take_groups(data: Dataset) -> tuple[np.ndarray, str]:
     position = np.empty(len(data), dtype=np.int64)
     for g in np.unique(groups[unknown]):
         rows = order[groups[order] == g]
-        position[rows] = np.arange(rows.size) // FALLBACK_TAKE_SAMPLES
+        size = max(1, min(FALLBACK_TAKE_SAMPLES, rows.size // FALLBACK_MIN_BLOCKS))
+        position[rows] = np.arange(rows.size) // size
     block = np.where(unknown, position, 0)
     _, split = np.unique(np.stack([groups, block, unknown]), axis=1, return_inverse=True)
     return split.ravel().astype(np.int64), "time_block" if unknown.all() else "take+time_block"
@@ -146,9 +150,9 @@ def train_model(
 
     metrics: dict[str, Any] = {"n_excluded_flagged": int((~keep).sum()), "n_samples": int(len(y))}
     chosen = epochs
-    if validation_fraction > 0:
-        groups, split_kind = _take_groups(data)
-        val = _holdout(y, groups, validation_fraction, rng)
+    groups, split_kind = _take_groups(data)
+    val = _holdout(y, groups, validation_fraction, rng) if validation_fraction > 0 else np.zeros(len(y), dtype=bool)
+    if val.any():
         candidates = [e for e in EPOCH_CANDIDATES if e < epochs] + [epochs] if select_epochs else [epochs]
         scores = {}
         for i, n_epochs in enumerate(candidates):
@@ -173,7 +177,7 @@ def train_model(
     model = make(chosen).fit(X, y)
     train_pred = model.predict(X)
     metrics["train_accuracy"] = float(accuracy(y, train_pred))
-    if validation_fraction == 0:
+    if not val.any():  # asked for none, or no class has two takes to spare one
         metrics.update(_scores(y, train_pred))
         metrics.update({"n_train": int(len(y)), "n_validation": 0, "n_validation_takes": 0, "validation_split": "none"})
     metrics["params"] = {

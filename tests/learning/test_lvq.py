@@ -158,10 +158,16 @@ def test_lvq21_updates_only_mixed_pairs_inside_the_window(rule):
         assert np.array_equal(W, W0)
 
 
+def sigma_of(beta, d_plus, d_minus):
+    """σ(1 − σ) of GLVQ's sigmoid at μ = (d⁺ − d⁻)/(d⁺ + d⁻)."""
+    sigma = 1 / (1 + np.exp(-beta * (d_plus - d_minus) / (d_plus + d_minus)))
+    return sigma * (1 - sigma)
+
+
 KERNEL_PAIRS = {
     "lvq1": (lvq_kernels.lvq1_train, lvq_kernels.lvq1_reference, ()),
     "olvq1": (lvq_kernels.olvq1_train, lvq_kernels.olvq1_reference, ("alpha",)),
-    "glvq": (lvq_kernels.glvq_train, lvq_kernels.glvq_reference, ("scale2",)),
+    "glvq": (lvq_kernels.glvq_train, lvq_kernels.glvq_reference, ("scale2", "beta")),
 }
 
 
@@ -178,7 +184,7 @@ def test_compiled_kernels_agree_with_the_numpy_reference(name, total_steps):
     Wc, Wr = W0.copy(), W0.copy()
     ac, ar = np.full(30, 0.05), np.full(30, 0.05)
     for W, rule, alpha in ((Wc, compiled, ac), (Wr, reference, ar)):
-        args = {"alpha": alpha, "scale2": float(X.var(0).sum())}
+        args = {"alpha": alpha, "scale2": float(X.var(0).sum()), "beta": 10.0}
         # Two calls (epoch 0, then epochs 1-2) must give one schedule, as fit's chunked orders do.
         rule(W, proto_label, X, y_idx, orders[:1], 0.05, 0, total_steps, *(args[k] for k in extra))
         rule(W, proto_label, X, y_idx, orders[1:], 0.05, len(X), total_steps, *(args[k] for k in extra))
@@ -241,8 +247,9 @@ def test_olvq1_step_size_follows_kohonens_recursion():
     p=arrays(np.float64, (3,), elements=finite),
     label=st.integers(0, 1),
     lr=st.floats(0.001, 0.2),
+    beta=st.floats(0.0, 50.0),
 )
-def test_glvq_pulls_the_nearest_right_and_pushes_the_nearest_wrong_prototype(rule, W, p, label, lr):
+def test_glvq_pulls_the_nearest_right_and_pushes_the_nearest_wrong_prototype(rule, W, p, label, lr, beta):
     proto_label = np.array([0, 0, 1, 1])
     d = ((W - p) ** 2).sum(axis=1)
     own = proto_label == label
@@ -250,15 +257,17 @@ def test_glvq_pulls_the_nearest_right_and_pushes_the_nearest_wrong_prototype(rul
     plus = int(np.flatnonzero(own)[np.argmin(d[own])])
     minus = int(np.flatnonzero(~own)[np.argmin(d[~own])])
     before = W.copy()
-    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr, 0, 0, 1.0)
+    rule(W, proto_label, p[None, :], np.array([label]), np.zeros((1, 1), np.int64), lr, 0, 0, 1.0, beta)
     after = ((W - p) ** 2).sum(axis=1)
+    assume(16 * sigma_of(beta, d[plus], d[minus]) * lr * min(d[plus], d[minus]) / (d[plus] + d[minus]) ** 2 > 1e-9)
     assert after[plus] < d[plus] and after[minus] > d[minus]
     others = [i for i in range(4) if i not in (plus, minus)]
     assert np.array_equal(W[others], before[others])
     # Gains clipped at 1: never past the sample, never pushed by more than its own distance.
     assert np.sqrt(after[minus]) <= 2 * np.sqrt(d[minus]) + 1e-9
     total = d[plus] + d[minus]
-    g_minus = min(4 * lr * d[plus] / total**2, 1.0)
+    sigma = 1 / (1 + np.exp(-beta * (d[plus] - d[minus]) / total))
+    g_minus = min(16 * sigma * (1 - sigma) * lr * d[plus] / total**2, 1.0)
     np.testing.assert_allclose(W[minus], before[minus] - g_minus * (p - before[minus]), rtol=1e-12, atol=1e-12)
 
 
@@ -268,7 +277,7 @@ def test_glvq_repulsion_fades_with_the_distance_of_the_wrong_prototype():
     pushes = []
     for far in (2.0, 20.0, 200.0):
         W = np.array([[1.0, 0.0], [far, 0.0]])
-        lvq_kernels.glvq_train(W, np.array([0, 1]), p, np.array([0]), np.zeros((1, 1), np.int64), 0.01, 0, 0, 1.0)
+        lvq_kernels.glvq_train(W, np.array([0, 1]), p, np.array([0]), np.zeros((1, 1), np.int64), 0.01, 0, 0, 1.0, 0.0)
         pushes.append(W[1, 0] - far)
     assert pushes[0] > pushes[1] > pushes[2] > 0
 
@@ -425,6 +434,8 @@ def test_binary_decision_function_sign():
         ({"init": "random"}, "init"),
         ({"algorithm": "lvq3"}, "algorithm"),
         ({"lr_schedule": "exponential"}, "lr_schedule"),
+        ({"glvq_beta": -1.0}, "glvq_beta"),
+        ({"glvq_beta": 1e4}, "glvq_beta"),
         ({"lvq2_epochs": -2}, "lvq2_epochs"),
         ({"lvq2_window": 1.0}, "lvq2_window"),
         ({"standardize": "yes"}, "standardize"),
