@@ -1,4 +1,4 @@
-"""LVQ1 training and recall speed against sklearn-lvq's GLVQ, with 1-NN accuracy as the ceiling.
+"""LVQ training and recall speed against sklearn-lvq's GLVQ, with 1-NN accuracy as the ceiling.
 
     .venv/bin/python -m benchmarks.bench_lvq [--repeats N] [--seed S] [--json]
 
@@ -11,6 +11,10 @@ with misalignment, moments from Dz/Dx and the sleeve-roll sign Dφ), a per-sampl
 Timings are medians over ``--repeats`` runs in this process. Our first fit (numba cache load or compile)
 is excluded from the median and reported as ``warmup_fit_s``; ``compile_s`` is the time to compile all
 LVQ kernels from scratch (fresh interpreter, empty numba cache). Output is one JSON document on stdout.
+
+``ours_lvq1`` is the MATLAB network (``algorithm="lvq1"``, constant rate) and carries the speed targets;
+``ours_glvq`` is the default learner (GLVQ, linearly decaying rate), measured on the same data in the
+same run.
 
 sklearn-lvq 1.1.1 does not run on NumPy 2 / SciPy >= 1.11 as shipped; :class:`_PatchedGlvq` fixes it here
 only, without changing its algorithm: ``np.math`` (removed in NumPy 2.0; it was the stdlib ``math``
@@ -30,6 +34,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 from scipy.optimize import minimize
@@ -38,12 +44,14 @@ from sklearn.neighbors import KNeighborsClassifier
 from learning.classes import MOTIONS, N_CLASSES
 from learning.lvq import LVQClassifier, allocate_neurons
 
+T = TypeVar("T")
 SAMPLES_PER_CLASS = 300
 #: Gaussian noise sd of every feature (N or N·m) and log-normal sd of the per-sample magnitude factor.
 #: "compact" classes suit one or two prototypes each; in "stretched" ones the magnitude spread elongates each
 #: class along its direction, where a couple of LVQ1 prototypes fall a few points short of 1-NN.
 SCENARIOS = {"compact": {"noise_N": 0.9, "magnitude_sd": 0.1}, "stretched": {"noise_N": 0.7, "magnitude_sd": 0.2}}
 LVQ2_EPOCHS = 10  # optional textbook LVQ2.1 fine-tuning after the 100 LVQ1 epochs, accuracy only
+MATLAB = {"algorithm": "lvq1", "lr_schedule": "constant"}
 TARGETS = {"fit_median_s": 0.5, "speedup_vs_glvq": 3.0, "accuracy_gap_points": 1.0, "predict_one_us": 10.0}
 
 
@@ -96,7 +104,7 @@ def _load_glvq():
     return _PatchedGlvq
 
 
-def _timed(fn):
+def _timed(fn: Callable[[], T]) -> tuple[float, T]:
     start = time.perf_counter()
     out = fn()
     return time.perf_counter() - start, out
@@ -109,7 +117,8 @@ from learning.lvq import LVQClassifier
 X = np.random.default_rng(0).normal(size=(36, 5))
 y = np.repeat(np.arange(1, 19), 2)
 start = time.perf_counter()
-LVQClassifier(max_epochs=1, lvq2_epochs=1, random_state=0).fit(X, y).predict_one(X[0])
+for algorithm in ("glvq", "lvq1", "olvq1"):
+    LVQClassifier(max_epochs=1, lvq2_epochs=1, algorithm=algorithm, random_state=0).fit(X, y).predict_one(X[0])
 print(time.perf_counter() - start)
 """
 
@@ -146,23 +155,31 @@ def _scenario(name: str, repeats: int, seed: int) -> dict:
 
     ours_s, ours_acc, one_us, batch_us = [], [], [], []
     for r in range(repeats):
-        seconds, model = _timed(lambda: LVQClassifier(random_state=seed + r).fit(X_train, y_train))
+        seconds, model = _timed(lambda r=r: LVQClassifier(random_state=seed + r, **MATLAB).fit(X_train, y_train))
         ours_s.append(seconds)
         ours_acc.append(model.score(X_test, y_test))
         one_us.append(_predict_one_us(model, X_test))
-        batch_s, _ = _timed(lambda: model.predict(X_test))
+        batch_s, _ = _timed(lambda model=model: model.predict(X_test))
         batch_us.append(batch_s / len(X_test) * 1e6)
 
     tuned_acc = [
-        LVQClassifier(random_state=seed + r, lvq2_epochs=LVQ2_EPOCHS).fit(X_train, y_train).score(X_test, y_test)
+        LVQClassifier(random_state=seed + r, lvq2_epochs=LVQ2_EPOCHS, **MATLAB)
+        .fit(X_train, y_train)
+        .score(X_test, y_test)
         for r in range(repeats)
     ]
+
+    glvq_ours_s, glvq_ours_acc = [], []
+    for r in range(repeats):
+        seconds, model = _timed(lambda r=r: LVQClassifier(random_state=seed + r).fit(X_train, y_train))
+        glvq_ours_s.append(seconds)
+        glvq_ours_acc.append(model.score(X_test, y_test))
 
     glvq_cls = _load_glvq()
     glvq_s, glvq_acc = [], []
     for r in range(repeats):
         glvq = glvq_cls(prototypes_per_class=counts, random_state=seed + r)
-        seconds, _ = _timed(lambda: glvq.fit(X_train, y_train))
+        seconds, _ = _timed(lambda glvq=glvq: glvq.fit(X_train, y_train))
         glvq_s.append(seconds)
         glvq_acc.append(float(np.mean(glvq.predict(X_test) == y_test)))
 
@@ -187,6 +204,12 @@ def _scenario(name: str, repeats: int, seed: int) -> dict:
             "predict_one_us": one_us,
             "predict_one_median_us": one_median,
             "predict_batch_median_us_per_sample": statistics.median(batch_us),
+        },
+        "ours_glvq": {
+            "fit_s": glvq_ours_s,
+            "fit_median_s": statistics.median(glvq_ours_s),
+            "accuracy": glvq_ours_acc,
+            "accuracy_median": statistics.median(glvq_ours_acc),
         },
         "ours_lvq1_then_lvq21": {
             "lvq2_epochs": LVQ2_EPOCHS,
@@ -216,7 +239,7 @@ def run(repeats: int, seed: int) -> dict:
     """All scenarios; ``accuracy_gap_points`` is GLVQ minus ours (positive: ours is worse)."""
     compile_s = _compile_seconds()
     X, y = synthetic_data(np.random.default_rng(seed), **SCENARIOS["compact"])
-    warmup_s, _ = _timed(lambda: LVQClassifier(random_state=seed).fit(X, y))
+    warmup_s, _ = _timed(lambda: [LVQClassifier(random_state=seed, algorithm=a).fit(X, y) for a in ("lvq1", "glvq")])
     return {
         "benchmark": "lvq",
         "seed": seed,
@@ -226,6 +249,8 @@ def run(repeats: int, seed: int) -> dict:
             "epochs": 100,
             "learning_rate": 0.01,
             "init": "class_samples",
+            "default_algorithm": LVQClassifier().algorithm,
+            "default_lr_schedule": LVQClassifier().lr_schedule,
             "warmup_fit_s": warmup_s,
             "compile_s": compile_s,
         },

@@ -25,6 +25,7 @@ from __future__ import annotations
 from numbers import Integral, Real
 
 import numpy as np
+from numpy.typing import ArrayLike
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -117,19 +118,19 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
 
     def __init__(
         self,
-        n_prototypes=30,
-        learning_rate=0.01,
-        max_epochs=100,
-        algorithm="glvq",
-        lr_schedule="linear",
-        glvq_beta=10.0,
-        init="class_samples",
-        lvq2_epochs=0,
-        lvq2_window=0.25,
-        standardize=False,
-        class_shares=None,
-        random_state=None,
-    ):
+        n_prototypes: int = 30,
+        learning_rate: float = 0.01,
+        max_epochs: int = 100,
+        algorithm: str = "glvq",
+        lr_schedule: str = "linear",
+        glvq_beta: float = 10.0,
+        init: str = "class_samples",
+        lvq2_epochs: int = 0,
+        lvq2_window: float = 0.25,
+        standardize: bool = False,
+        class_shares: ArrayLike | None = None,
+        random_state: int | np.random.Generator | None = None,
+    ) -> None:
         self.n_prototypes = n_prototypes
         self.learning_rate = learning_rate
         self.max_epochs = max_epochs
@@ -223,12 +224,13 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             yield rng.permuted(np.tile(base, (rows, 1)), axis=1)
             done += rows
 
-    def fit(self, X, y):
+    def fit(self, X: ArrayLike, y: ArrayLike) -> LVQClassifier:
         """Fit W1 on (n, d) ``X`` and class labels ``y``; returns ``self``."""
         self._check_params()
-        X, y = validate_data(self, X, y, dtype=np.float64)
-        check_classification_targets(y)
-        self.classes_, y_idx = np.unique(y, return_inverse=True)
+        X_train: np.ndarray
+        X_train, y_train = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y_train)
+        self.classes_, y_idx = np.unique(y_train, return_inverse=True)
         y_idx = y_idx.astype(np.int64)
         shares = self._shares(np.bincount(y_idx, minlength=self.classes_.size).astype(np.float64))
         per_class = allocate_neurons(shares, self.n_prototypes)
@@ -236,14 +238,14 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         rng = np.random.default_rng(self.random_state)
 
         if self.standardize:
-            self.mean_ = X.mean(axis=0)
-            scale = X.std(axis=0)
+            self.mean_ = X_train.mean(axis=0)
+            scale = X_train.std(axis=0)
             self.scale_ = np.where(scale > np.finfo(np.float64).tiny, scale, 1.0)
-            Z = (X - self.mean_) / self.scale_
+            Z = (X_train - self.mean_) / self.scale_
         else:
             for name in ("mean_", "scale_"):
                 self.__dict__.pop(name, None)
-            Z = np.ascontiguousarray(X)
+            Z = np.ascontiguousarray(X_train)
 
         W = self._initial_prototypes(Z, y_idx, proto_idx, rng)
         self._train(W, proto_idx, Z, y_idx, rng)
