@@ -100,8 +100,8 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         Midpoint neurons are identical, so the first one wins every tie and the others start dead; it cost
         ~10 accuracy points in the LVQ note's test and ~30 on the synthetic data of ``tests/learning``,
         hence the class-sample default.
-    lvq2_epochs : textbook LVQ2.1 epochs run after the ``max_epochs`` (0 = none). Kohonen's rule, not MATLAB ``learnlv2``,
-        which also updates same-class pairs and degrades with epochs. Keep it short: on the benchmark's
+    lvq2_epochs : textbook LVQ2.1 epochs run after the ``max_epochs`` (0 = none). Kohonen's rule, not
+        MATLAB ``learnlv2``, which also updates same-class pairs and degrades with epochs. Keep it short: on the benchmark's
         stretched data 10 epochs gain ~1 point over LVQ1 alone, 30 epochs lose ~13.
     lvq2_window : relative window w of LVQ2.1; a pair is updated when d1/d2 > (1 − w)/(1 + w).
     standardize : fit per-feature mean_/scale_ on the training data and work on (x − mean_)/scale_.
