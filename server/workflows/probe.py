@@ -136,6 +136,7 @@ def recordings_to_dataset(
         case=np.concatenate([np.full(len(r.X), r.label, dtype=np.int64) for r in recordings]),
         recording=np.concatenate([np.full(len(r.X), r.recording_id) for r in recordings]),
         time_s=np.concatenate([r.time_s for r in recordings]),
+        take=np.concatenate([r.take for r in recordings]),
         source="measured",
         flagged=np.concatenate([r.flagged for r in recordings]),
         meta=meta,
