@@ -7,7 +7,7 @@
   ``saturated`` (each client sends its
   next request as soon as the previous answer arrives). Each repeat sends a bounded number of requests;
   the figures are medians over repeats.
-* ``sweep_throughput``: runs/s of a sweep of real headless insertions (server.jobs.sweep.insertion_task)
+* ``sweep_throughput``: runs/s of a sweep of real headless insertions (server.workflows.insertion.insertion_task)
   through JobManager + DaskExecutor with a 2-worker LocalCluster against a 1-worker one, interleaved in
   the same run, same seeds (target ratio >= 1.7), workers at default priority. Worker start-up and
   first imports are excluded.
@@ -280,7 +280,8 @@ def _bench_model(tmp: Path) -> tuple[bytes, str]:
 def _timed_sweep(n_workers: int, files: tuple[bytes, str], seeds: list[int], tmp: Path) -> float:
     from server.db.session import Database
     from server.jobs import DaskExecutor, JobManager
-    from server.jobs.sweep import insertion_task, make_sweep_job
+    from server.services.sweep_job import make_sweep_job
+    from server.workflows.insertion import insertion_task
     from sim.catalog import get_line
     from sim.conditions import PAPER_CONDITIONS
 

@@ -14,13 +14,13 @@ from contextlib import asynccontextmanager
 from fastapi import APIRouter, Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
+from learning.model_file import code_version
 from server.api.deps import require_token
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
 from server.services import Services
-from server.services.runs import code_version
 from server.settings import Settings
 
 

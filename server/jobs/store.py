@@ -317,12 +317,6 @@ class JobStore:
         with self.db.read() as session:
             return {task_id: result for task_id, result in session.execute(query)}
 
-    def task_ids(self, job_id: str) -> set[str]:
-        """Ids of the tasks of ``job_id`` that already have a result."""
-        query = select(JobTaskResult.task_id).where(JobTaskResult.job_id == job_id)
-        with self.db.read() as session:
-            return set(session.scalars(query))
-
 
 def check_fraction(fraction: float) -> float:
     """``fraction`` as a float in 0..1; raises :class:`server.errors.Invalid` naming ``progress``."""

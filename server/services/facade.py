@@ -23,6 +23,7 @@ from server.services.runs import RunService
 from server.services.sweeps import SweepService
 from server.settings import Settings
 from server.storage import ArtifactStore
+from server.workflows.seeds import MAX_SEED
 from sim.protocol import N_CASES
 
 
@@ -43,14 +44,22 @@ class Services:
         if executor is None:
             executor = executor_from_settings(settings)
         self.jobs = JobManager(self.db, executor=executor)
-        ctx = ServiceContext(settings=settings, db=self.db, store=self.store, jobs=self.jobs)
-        self.line_types = LineTypeService(ctx)
-        self.recordings = RecordingService(ctx, self.line_types)
-        self.datasets = DatasetService(ctx)
-        self.models = ModelService(ctx)
-        self.runs = RunService(ctx, self.line_types, self.models)
-        self.sweeps = SweepService(ctx, self.line_types, self.models)
-        register_jobs(self)
+        service_context = ServiceContext(settings=settings, db=self.db, store=self.store, jobs=self.jobs)
+        self.line_types = LineTypeService(service_context)
+        self.recordings = RecordingService(service_context, self.line_types)
+        self.datasets = DatasetService(service_context)
+        self.models = ModelService(service_context)
+        self.runs = RunService(service_context, self.line_types, self.models)
+        self.sweeps = SweepService(service_context, self.line_types, self.models)
+        register_jobs(
+            self.jobs,
+            db=self.db,
+            dataset_service=self.datasets,
+            model_service=self.models,
+            recording_service=self.recordings,
+            run_service=self.runs,
+            sweep_service=self.sweeps,
+        )
         self._started = False
 
     def start(self) -> None:
@@ -88,7 +97,7 @@ class Services:
             "n_prototypes": check_int("n_prototypes", n_prototypes, 18, 1000),
             "learning_rate": check_float("learning_rate", learning_rate, 1e-6, 1.0),
             "epochs": check_int("epochs", epochs, 1, 2000),
-            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "seed": check_int("seed", seed, 0, MAX_SEED),
             "name": name,
         }
         return self.jobs.submit("training", params)
@@ -112,7 +121,7 @@ class Services:
             "source_dataset_id": source_dataset_id,
             "target_line": target.to_dict(),
             "n_samples": check_int("n_samples", n_samples, 18, 100_000),
-            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "seed": check_int("seed", seed, 0, MAX_SEED),
             "calibration_dataset_id": calibration_dataset_id,
             "name": name,
         }
@@ -134,7 +143,7 @@ class Services:
         params = {
             "line": line_type.to_dict(),
             "cases": numbers,
-            "seed": check_int("seed", seed, 0, 2**31 - 1),
+            "seed": check_int("seed", seed, 0, MAX_SEED),
             "group_id": new_id("grp"),
             "build_dataset": whole if build_dataset is None else bool(build_dataset),
         }

@@ -1,7 +1,7 @@
 """The job kinds of the service layer: the functions the job manager runs, and their registration.
 
-Each function is ``fn(ctx, **params) -> dict``; it loads inputs through the services, hands the heavy call
-to the task executor (``ctx.run_task``: a Dask worker process by default, so the API keeps its GIL) and
+Each function is ``fn(job_context, **params) -> dict``; it loads inputs through the services, hands the heavy call
+to the task executor (``job_context.run_task``: a Dask worker process by default, so the API keeps its GIL) and
 stores the outcome through the services. Cancellation is checked between steps.
 """
 
@@ -13,27 +13,45 @@ from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import select
 
+from learning.model_file import code_version
 from server.db.models import Run
 from server.jobs import JobCancelled, ServerShutdown
-from server.jobs.sweep import make_sweep_job
 from server.services import tasks
-from server.services.runs import code_version
+from server.services.sweep_job import make_sweep_job
+from server.workflows.insertion import insertion_task
+from server.workflows.sweep_spec import SweepRun
 
 if TYPE_CHECKING:
-    from server.jobs import JobContext
-    from server.services.facade import Services
+    from server.db.session import Database
+    from server.jobs import JobContext, JobManager
+    from server.services.datasets import DatasetService
+    from server.services.models import ModelService
+    from server.services.recordings import RecordingService
+    from server.services.runs import RunService
+    from server.services.sweeps import SweepService
 
-#: Probe cases of one recording job recorded at once (the default LocalCluster has two workers).
+#: Probe cases of one recording job recorded at once (the default LocalCluster has two workers). A small
+#: thread pool, not ``map_tasks``: each take brackets its task with database writes (open, store the trace),
+#: and ``map_tasks`` would persist every 1 kHz trace as a task result.
 RECORDING_PARALLELISM = 2
 #: Job kinds and whether re-running from scratch is safe (the reconciler requeues idempotent ones).
 JOB_KINDS = {"training": False, "generation": False, "recording": False, "run": False, "sweep": True}
 
 
-def register_jobs(services: Services) -> None:
-    """Register every job kind on ``services.jobs`` (before it starts)."""
+def register_jobs(
+    job_manager: JobManager,
+    *,
+    db: Database,
+    dataset_service: DatasetService,
+    model_service: ModelService,
+    recording_service: RecordingService,
+    run_service: RunService,
+    sweep_service: SweepService,
+) -> None:
+    """Register every job kind on ``job_manager`` (before it starts), working through the given services."""
 
     def training(
-        ctx: JobContext,
+        job_context: JobContext,
         *,
         dataset_ids: list[str],
         n_prototypes: int,
@@ -42,11 +60,11 @@ def register_jobs(services: Services) -> None:
         seed: int,
         name: str | None = None,
     ) -> dict[str, Any]:
-        ctx.progress(0.05, "loading datasets", force=True)
-        datasets = services.datasets.load_many(dataset_ids)
-        ctx.check_cancelled()
-        ctx.progress(0.1, f"training on {sum(len(d) for d in datasets)} samples", force=True)
-        model, metrics = ctx.run_task(
+        job_context.progress(0.05, "loading datasets", force=True)
+        datasets = dataset_service.load_many(dataset_ids)
+        job_context.check_cancelled()
+        job_context.progress(0.1, f"training on {sum(len(d) for d in datasets)} samples", force=True)
+        model, metrics = job_context.run_task(
             tasks.train_task,
             datasets=datasets,
             n_prototypes=n_prototypes,
@@ -54,30 +72,30 @@ def register_jobs(services: Services) -> None:
             epochs=epochs,
             seed=seed,
         )
-        ctx.check_cancelled()
+        job_context.check_cancelled()
         provenance = {
             "dataset_ids": dataset_ids,
             "n_prototypes": n_prototypes,
             "learning_rate": learning_rate,
             "epochs": epochs,
             "seed": seed,
-            "job_id": ctx.job_id,
+            "job_id": job_context.job_id,
             "lines": sorted({name for d in datasets for name in d.line.tolist()}),
             "code_version": code_version(),
         }
-        row = services.models.store(
+        row = model_service.store(
             model,
             name=name or f"lvq {'+'.join(dataset_ids)}"[:128],
             origin="training",
             metrics=metrics,
             provenance=provenance,
             dataset_ids=dataset_ids,
-            job_id=ctx.job_id,
+            job_id=job_context.job_id,
         )
         return {"model_id": row.id, "accuracy": row.accuracy}
 
     def generation(
-        ctx: JobContext,
+        job_context: JobContext,
         *,
         source_dataset_id: str,
         target_line: dict[str, Any],
@@ -86,11 +104,11 @@ def register_jobs(services: Services) -> None:
         calibration_dataset_id: str | None = None,
         name: str | None = None,
     ) -> dict[str, Any]:
-        ctx.progress(0.05, "loading the source dataset", force=True)
-        source = services.datasets.load(source_dataset_id)
-        calibration = services.datasets.load(calibration_dataset_id) if calibration_dataset_id else None
-        ctx.check_cancelled()
-        dataset = ctx.run_task(
+        job_context.progress(0.05, "loading the source dataset", force=True)
+        source = dataset_service.load(source_dataset_id)
+        calibration = dataset_service.load(calibration_dataset_id) if calibration_dataset_id else None
+        job_context.check_cancelled()
+        dataset = job_context.run_task(
             tasks.generate_task,
             source=source,
             target=target_line,
@@ -98,17 +116,17 @@ def register_jobs(services: Services) -> None:
             seed=seed,
             calibration=calibration,
         )
-        ctx.check_cancelled()
-        row = services.datasets.store(
+        job_context.check_cancelled()
+        row = dataset_service.store(
             dataset,
             origin="generation",
-            job_id=ctx.job_id,
+            job_id=job_context.job_id,
             name=name or f"virtual {target_line['name']} from {source_dataset_id}",
         )
         return {"dataset_id": row.id, "n_samples": row.n_samples}
 
     def recording(
-        ctx: JobContext,
+        job_context: JobContext,
         *,
         line: dict[str, Any],
         cases: list[int],
@@ -120,13 +138,13 @@ def register_jobs(services: Services) -> None:
         lock = threading.Lock()
 
         def take(case: int) -> str:
-            ctx.check_cancelled()
-            row = services.recordings.start(
-                line, case, operator="scripted", seed=seed, job_id=ctx.job_id, group_id=group_id
+            job_context.check_cancelled()
+            row = recording_service.start(
+                line, case, operator="scripted", seed=seed, job_id=job_context.job_id, group_id=group_id
             )
             try:
-                recorded = ctx.run_task(tasks.record_case_task, line=line, case=case, seed=seed)
-                services.recordings.complete(
+                recorded = job_context.run_task(tasks.record_case_task, line=line, case=case, seed=seed)
+                recording_service.complete(
                     row.id,
                     recorded.trace,
                     case=case,
@@ -134,14 +152,14 @@ def register_jobs(services: Services) -> None:
                     samples={"X": recorded.X, "time_s": recorded.time_s, "flagged": recorded.flagged},
                 )
             except BaseException as exc:
-                services.recordings.abort(row.id, f"{type(exc).__name__}: {exc}")
+                recording_service.abort(row.id, f"{type(exc).__name__}: {exc}")
                 raise
             with lock:
                 done.append(case)
-                ctx.progress(len(done) / len(cases), f"{len(done)}/{len(cases)} cases recorded", force=True)
+                job_context.progress(len(done) / len(cases), f"{len(done)}/{len(cases)} cases recorded", force=True)
             return row.id
 
-        ctx.progress(0.0, f"recording {len(cases)} cases", force=True)
+        job_context.progress(0.0, f"recording {len(cases)} cases", force=True)
         # Cases are independent: keep both executor workers busy; ids come back in case order.
         with cf.ThreadPoolExecutor(RECORDING_PARALLELISM, thread_name_prefix="liveline-take") as pool:
             futures = [pool.submit(take, case) for case in cases]
@@ -153,31 +171,32 @@ def register_jobs(services: Services) -> None:
                 raise
         result: dict[str, Any] = {"recording_ids": recording_ids}
         if build_dataset:
-            result["dataset_id"] = services.datasets.from_recordings(recording_ids).id
+            result["dataset_id"] = dataset_service.from_recordings(recording_ids).id
         return result
 
-    def run(ctx: JobContext, *, run_id: str) -> dict[str, Any]:
-        row = services.runs.get(run_id)
-        services.runs.mark(run_id, "running")
+    def run(job_context: JobContext, *, run_id: str) -> dict[str, Any]:
+        row = run_service.get(run_id)
+        run_service.mark(run_id, "running")
         try:
-            npz, manifest = services.models.files(row.model_id)
-            result = ctx.run_task(
-                tasks.insertion_task,
+            npz, manifest = model_service.files(row.model_id)
+            result = job_context.run_task(
+                insertion_task,
                 model_npz=npz,
                 model_manifest=manifest,
                 line=row.line_params,
                 condition=row.condition,
                 seed=row.seed,
+                trace_every=1,
             )
         except BaseException as exc:
-            services.runs.mark(run_id, "failed", f"{type(exc).__name__}: {exc}")
+            run_service.mark(run_id, "failed", f"{type(exc).__name__}: {exc}")
             raise
-        stored = services.runs.store_result(run_id, result)
+        stored = run_service.store_result(run_id, result)
         return {"run_id": run_id, "success": stored.success, "event": stored.event}
 
-    def store_sweep_run(ctx: JobContext, sweep_run: Any, summary: dict[str, Any]) -> None:
-        key = f"{ctx.job_id}/{sweep_run.task_id}"[:200]
-        with services.db.write() as session:
+    def store_sweep_run(job_context: JobContext, sweep_run: SweepRun, summary: dict[str, Any]) -> None:
+        key = f"{job_context.job_id}/{sweep_run.task_id}"[:200]
+        with db.write() as session:
             if session.scalar(select(Run.id).where(Run.task_key == key)) is not None:
                 return
             session.add(
@@ -195,19 +214,19 @@ def register_jobs(services: Services) -> None:
                     final_depth_m=summary.get("final_depth_m"),
                     max_force_N=summary.get("max_force_N"),
                     timeline=summary.get("timeline", []),
-                    sweep_id=ctx.params.get("sweep_id"),
+                    sweep_id=job_context.params.get("sweep_id"),
                     task_key=key,
-                    job_id=ctx.job_id,
+                    job_id=job_context.job_id,
                     code_version=code_version(),
                 )
             )
 
-    inner_sweep = make_sweep_job(lambda model_id: services.models.files(model_id), on_result=store_sweep_run)
+    inner_sweep = make_sweep_job(model_service.files, on_result=store_sweep_run)
 
-    def sweep(ctx: JobContext, *, sweep_id: str, **params: Any) -> dict[str, Any]:
-        services.sweeps.set_running(sweep_id)
+    def sweep(job_context: JobContext, *, sweep_id: str, **params: Any) -> dict[str, Any]:
+        sweep_service.set_running(sweep_id)
         try:
-            result = inner_sweep(ctx, **params)
+            result = inner_sweep(job_context, **params)
         except BaseException as exc:
             # A shutdown requeues the (idempotent) sweep job, so its row goes back to queued, not cancelled.
             status = (
@@ -217,11 +236,11 @@ def register_jobs(services: Services) -> None:
                 if isinstance(exc, JobCancelled)
                 else "failed"
             )
-            services.sweeps.finish(sweep_id, status=status)
+            sweep_service.finish(sweep_id, status=status)
             raise
-        services.sweeps.finish(sweep_id, status="succeeded", result=result)
+        sweep_service.finish(sweep_id, status="succeeded", result=result)
         return result
 
     functions = {"training": training, "generation": generation, "recording": recording, "run": run, "sweep": sweep}
     for kind, idempotent in JOB_KINDS.items():
-        services.jobs.register(kind, functions[kind], idempotent=idempotent)
+        job_manager.register(kind, functions[kind], idempotent=idempotent)

@@ -7,25 +7,15 @@ from typing import Any
 
 import numpy as np
 
+from learning.model_file import code_version
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
+from server.workflows.seeds import MAX_SEED
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
-
-#: Largest seed accepted (seeds are stored as 32-bit integers).
-MAX_SEED = 2**31 - 1
-
-
-def code_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("liveline-studio")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def resolve_condition(spec: int | Mapping[str, Any], *, field: str = "condition") -> InitialCondition:
@@ -40,17 +30,16 @@ def resolve_condition(spec: int | Mapping[str, Any], *, field: str = "condition"
     raise Invalid(f"must be 1..3 or an object, got {type(spec).__name__}", field=field)
 
 
-def result_fields(result: Any) -> dict[str, Any]:
-    """Row columns of an :class:`~server.workflows.insertion.InsertionResult`."""
-    timeline = list(result.timeline) + [dict(d, kind="decision") for d in getattr(result, "decisions", [])]
-    timeline = _jsonable(timeline)
+def result_fields(record: Mapping[str, Any]) -> dict[str, Any]:
+    """Row columns of an insertion record (:meth:`~server.workflows.insertion.InsertionResult.record`)."""
+    timeline = list(record["timeline"]) + [dict(d, kind="decision") for d in record.get("decisions", [])]
     return {
-        "success": bool(result.success),
-        "event": str(result.event),
-        "insertion_time_s": float(result.insertion_time_s),
-        "final_depth_m": float(result.final_depth_m),
-        "max_force_N": float(result.max_force_N),
-        "timeline": timeline,
+        "success": bool(record["success"]),
+        "event": str(record["event"]),
+        "insertion_time_s": float(record["insertion_time_s"]),
+        "final_depth_m": float(record["final_depth_m"]),
+        "max_force_N": float(record["max_force_N"]),
+        "timeline": _jsonable(timeline),
     }
 
 
@@ -105,14 +94,14 @@ class RunService:
             stored.job_id = job.id
             return stored, job
 
-    def store_result(self, run_id: str, result: Any) -> Run:
-        """Write a finished run's outcome and trace (called by the run job)."""
+    def store_result(self, run_id: str, record: Mapping[str, Any]) -> Run:
+        """Write a finished run's outcome and trace (``record``: the insertion runner's result dict)."""
         with self._ctx.db.write() as session:
             row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
-            trace = {k: np.asarray(v) for k, v in (getattr(result, "trace", None) or {}).items()}
+            trace = {k: np.asarray(v) for k, v in (record.get("trace") or {}).items()}
             if trace:
                 row.trace_artifact_id = self._ctx.store.put_arrays(session, "trace", trace).id
-            for key, value in result_fields(result).items():
+            for key, value in result_fields(record).items():
                 setattr(row, key, value)
             row.status = "succeeded"
             row.finished_at = utcnow()
@@ -136,7 +125,7 @@ class RunService:
         with self._ctx.db.write() as session:
             session.add(row)
             session.flush()
-        return self.store_result(row.id, result)
+        return self.store_result(row.id, result.record(seed=seed, with_trace=True))
 
     def list(
         self,

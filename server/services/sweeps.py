@@ -1,4 +1,4 @@
-"""Sweeps: models × lines × conditions × seeds fanned out as insertion tasks (JOBS's sweep job)."""
+"""Sweeps: models × lines × conditions × seeds fanned out as insertion tasks (the job in ``sweep_job``)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,9 @@ from server.errors import Invalid, NotFound
 from server.services.common import Page, ServiceContext, check_ids, check_int, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
-from server.services.runs import MAX_SEED, resolve_condition
-
-#: Largest grid one sweep may hold.
-MAX_SWEEP_TASKS = 5000
+from server.services.runs import resolve_condition
+from server.workflows.seeds import MAX_SEED
+from server.workflows.sweep_spec import SweepSpec
 
 
 class SweepService:
@@ -50,18 +49,17 @@ class SweepService:
         if not seeds or len(seeds) > 1000:
             raise Invalid(f"{len(seeds)} seeds given", field="seeds", allowed="1..1000 seeds")
         seed_list = list(dict.fromkeys(check_int(f"seeds[{i}]", s, 0, MAX_SEED) for i, s in enumerate(seeds)))
-        n_tasks = len(ids) * len(line_dicts) * len(condition_dicts) * len(seed_list)
-        if n_tasks > MAX_SWEEP_TASKS:
-            raise Invalid(f"{n_tasks} runs", field="seeds", allowed=f"a grid of at most {MAX_SWEEP_TASKS} runs")
-        spec = {"model_ids": ids, "lines": line_dicts, "conditions": condition_dicts, "seeds": seed_list}
+        spec = SweepSpec(
+            model_ids=tuple(ids), lines=tuple(line_dicts), conditions=tuple(condition_dicts), seeds=tuple(seed_list)
+        )
         label = name or f"sweep {len(ids)}×{len(line_dicts)}×{len(condition_dicts)}×{len(seed_list)}"
         if not isinstance(label, str) or len(label) > 128 or not label.strip():
             raise Invalid("must be 1..128 characters", field="name", allowed="1..128 characters")
         with self._ctx.db.write() as session:
-            row = Sweep(name=label, spec=spec, status="queued", n_tasks=n_tasks)
+            row = Sweep(name=label, spec=spec.grid_params(), status="queued", n_tasks=spec.n_runs)
             session.add(row)
             session.flush()
-        job = self._ctx.jobs.submit("sweep", dict(spec, sweep_id=row.id))
+        job = self._ctx.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
         with self._ctx.db.write() as session:
             stored = session.get(Sweep, row.id)
             stored.job_id = job.id

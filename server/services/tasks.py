@@ -1,5 +1,7 @@
 """Heavy calls that job functions hand to the task executor (a Dask worker process or a thread).
 
+(Insertions use the one runner of every fan-out, :func:`server.workflows.insertion.insertion_task`.)
+
 Module-level functions with plain arguments so Dask can ship them; they return domain objects to the job
 thread, which stores them. Nothing here touches the database or the artifact store.
 """
@@ -39,16 +41,3 @@ def record_case_task(line: dict[str, Any], case: int, seed: int) -> Any:
     from sim.line_type import LineType
 
     return record_case(LineType.from_dict(line), case, seed=seed, keep_trace=True)
-
-
-def insertion_task(
-    model_npz: bytes, model_manifest: str, line: dict[str, Any], condition: dict[str, Any], seed: int
-) -> Any:
-    """One headless discrete-event insertion (a :class:`server.workflows.insertion.InsertionResult`)."""
-    from learning.model_file import load_model_bytes
-    from server.workflows.insertion import run_insertion
-    from sim.conditions import InitialCondition
-    from sim.line_type import LineType
-
-    model, _ = load_model_bytes(model_npz, model_manifest)
-    return run_insertion(model, LineType.from_dict(line), InitialCondition.from_dict(condition), seed=seed)

@@ -13,25 +13,24 @@ classifier consulted but ignored): the difference between the two rows is what t
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import numpy as np
-
 from server.errors import Invalid
-from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition, straight_push_config
+from server.workflows.insertion import insertion_task
 from server.workflows.parallel import run_tasks
+from server.workflows.seeds import EPISODE_SEED_BASE
+from server.workflows.success import summarize
+from server.workflows.sweep_spec import ROWS, SweepSpec, group_by_cell, task_arguments
 from sim.conditions import InitialCondition
 from sim.discrete_event import ControllerConfig, CorrectionTable
 from sim.line_type import LineType
 
 #: Condition fields in grid order, with the short names used in tables and figures.
 AXES = (("x_offset_mm", "x offset, mm"), ("z_offset_mm", "z offset, mm"), ("sleeve_roll_deg", "sleeve roll, °"))
-#: Largest grid (points × seeds × rows) one sweep runs.
-MAX_RUNS = 5000
-ROWS = ("lvq", "none")
+#: First element of the start-pose RNG key of ``liveline sweep`` (the paper keys its poses by its probe seed).
+SWEEP_JITTER_KEY = 7
 
 
 @dataclass(frozen=True)
@@ -122,66 +121,37 @@ def run_condition_sweep(
     workers: int = 1,
     progress: bool = False,
 ) -> SweepReport:
-    """Insert ``line`` with the model (``.npz`` bytes + manifest) from every condition, ``seeds`` times each."""
+    """Insert ``line`` with the model (``.npz`` bytes + manifest) from every condition, ``seeds`` times each.
+
+    Raises :class:`~server.errors.Invalid` naming ``conditions``, ``seeds``, ``jitter_mm`` or ``jitter_deg``.
+    """
     if not conditions:
         raise Invalid("is empty", field="conditions", allowed="at least one condition")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise Invalid(f"{seeds!r} is not a count", field="seeds", allowed="integers >= 1")
-    for name, value in (("jitter_mm", jitter_mm), ("jitter_deg", jitter_deg)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 5):
-            raise Invalid(f"{value!r} is out of range", field=name, allowed="[0, 5]")
-    rows = ROWS if baseline else ROWS[:1]
-    n_runs = len(conditions) * seeds * len(rows)
-    if n_runs > MAX_RUNS:
-        raise Invalid(f"the grid has {n_runs} runs", field="seeds", allowed=f"at most {MAX_RUNS} runs")
+    spec = SweepSpec(
+        model_ids=("model",),
+        lines=(line.to_dict(),),
+        conditions=tuple(c.to_dict() for c in conditions),
+        seeds=tuple(range(seeds)),
+        baseline=baseline,
+        jitter_mm=jitter_mm,
+        jitter_deg=jitter_deg,
+        jitter_key=SWEEP_JITTER_KEY,
+        episode_seed_base=EPISODE_SEED_BASE,
+    )
     table = table or CorrectionTable.restoring()
     config = config or ControllerConfig()
-    # Seed s starts every row from the same pose, so the two rows are a paired comparison.
-    starts = [
-        [
-            cond
-            if s == 0
-            else jitter_condition(cond, np.random.default_rng([7, ci, s]), offset_mm=jitter_mm, roll_deg=jitter_deg)
-            for s in range(seeds)
-        ]
-        for ci, cond in enumerate(conditions)
-    ]
+    runs = spec.runs()
     tasks = [
-        {
-            "model_npz": model_npz,
-            "model_manifest": model_manifest,
-            "line": line.to_dict(),
-            "condition": starts[ci][s].to_dict(),
-            "seed": 1000 + s,
-            "config": (straight_push_config(config) if row == "none" else config).to_dict(),
-            "table": (NO_CORRECTION if row == "none" else table).to_dict(),
-            "trace_every": 0,
-        }
-        for row in rows
-        for ci in range(len(conditions))
-        for s in range(seeds)
+        dict(task_arguments(run, config=config, table=table), model_npz=model_npz, model_manifest=model_manifest)
+        for run in runs
     ]
-    results = iter(run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep"))
+    results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep")
+    by_id = {run.task_id: result for run, result in zip(runs, results, strict=True)}
     cells = []
-    for row in rows:
-        for cond in conditions:
-            runs = [next(results) for _ in range(seeds)]
-            ok = [r for r in runs if r["success"]]
-            events: dict[str, int] = {}
-            for r in runs:
-                events[r["event"]] = events.get(r["event"], 0) + 1
-            cells.append(
-                SweepCell(
-                    row=row,
-                    condition=cond.to_dict(),
-                    n=seeds,
-                    successes=len(ok),
-                    success_rate=len(ok) / seeds,
-                    mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
-                    max_force_N=float(max(r["max_force_N"] for r in runs)),
-                    events=events,
-                    outcomes=[r["event"] for r in runs],
-                )
-            )
+    for first, group in group_by_cell(runs, by_id):
+        summary = summarize(group)
+        cells.append(SweepCell(row=first.row, condition=first.condition, **summary.to_dict()))
     varied = tuple(name for name, _ in AXES if len({c.to_dict()[name] for c in conditions}) > 1)
     return SweepReport(line=line.name, seeds=seeds, varied=varied, cells=cells)

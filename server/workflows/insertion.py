@@ -7,23 +7,45 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
-from sim.conditions import CONDITION_LIMITS, InitialCondition
+from sim.conditions import InitialCondition
 from sim.discrete_event import ControllerConfig, CorrectionTable, Decision, DiscreteEventController, timeline_dicts
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
-from sim.pacing import RealtimePacer
 
+#: The discrete-event controller's defaults and the restoring table's steps, as sim defines them (the CLI's
+#: option defaults and the paper's steps read them here rather than repeating the numbers).
+CONTROLLER_DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(ControllerConfig)}
+STEP_DEFAULTS: dict[str, float] = {
+    name: parameter.default
+    for name, parameter in inspect.signature(CorrectionTable.restoring).parameters.items()
+    if parameter.kind is inspect.Parameter.KEYWORD_ONLY
+}
 #: Time allowed per sleeve length at the nominal 0.01 m/s: the reference alone needs 1×.
 TIME_BUDGET_FACTOR = 2.5
 NOMINAL_SPEED_M_S = 0.01
 #: Extra seconds for the approach and settling before the tip enters.
 TIME_BUDGET_EXTRA_S = 3.0
+#: Columns of an insertion trace, one row per kept 1 kHz step: time s, tip position (3,) m, insertion depth m,
+#: wrench (6,) N and N·m, line offset x_d (3,) m, sleeve roll rad, last class (0 = none), moment about the
+#: sleeve entrance N·m, and whether the reference was held (1.0) on that step.
+TRACE_COLUMNS = (
+    "time_s",
+    "tip_pos_m",
+    "insertion_depth_m",
+    "wrench",
+    "line_offset_m",
+    "sleeve_roll_rad",
+    "label",
+    "entrance_moment_Nm",
+    "holding",
+)
 
 
 @dataclass(frozen=True)
@@ -38,8 +60,7 @@ class InsertionResult:
         max_force_N: largest sensed |F| (norm of Fx, Fy, Fz) during the run, N.
         timeline: state transitions and class changes, as dicts ``{time_s, kind, detail}``.
         decisions: per discrete event ``{time_s, label, line_offset_m, sleeve_roll_rad}`` (label None = deadband).
-        trace: arrays sampled every ``trace_every`` steps: ``time_s``, ``tip_pos_m`` (n,3), ``insertion_depth_m``,
-            ``wrench`` (n,6), ``line_offset_m`` (n,3), ``sleeve_roll_rad``, ``label`` (last class, 0 = none).
+        trace: arrays sampled every ``trace_every`` steps, one per :data:`TRACE_COLUMNS` name.
         sleeve_length_m: length of the sleeve (for plots of tip vs sleeve end), m.
     """
 
@@ -68,6 +89,15 @@ class InsertionResult:
             "timeline": self.timeline,
         }
 
+    def record(self, *, seed: int, with_trace: bool) -> dict[str, Any]:
+        """:meth:`summary` plus the episode ``seed``; ``with_trace`` adds ``decisions`` and ``trace``."""
+        out = self.summary()
+        out["seed"] = int(seed)
+        if with_trace:
+            out["decisions"] = self.decisions
+            out["trace"] = self.trace
+        return out
+
 
 #: A table that corrects nothing: the controller still classifies (its timeline shows the classes), the sleeve
 #: stays at the condition's roll and x_d at 0 — the straight push that measures whether corrections are needed.
@@ -81,6 +111,7 @@ def straight_push_config(config: ControllerConfig) -> ControllerConfig:
 
 
 def default_max_time_s(line: LineType) -> float:
+    """Time budget of one insertion of ``line``, s."""
     return TIME_BUDGET_FACTOR * line.sleeve_length_m / NOMINAL_SPEED_M_S + TIME_BUDGET_EXTRA_S
 
 
@@ -90,7 +121,6 @@ def run_insertion(
     condition: InitialCondition,
     *,
     seed: int = 0,
-    realtime: bool = False,
     on_tick: Callable[[Observation, Decision | None], None] | None = None,
     stop: Callable[[], bool] | None = None,
     episode: Episode | None = None,
@@ -113,19 +143,7 @@ def run_insertion(
     controller = DiscreteEventController(model, table=table, config=config)
     command = controller.reset(obs)
     budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
-    pacer = RealtimePacer() if realtime else None
-    keys = (
-        "time_s",
-        "tip_pos_m",
-        "insertion_depth_m",
-        "wrench",
-        "line_offset_m",
-        "sleeve_roll_rad",
-        "label",
-        "entrance_moment_Nm",
-        "holding",
-    )
-    trace: dict[str, list] = {k: [] for k in keys} if trace_every > 0 else {}
+    trace: dict[str, list] = {k: [] for k in TRACE_COLUMNS} if trace_every > 0 else {}
     max_force = 0.0
     label = 0
     step = 0
@@ -143,7 +161,7 @@ def run_insertion(
         if trace and step % trace_every == 0:
             moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
             for key, value in zip(
-                keys,
+                TRACE_COLUMNS,
                 (
                     obs.time_s,
                     obs.tip_pos_m,
@@ -155,12 +173,11 @@ def run_insertion(
                     moment,
                     not command.advance,
                 ),
+                strict=True,
             ):
                 trace[key].append(np.array(value, dtype=float, copy=True))
         if on_tick is not None:
             on_tick(obs, decision)
-        if pacer is not None:
-            pacer.wait(obs.time_s)
         if obs.event is not None or controller.done:
             event = obs.event or controller.state
             break
@@ -194,19 +211,23 @@ def run_insertion(
 
 
 def insertion_task(
+    *,
     model_npz: bytes,
     model_manifest: str,
-    line: dict,
-    condition: dict,
+    line: dict[str, Any],
+    condition: dict[str, Any],
     seed: int,
-    config: dict | None = None,
-    table: dict | None = None,
+    config: dict[str, Any] | None = None,
+    table: dict[str, Any] | None = None,
     trace_every: int = 0,
 ) -> dict[str, Any]:
-    """Worker (process pool, Dask): rebuild model, line and condition from plain data and run one insertion.
+    """The one insertion runner of every fan-out (CLI process pool, Dask worker, job thread).
 
-    ``config`` / ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None: defaults).
-    Returns :meth:`InsertionResult.summary`, plus ``decisions`` and ``trace`` when ``trace_every`` > 0.
+    Rebuilds model (``.npz`` bytes + JSON manifest, loaded without pickle), line (``LineType`` dict) and
+    condition (``InitialCondition`` dict) from plain data and runs one headless insertion with episode
+    ``seed``. ``config`` / ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None:
+    defaults). Returns :meth:`InsertionResult.record`: the summary and ``seed``, plus ``decisions`` and
+    ``trace`` when ``trace_every`` > 0. Raises the cores' parameter errors for bad dicts.
     """
     from learning.model_file import load_model_bytes
 
@@ -220,27 +241,4 @@ def insertion_task(
         table=None if table is None else CorrectionTable.from_dict(table),
         trace_every=trace_every,
     )
-    out = result.summary()
-    if trace_every:
-        out["decisions"] = result.decisions
-        out["trace"] = result.trace
-    return out
-
-
-def jitter_condition(
-    condition: InitialCondition, rng: np.random.Generator, *, offset_mm: float, roll_deg: float
-) -> InitialCondition:
-    """``condition`` moved by uniform noise (±``offset_mm`` in x and z, ±``roll_deg``), within the limits.
-
-    Seeds then vary the start pose around each condition, not only the sensor noise: a success rate over
-    seeds measures robustness near the condition rather than repeating one deterministic run.
-    """
-
-    def moved(value: float, spread: float, limit: float) -> float:
-        return float(np.clip(value + rng.uniform(-spread, spread), -limit, limit))
-
-    return InitialCondition(
-        x_offset_mm=moved(condition.x_offset_mm, offset_mm, CONDITION_LIMITS["x_offset_mm"]),
-        z_offset_mm=moved(condition.z_offset_mm, offset_mm, CONDITION_LIMITS["z_offset_mm"]),
-        sleeve_roll_deg=moved(condition.sleeve_roll_deg, roll_deg, CONDITION_LIMITS["sleeve_roll_deg"]),
-    )
+    return result.record(seed=seed, with_trace=trace_every > 0)

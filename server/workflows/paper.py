@@ -31,9 +31,11 @@ import numpy as np
 
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import NO_CORRECTION, insertion_task, jitter_condition, straight_push_config
+from server.workflows.insertion import NO_CORRECTION, STEP_DEFAULTS, insertion_task, straight_push_config
 from server.workflows.parallel import run_tasks
 from server.workflows.probe import record_probes
+from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
+from server.workflows.success import summarize
 from server.workflows.training import evaluate, train_model
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
@@ -49,8 +51,6 @@ SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
 #: How each model's correction table is built (``sim.discrete_event.CorrectionTable``): the plain restoring
 #: table, or the restoring rule in expectation over the model's validation confusion.
 TABLE_MODES = ("restoring", "posterior")
-#: Correction per discrete event: line offset x, z (mm) and sleeve roll (degrees).
-DEFAULT_STEPS = {"step_x_mm": 0.5, "step_z_mm": 0.3, "step_roll_deg": 0.1}
 #: How the report names each roll source of ``sim.discrete_event.ControllerConfig``.
 ROLL_RULES = {
     "entrance_moment": "the moment about the sleeve entrance (x and z from the recognised class)",
@@ -221,7 +221,7 @@ def run_paper(
     config = config or ControllerConfig()
     if table_mode not in TABLE_MODES:
         raise InvalidParameterError("table_mode", f"{table_mode!r} is not a mode", allowed=", ".join(TABLE_MODES))
-    steps = dict(DEFAULT_STEPS if steps is None else steps)
+    steps = dict(STEP_DEFAULTS if steps is None else steps)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
 
@@ -298,20 +298,7 @@ def run_paper(
         }
         tasks, keys = [], []
         # Seed s starts every row from the same jittered pose (paired comparison); seed 0 is the exact condition.
-        starts = [
-            [
-                cond
-                if s == 0
-                else jitter_condition(
-                    cond,
-                    np.random.default_rng([probe_seed, ci, s]),
-                    offset_mm=jitter_offset_mm,
-                    roll_deg=jitter_roll_deg,
-                )
-                for s in range(seeds)
-            ]
-            for ci, cond in enumerate(conds)
-        ]
+        starts = start_poses(conds, range(seeds), key=probe_seed, offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
         straight_config = straight_push_config(config)
         for exp, _, model_name, line, _ in experiments:
             for ci in range(len(conds)):
@@ -323,7 +310,7 @@ def run_paper(
                             "model_manifest": manifest,
                             "line": line.to_dict(),
                             "condition": starts[ci][s].to_dict(),
-                            "seed": 1000 + s,
+                            "seed": EPISODE_SEED_BASE + s,
                             "config": (straight_config if exp.startswith("none") else config).to_dict(),
                             "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
                             "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0,
@@ -337,12 +324,7 @@ def run_paper(
     by_key = dict(zip(keys, results))
     for exp, label, model_name, line, paper in experiments:
         for ci, name in enumerate(cond_names):
-            runs = [by_key[(exp, ci, s)] for s in range(seeds)]
-            ok = [r for r in runs if r["success"]]
-            events: dict[str, int] = {}
-            for r in runs:
-                events[r["event"]] = events.get(r["event"], 0) + 1
-            rate = len(ok) / len(runs) if runs else 0.0
+            cell = summarize([by_key[(exp, ci, s)] for s in range(seeds)])
             rows.append(
                 PaperRow(
                     experiment=exp,
@@ -350,14 +332,14 @@ def run_paper(
                     model=_shown_model(exp, model_name),
                     line=line.name,
                     condition=name,
-                    n=len(runs),
-                    successes=len(ok),
-                    success_rate=rate,
-                    mean_insertion_time_s=float(np.mean([r["insertion_time_s"] for r in ok])) if ok else None,
-                    max_force_N=float(max(r["max_force_N"] for r in runs)) if runs else 0.0,
-                    events=events,
+                    n=cell.n,
+                    successes=cell.successes,
+                    success_rate=cell.success_rate,
+                    mean_insertion_time_s=cell.mean_insertion_time_s,
+                    max_force_N=cell.max_force_N,
+                    events=cell.events,
                     paper_outcome=paper,
-                    agrees=_agrees(exp, rate),
+                    agrees=_agrees(exp, cell.success_rate),
                 )
             )
 

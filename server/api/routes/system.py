@@ -6,8 +6,8 @@ from fastapi import APIRouter
 from pydantic import BaseModel
 from sqlalchemy import text
 
+from learning.model_file import code_version
 from server.api.deps import ServicesDep
-from server.services.runs import code_version
 
 router = APIRouter(tags=["system"])
 

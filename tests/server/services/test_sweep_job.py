@@ -1,5 +1,6 @@
-"""Sweep grids (server/jobs/sweep.py): deterministic task ids, validation, the success table, and one
-real headless insertion sweep whose runs reproduce from their seeds."""
+"""The REST sweep job (server/services/sweep_job.py) over its spec (server/workflows/sweep_spec.py):
+deterministic task ids, validation, the success table, and one real headless insertion sweep whose runs
+reproduce from their seeds."""
 
 from __future__ import annotations
 
@@ -12,7 +13,9 @@ from learning.lvq import LVQClassifier
 from learning.model_file import save_model
 from server.errors import Invalid
 from server.jobs import JobManager, JobState, ThreadExecutor
-from server.jobs.sweep import build_grid, condition_key, insertion_task, make_sweep_job, summarize, task_id
+from server.services.sweep_job import make_sweep_job, success_table
+from server.workflows.insertion import insertion_task
+from server.workflows.sweep_spec import MAX_SWEEP_RUNS, SweepSpec, condition_key, task_id
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from tests.server.jobs_db import sqlite_database
@@ -20,6 +23,10 @@ from tests.server.jobs_db import sqlite_database
 LINE_A = get_line("A").to_dict()
 LINE_B = get_line("B").to_dict()
 COND = [PAPER_CONDITIONS[1].to_dict(), PAPER_CONDITIONS[2].to_dict()]
+
+
+def build_grid(model_ids, lines, conditions, seeds):
+    return SweepSpec(model_ids=model_ids, lines=lines, conditions=conditions, seeds=seeds).runs()
 
 
 def test_grid_is_the_full_product_with_unique_deterministic_ids():
@@ -61,14 +68,22 @@ def test_bad_grids_are_rejected_naming_the_field(field, args):
     assert err.value.field == field
 
 
+def test_a_grid_over_the_cap_is_rejected_naming_seeds():
+    seeds = list(range(MAX_SWEEP_RUNS // 2 + 1))
+    with pytest.raises(Invalid) as err:
+        build_grid(["m"], [LINE_A], COND, seeds)
+    assert err.value.field == "seeds" and str(MAX_SWEEP_RUNS) in err.value.allowed
+
+
 def test_success_table_counts_and_averages_per_cell():
     runs = build_grid(["m"], [LINE_A], COND[:1], [0, 1, 2])
     results = {
-        runs[0].task_id: {"success": True, "insertion_time_s": 4.0},
-        runs[1].task_id: {"success": False, "insertion_time_s": 9.0},
-        runs[2].task_id: {"success": True, "insertion_time_s": 6.0},
+        runs[0].task_id: {"success": True, "event": "inserted", "insertion_time_s": 4.0, "max_force_N": 1.0},
+        runs[1].task_id: {"success": False, "event": "jammed", "insertion_time_s": 9.0, "max_force_N": 2.0},
+        runs[2].task_id: {"success": True, "event": "inserted", "insertion_time_s": 6.0, "max_force_N": 1.5},
     }
-    (row,) = summarize(runs, results)
+    (row,) = success_table(runs, results)
+    assert list(row) == ["model_id", "line", "condition", "n", "successes", "success_rate", "mean_insertion_time_s"]
     assert (row["n"], row["successes"]) == (3, 2)
     assert row["success_rate"] == pytest.approx(2 / 3) and row["mean_insertion_time_s"] == pytest.approx(5.0)
 
