@@ -23,6 +23,10 @@ def _positive_int(text: str) -> int:
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    from server.workflows.insertion import CONTROLLER_DEFAULTS, STEP_DEFAULTS
+    from sim.discrete_event import ROLL_SOURCES
+
+    config, steps = CONTROLLER_DEFAULTS, STEP_DEFAULTS
     p.add_argument(
         "--table-mode",
         choices=("restoring", "posterior"),
@@ -30,28 +34,50 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
         help="correction table: plain restoring, or restoring in expectation over the model's "
         "validation confusion (default restoring)",
     )
-    p.add_argument("--rate-hz", type=float, default=15.0, help="discrete-event rate, Hz (default 15)")
-    p.add_argument("--deadband-N", type=float, default=0.6, help="lateral-force deadband, N (default 0.6)")
-    p.add_argument("--step-x-mm", type=float, default=0.5, help="x offset step per event, mm (default 0.5)")
-    p.add_argument("--step-z-mm", type=float, default=0.3, help="z offset step per event, mm (default 0.3)")
+    p.add_argument(
+        "--rate-hz",
+        type=float,
+        default=config["rate_hz"],
+        help=f"discrete-event rate, Hz (default {config['rate_hz']:g})",
+    )
+    p.add_argument(
+        "--deadband-N",
+        type=float,
+        default=config["deadband_force_N"],
+        help=f"lateral-force deadband, N (default {config['deadband_force_N']:g})",
+    )
+    p.add_argument(
+        "--step-x-mm",
+        type=float,
+        default=steps["step_x_mm"],
+        help=f"x offset step per event, mm (default {steps['step_x_mm']:g})",
+    )
+    p.add_argument(
+        "--step-z-mm",
+        type=float,
+        default=steps["step_z_mm"],
+        help=f"z offset step per event, mm (default {steps['step_z_mm']:g})",
+    )
     p.add_argument(
         "--step-roll-deg",
         type=float,
-        default=0.1,
-        help="sleeve roll step per event of the class rule, deg (default 0.1; --roll-source class)",
+        default=steps["step_roll_deg"],
+        help=f"sleeve roll step per event of the class rule, deg (default {steps['step_roll_deg']:g}; "
+        "--roll-source class)",
     )
     p.add_argument(
         "--roll-source",
-        choices=("entrance_moment", "class"),
-        default="entrance_moment",
+        choices=ROLL_SOURCES,
+        default=config["roll_source"],
         help="where the sleeve roll step comes from: the moment about the sleeve entrance "
-        "(default) or the recognised class's roll sign, the paper's literal rule",
+        f"(default: {config['roll_source']}) or the recognised class's roll sign, the paper's literal rule",
     )
     p.add_argument(
         "--roll-gain-deg-per-Nm",
         type=float,
-        default=4.0,
-        help="roll step per N·m of moment about the entrance, deg (default 4; entrance_moment)",
+        default=config["roll_gain_deg_per_Nm"],
+        help=f"roll step per N·m of moment about the entrance, deg (default {config['roll_gain_deg_per_Nm']:g}; "
+        "entrance_moment)",
     )
 
 

@@ -6,6 +6,8 @@ from typing import Any, Generic, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from server.workflows.seeds import MAX_SEED
+
 T = TypeVar("T")
 
 
@@ -39,4 +41,4 @@ class ORMModel(BaseModel):
 
 
 #: Seeds are stored as 32-bit integers.
-SeedField = Field(0, ge=0, le=2**31 - 1, description="random seed (reproducible runs)")
+SeedField = Field(0, ge=0, le=MAX_SEED, description="random seed (reproducible runs)")

@@ -2,32 +2,41 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from pydantic import BaseModel, Field
 
 from server.api.schemas.common import StrictModel
+from sim.line_type import FIELD_RANGES, MAX_NAME_LENGTH
 
 #: Names are used in URLs (``/api/line-types/{name}``), so no slash.
 NAME_PATTERN = r"^[^/]+$"
 
 
+def _ranged(field: str, default: Any = ...) -> Any:
+    """A pydantic ``Field`` with ``sim.line_type.FIELD_RANGES[field]`` as its bounds."""
+    low, high, inclusive = FIELD_RANGES[field]
+    return Field(default, **({"ge": low} if inclusive else {"gt": low}), le=high)
+
+
 class LineTypeCreate(StrictModel):
-    name: str = Field(min_length=1, max_length=64, pattern=NAME_PATTERN)
-    outer_diameter_mm: float = Field(ge=5.0, le=40.0)
-    bending_stiffness_Nm2: float = Field(ge=0.05, le=2000.0)
-    linear_density_kg_m: float = Field(ge=0.02, le=5.0)
-    friction: float = Field(ge=0.0, le=1.5)
-    clearance_mm: float = Field(gt=0.0, le=5.0)
-    sleeve_length_mm: float = Field(ge=20.0, le=400.0)
+    name: str = Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=NAME_PATTERN)
+    outer_diameter_mm: float = _ranged("outer_diameter_mm")
+    bending_stiffness_Nm2: float = _ranged("bending_stiffness_Nm2")
+    linear_density_kg_m: float = _ranged("linear_density_kg_m")
+    friction: float = _ranged("friction")
+    clearance_mm: float = _ranged("clearance_mm")
+    sleeve_length_mm: float = _ranged("sleeve_length_mm")
 
 
 class LineTypeUpdate(StrictModel):
-    name: str | None = Field(None, min_length=1, max_length=64, pattern=NAME_PATTERN)
-    outer_diameter_mm: float | None = Field(None, ge=5.0, le=40.0)
-    bending_stiffness_Nm2: float | None = Field(None, ge=0.05, le=2000.0)
-    linear_density_kg_m: float | None = Field(None, ge=0.02, le=5.0)
-    friction: float | None = Field(None, ge=0.0, le=1.5)
-    clearance_mm: float | None = Field(None, gt=0.0, le=5.0)
-    sleeve_length_mm: float | None = Field(None, ge=20.0, le=400.0)
+    name: str | None = Field(None, min_length=1, max_length=MAX_NAME_LENGTH, pattern=NAME_PATTERN)
+    outer_diameter_mm: float | None = _ranged("outer_diameter_mm", None)
+    bending_stiffness_Nm2: float | None = _ranged("bending_stiffness_Nm2", None)
+    linear_density_kg_m: float | None = _ranged("linear_density_kg_m", None)
+    friction: float | None = _ranged("friction", None)
+    clearance_mm: float | None = _ranged("clearance_mm", None)
+    sleeve_length_mm: float | None = _ranged("sleeve_length_mm", None)
 
 
 class LineTypePublic(BaseModel):

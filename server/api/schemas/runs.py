@@ -9,16 +9,23 @@ from pydantic import BaseModel, Field
 
 from server.api.schemas.common import ORMModel, SeedField, StrictModel
 from server.api.schemas.line_types import LineTypeCreate
+from server.workflows.seeds import MAX_SEED
+from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
+
+
+def _limited(field: str) -> Any:
+    """A pydantic ``Field`` (default 0) bounded by ``± sim.conditions.CONDITION_LIMITS[field]``."""
+    return Field(0.0, ge=-CONDITION_LIMITS[field], le=CONDITION_LIMITS[field])
 
 
 class ConditionCreate(StrictModel):
-    x_offset_mm: float = Field(0.0, ge=-6.0, le=6.0)
-    z_offset_mm: float = Field(0.0, ge=-6.0, le=6.0)
-    sleeve_roll_deg: float = Field(0.0, ge=-10.0, le=10.0)
+    x_offset_mm: float = _limited("x_offset_mm")
+    z_offset_mm: float = _limited("z_offset_mm")
+    sleeve_roll_deg: float = _limited("sleeve_roll_deg")
 
 
 LineSpec = Union[Annotated[str, Field(min_length=1, max_length=64)], LineTypeCreate]
-ConditionSpec = Union[Annotated[int, Field(ge=1, le=3)], ConditionCreate]
+ConditionSpec = Union[Annotated[int, Field(ge=min(PAPER_CONDITIONS), le=max(PAPER_CONDITIONS))], ConditionCreate]
 
 
 def spec_value(value: Any) -> Any:
@@ -64,7 +71,7 @@ class SweepCreate(StrictModel):
     model_ids: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(min_length=1, max_length=20)
     lines: list[LineSpec] = Field(min_length=1, max_length=50)
     conditions: list[ConditionSpec] = Field(min_length=1, max_length=50)
-    seeds: list[Annotated[int, Field(ge=0, le=2**31 - 1)]] = Field(min_length=1, max_length=1000)
+    seeds: list[Annotated[int, Field(ge=0, le=MAX_SEED)]] = Field(min_length=1, max_length=1000)
     name: str | None = Field(None, min_length=1, max_length=128)
 
 
