@@ -6,7 +6,6 @@ Jobs run on the in-process thread executor
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from fastapi.testclient import TestClient
 from learning.dataset import Dataset
 from server.services import Services
 from server.settings import Settings
+from tests.wait import wait_until
 
 
 def make_settings(tmp_path: Path, **overrides) -> Settings:
@@ -56,10 +56,8 @@ def wait_job(services: Services, job_id: str, timeout_s: float = 120.0):
 
 
 def wait_http_job(client: TestClient, job_id: str, timeout_s: float = 120.0) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def finished() -> dict | None:
         job = client.get(f"/api/jobs/{job_id}").json()
-        if job["state"] in ("succeeded", "failed", "cancelled"):
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} did not finish in {timeout_s} s")
+        return job if job["state"] in ("succeeded", "failed", "cancelled") else None
+
+    return wait_until(finished, timeout_s=timeout_s, what=f"job {job_id} to finish")

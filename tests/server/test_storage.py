@@ -1,6 +1,6 @@
 """Artifact store and database sessions: atomic checksummed files, no pickle, WAL and BEGIN IMMEDIATE.
 
-The tests take a ``db`` fixture so tests/server/test_postgres.py runs the database ones on PostgreSQL.
+The tests take a ``db`` fixture so tests/server/db/test_postgres.py runs the database ones on PostgreSQL.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@ from server.api import create_app
 from server.cli.serve import is_loopback
 from server.db.migrate import upgrade
 from server.services import Services
+from tests.server.api.test_api_line_types import CUSTOM
 from tests.server.api_support import make_settings
-from tests.server.test_api_line_types import CUSTOM
 
 
 @pytest.fixture

@@ -7,12 +7,12 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import httpx
 
 from server.db.migrate import current_revision, head_revision
 from server.db.session import Database
+from tests.wait import wait_until
 
 
 def _free_port() -> int:
@@ -35,14 +35,15 @@ def test_serve_upgrades_and_answers(tmp_path):
         text=True,
     )
     try:
-        deadline = time.monotonic() + 90
-        health = None
-        while time.monotonic() < deadline and process.poll() is None:
+
+        def answered() -> dict | None:
+            assert process.poll() is None, process.stderr.read()
             try:
-                health = httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).json()
-                break
+                return httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).json()
             except httpx.HTTPError:
-                time.sleep(0.3)
+                return None
+
+        health = wait_until(answered, timeout_s=90, interval_s=0.3, what="the server to answer /api/health")
         assert health == {"status": "ok", "database": "sqlite", "jobs_running": 0}, process.stderr.read()
         assert httpx.get(f"http://127.0.0.1:{port}/api/line-types").json()["total"] == 18
     finally:

@@ -17,7 +17,7 @@ from tests.server import test_storage
 
 URL = os.environ.get("LIVELINE_TEST_DATABASE_URL", "")
 if not URL:
-    print("tests/server/test_postgres.py: skipped, LIVELINE_TEST_DATABASE_URL is not set")
+    print("tests/server/db/test_postgres.py: skipped, LIVELINE_TEST_DATABASE_URL is not set")
 pytestmark = [
     pytest.mark.postgres,
     pytest.mark.skipif(not URL, reason="LIVELINE_TEST_DATABASE_URL is not set (see .ci/run)"),

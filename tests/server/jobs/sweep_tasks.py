@@ -1,6 +1,6 @@
 """A real, small, reproducible task for executor tests, importable by Dask worker processes.
 
-Workers import it as ``tests.server.sweep_tasks`` (the tests put the repository root on their
+Workers import it as ``tests.server.jobs.sweep_tasks`` (the tests put the repository root on their
 PYTHONPATH). Each execution leaves a marker file when it starts and another when it finishes, so a
 test can tell how often, and where, a task ran, and which executions are still running.
 """

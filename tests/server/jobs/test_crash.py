@@ -26,11 +26,12 @@ import pytest
 
 from learning.dataset import Dataset
 from server.settings import SQLITE_FILE_NAME
+from tests.wait import wait_until
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("server-process")]
 
 LIVELINE = Path(sys.executable).with_name("liveline")
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 STARTUP_TIMEOUT_S = 90
 TERMINAL = {"succeeded", "failed", "cancelled"}
 
@@ -65,17 +66,17 @@ class Server:
                 start_new_session=True,
             )
         client = httpx.Client(base_url=self.url, timeout=30)
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while time.monotonic() < deadline:
+
+        def healthy() -> bool:
             if self.proc.poll() is not None:
                 pytest.fail(f"server exited with {self.proc.returncode}: {self.log.read_text()[-2000:]}")
             try:
-                if client.get("/api/health").status_code == 200:
-                    return client
+                return client.get("/api/health").status_code == 200
             except httpx.TransportError:
-                pass
-            time.sleep(0.2)
-        pytest.fail(f"server did not answer within {STARTUP_TIMEOUT_S} s: {self.log.read_text()[-2000:]}")
+                return False
+
+        wait_until(healthy, timeout_s=STARTUP_TIMEOUT_S, interval_s=0.2, what="the server to answer /api/health")
+        return client
 
     def kill(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -106,14 +107,12 @@ def upload_dataset(client: httpx.Client, tmp_path: Path) -> str:
 
 
 def wait_running(client: httpx.Client, job_ids: list[str], timeout_s: float = 60) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def all_running() -> bool:
         states = {job_id: client.get(f"/api/jobs/{job_id}").json()["state"] for job_id in job_ids}
         assert not TERMINAL & set(states.values()), f"a job ended before the crash: {states}"
-        if set(states.values()) == {"running"}:
-            return
-        time.sleep(0.1)
-    pytest.fail(f"jobs never all ran: {states}")
+        return set(states.values()) == {"running"}
+
+    wait_until(all_running, timeout_s=timeout_s, interval_s=0.1, what=f"jobs {job_ids} to run")
 
 
 def open_artifact(path: Path) -> None:

@@ -20,12 +20,13 @@ from sqlalchemy import func, select
 
 from server.db.models.job import JobTaskResult
 from server.jobs import DaskExecutor, JobManager, JobState
+from tests.server.jobs.sweep_tasks import seeded_run
 from tests.server.jobs_db import sqlite_database
-from tests.server.sweep_tasks import seeded_run
+from tests.wait import wait_until
 
 pytestmark = [pytest.mark.dask, pytest.mark.xdist_group("dask")]
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 DASK = Path(sys.executable).with_name("dask")
 N_TASKS = 24
 TASK_DELAY_S = 0.4
@@ -80,9 +81,7 @@ def cluster(tmp_path):
             "--scheduler-file",
             str(scheduler_file),
         )
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not scheduler_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
+        wait_until(scheduler_file.exists, timeout_s=STARTUP_TIMEOUT_S, interval_s=0.1, what="the scheduler file")
         address = json.loads(scheduler_file.read_text())["address"]
         workers = {
             name: procs.start(
@@ -162,16 +161,15 @@ def test_sweep_survives_a_killed_worker_and_stores_each_result_once(cluster, tmp
         jobs.start()
         try:
             job = jobs.submit("sweep", {"seeds": list(range(N_TASKS))})
-            in_flight = None
-            deadline = time.monotonic() + 60
-            while in_flight is None and time.monotonic() < deadline and not jobs.get(job.id).terminal:
+
+            def victim_busy() -> list[int] | None:
+                assert not jobs.get(job.id).terminal, "the sweep ended before the victim was killed"
                 done = {r["seed"] for r in jobs.store.task_results(job.id).values()}
                 pending = running_on(marker_dir, victim.pid, min_left_s=0.2)
-                if len(done) >= 3 and pending:
-                    in_flight = pending[0]
-                    Processes.kill(victim)  # SIGKILL while the victim runs task `in_flight`
-                time.sleep(0.02)
-            assert in_flight is not None, "the victim worker never started a task"
+                return pending[:1] if len(done) >= 3 and pending else None
+
+            (in_flight,) = wait_until(victim_busy, timeout_s=60, interval_s=0.02, what="the victim to run a task")
+            Processes.kill(victim)  # SIGKILL while the victim runs task `in_flight`
             info = jobs.wait(job.id, timeout_s=90)
         finally:
             jobs.shutdown()

@@ -28,8 +28,9 @@ from server.jobs.owner import current_owner, owner_is_dead
 from server.jobs.states import TERMINAL_STATES, TRANSITIONS, can_transition, check_transition
 from server.jobs.store import JobStore
 from tests.server.jobs_db import postgres_database, postgres_url, sqlite_database
+from tests.wait import wait_until
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 #: An owner on another host: never declared dead by pid, only by its lease.
 REMOTE_OWNER = "elsewhere.example:4242:1700000000000:abcd1234"
 
@@ -193,11 +194,13 @@ def test_non_json_result_fails_the_job(manager):
 def test_cancel_queued_job_never_runs(manager):
     ran = []
     manager.register("never", lambda ctx: ran.append(1) or {})
+    manager.register("after", lambda ctx: {})
     job = manager.submit("never")  # not started yet: stays queued
     cancelled = manager.cancel(job.id)
     assert cancelled.state is JobState.CANCELLED
     manager.start()
-    time.sleep(0.3)
+    # A job submitted later has run to its end, so the manager has been through its queue.
+    assert manager.wait(manager.submit("after").id, timeout_s=10).state is JobState.SUCCEEDED
     assert not ran and manager.get(job.id).state is JobState.CANCELLED
 
 
@@ -214,8 +217,7 @@ def test_cancel_running_job_stops_it_at_a_checkpoint(manager):
     manager.register("loop", loop)
     manager.start()
     job = manager.submit("loop")
-    while not steps:
-        time.sleep(0.01)
+    wait_until(lambda: steps, timeout_s=10, what="the job's first step")
     assert manager.cancel(job.id).cancel_requested
     info = manager.wait(job.id, timeout_s=10)
     assert info.state is JobState.CANCELLED and len(steps) < 10_000
@@ -255,17 +257,18 @@ def test_heartbeat_renews_the_lease_of_a_running_job(manager):
     manager.register("hold", lambda ctx: gate.wait(10) and {})
     manager.start()
     job = manager.submit("hold")
-    first = None
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
-        info = manager.get(job.id)
-        if info.state is JobState.RUNNING:
-            first = first or info.lease_expires_at
-            if info.lease_expires_at > first:
-                break
-        time.sleep(0.05)
+    first = wait_until(
+        lambda: manager.get(job.id).lease_expires_at if manager.get(job.id).state is JobState.RUNNING else None,
+        timeout_s=10,
+        what="the job to run",
+    )
+    info = wait_until(
+        lambda: (found := manager.get(job.id)).lease_expires_at > first and found,
+        timeout_s=10,
+        what="a renewed lease",
+    )
     gate.set()
-    assert first is not None and info.lease_expires_at > first and info.heartbeat_at > info.started_at
+    assert info.lease_expires_at > first and info.heartbeat_at > info.started_at
     assert manager.wait(job.id, timeout_s=10).state is JobState.SUCCEEDED
 
 
@@ -336,15 +339,11 @@ def test_lease_taken_over_stops_the_old_runner(manager):
     manager.register("loop", loop)
     manager.start()
     job = manager.submit("loop")
-    while not steps:
-        time.sleep(0.01)
+    wait_until(lambda: steps, timeout_s=10, what="the job's first step")
     # Another process's reconciler decides the lease is gone (as after a long stall of this process).
     report = reconcile(manager.store, now=utcnow() + timedelta(seconds=60))
     assert report.failed == [job.id]
-    deadline = time.monotonic() + 10
-    while manager.running_ids() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert manager.running_ids() == []
+    wait_until(lambda: manager.running_ids() == [], timeout_s=10, what="the old runner to stop")
     info = manager.get(job.id)
     assert info.state is JobState.FAILED and "lease expired" in info.error  # not overwritten
 
