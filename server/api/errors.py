@@ -61,14 +61,14 @@ def error_body(
     return ErrorPublic(error=error, message=message, field=field, allowed=allowed, errors=errors or []).model_dump()
 
 
-def _allowed(ctx: dict[str, Any] | None) -> str | None:
-    if not ctx:
+def _allowed(constraints: dict[str, Any] | None) -> str | None:
+    if not constraints:
         return None
-    parts = [fmt.format(ctx[key]) for key, fmt in _CONSTRAINTS if key in ctx]
+    parts = [fmt.format(constraints[key]) for key, fmt in _CONSTRAINTS if key in constraints]
     return ", ".join(parts) or None
 
 
-def _jsonable_ctx(detail: dict[str, Any]) -> dict[str, Any]:
+def _jsonable_detail(detail: dict[str, Any]) -> dict[str, Any]:
     return {
         "loc": [str(p) for p in detail.get("loc", ())],
         "msg": str(detail.get("msg", "")),
@@ -98,7 +98,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
-        details = [_jsonable_ctx(d) for d in exc.errors()]
+        details = [_jsonable_detail(d) for d in exc.errors()]
         first = details[0] if details else {"loc": [], "msg": "invalid request", "allowed": None}
         field = ".".join(p for p in first["loc"] if p not in ("function-after", "function-before"))
         return JSONResponse(

@@ -1,7 +1,7 @@
 """Task executors: where the heavy calls of a job run.
 
 A job function itself runs on a thread of the :class:`~server.jobs.manager.JobManager`; what it hands to
-``ctx.run_task`` / ``ctx.map_tasks`` runs on a *task executor*:
+``job_context.run_task`` / ``job_context.map_tasks`` runs on a *task executor*:
 
 * :class:`DaskExecutor` — Dask distributed. Without an address it starts, on first use, a LocalCluster
   of worker processes on 127.0.0.1 (2 workers × 1 thread; HTTP endpoints on loopback only) owned by this

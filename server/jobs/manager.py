@@ -3,14 +3,14 @@
 Usage::
 
     jobs = JobManager(db, executor=executor_from_settings(settings))
-    jobs.register("training", train_job)          # train_job(ctx, **params) -> JSON-able dict
+    jobs.register("training", train_job)          # train_job(job_context, **params) -> JSON-able dict
     jobs.start()                                  # reconcile after a crash, resume queued jobs
     info = jobs.submit("training", {"seed": 0})
     jobs.get(info.id).progress; jobs.cancel(info.id)
     jobs.shutdown()
 
 Job functions run on a small thread pool in this process; their heavy calls go to the task executor
-(``ctx.run_task`` / ``ctx.map_tasks``). A heartbeat thread renews the leases of the jobs this manager
+(``job_context.run_task`` / ``job_context.map_tasks``). A heartbeat thread renews the leases of the jobs this manager
 runs, delivers cancel requests made through other processes, and periodically reconciles jobs lost by
 other processes sharing the database.
 """
@@ -55,7 +55,7 @@ class JobManager:
 
     Args:
         db: the database holding the ``jobs`` tables.
-        executor: task executor for ``ctx.run_task``/``ctx.map_tasks`` (default: in-process threads).
+        executor: task executor for ``job_context.run_task``/``job_context.map_tasks`` (default: in-process threads).
         max_running: job functions run at once by this manager; more submissions wait queued.
         lease_s: lease length, s; a job whose owner has not heartbeated for this long is lost.
         heartbeat_s: heartbeat period, s (well below ``lease_s``).
@@ -95,7 +95,7 @@ class JobManager:
 
     # ----------------------------------------------------------------- set-up
     def register(self, kind: str, fn: JobFn, *, idempotent: bool = False, max_attempts: int = 3) -> None:
-        """Register job function ``fn(ctx, **params) -> dict | None`` under ``kind`` (before :meth:`start`)."""
+        """Register job function ``fn(job_context, **params) -> dict | None`` under ``kind`` (before :meth:`start`)."""
         if kind in self._kinds:
             raise Conflict(f"job kind {kind!r} is already registered", field="kind")
         self._kinds[kind] = JobKind(kind, fn, idempotent, max_attempts)
@@ -144,8 +144,8 @@ class JobManager:
         with self._lock:
             contexts = list(self._contexts.values())
             futures = list(self._futures.values())
-        for ctx in contexts:
-            ctx._request_shutdown()
+        for job_context in contexts:
+            job_context._request_shutdown()
         cf.wait(futures, timeout=wait_s)
         self._pool.shutdown(wait=False, cancel_futures=True)
         if self._heartbeat_thread is not None:
@@ -182,9 +182,9 @@ class JobManager:
         """Cancel a queued job at once or ask a running one to stop (see :meth:`JobStore.request_cancel`)."""
         info = self.store.request_cancel(job_id)
         with self._lock:
-            ctx = self._contexts.get(job_id)
-        if ctx is not None:
-            ctx._request_cancel()
+            job_context = self._contexts.get(job_id)
+        if job_context is not None:
+            job_context._request_cancel()
         return info
 
     def wait(self, job_id: str, timeout_s: float | None = None, *, poll_s: float = 0.05) -> JobInfo:
@@ -223,12 +223,12 @@ class JobManager:
             if self._stop.is_set() or not self.store.claim(job_id, self.owner, lease_s=self.lease_s):
                 return  # cancelled meanwhile, or claimed by another process
             job = self.store.get(job_id)
-            ctx = JobContext(job, store=self.store, owner=self.owner, executor=self.executor)
+            job_context = JobContext(job, store=self.store, owner=self.owner, executor=self.executor)
             with self._lock:
-                self._contexts[job_id] = ctx
+                self._contexts[job_id] = job_context
             if job.cancel_requested:
-                ctx._request_cancel()
-            self._execute(job, ctx)
+                job_context._request_cancel()
+            self._execute(job, job_context)
         except Exception:  # a bug in the machinery itself; the lease will expire and the reconciler acts
             log.exception("job runner failed for %s", job_id)
         finally:
@@ -236,11 +236,11 @@ class JobManager:
                 self._contexts.pop(job_id, None)
                 self._futures.pop(job_id, None)
 
-    def _execute(self, job: JobInfo, ctx: JobContext) -> None:
+    def _execute(self, job: JobInfo, job_context: JobContext) -> None:
         spec = self._kinds[job.kind]
         try:
-            ctx.check_cancelled()
-            result = spec.fn(ctx, **job.params)
+            job_context.check_cancelled()
+            result = spec.fn(job_context, **job.params)
         except LeaseLost:
             log.warning("job %s: lease lost; another process reconciled it", job.id)
             return
@@ -290,12 +290,12 @@ class JobManager:
         with self._lock:
             contexts = dict(self._contexts)
         held = self.store.heartbeat(list(contexts), self.owner, lease_s=self.lease_s)
-        for job_id, ctx in contexts.items():
+        for job_id, job_context in contexts.items():
             if job_id not in held:
                 if not self.store.get(job_id).terminal:
-                    ctx._mark_lost()
+                    job_context._mark_lost()
             elif held[job_id]:
-                ctx._request_cancel()
+                job_context._request_cancel()
 
     def running_ids(self) -> list[str]:
         """Ids of the jobs this manager is running now."""

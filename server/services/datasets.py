@@ -41,8 +41,8 @@ def _check_name(name: str | None, default: str) -> str:
 class DatasetService:
     """Create (from recordings, a job's result or an upload), read, list and load datasets."""
 
-    def __init__(self, ctx: ServiceContext) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext) -> None:
+        self._context = service_context
 
     # ---- writing ---------------------------------------------------------------------------------
     def store(
@@ -58,7 +58,7 @@ class DatasetService:
         if len(dataset) == 0:
             raise Invalid("a dataset needs at least one sample", field="dataset", allowed=">= 1 sample")
         name = _check_name(name, str(dataset.meta.get("name") or f"{origin} dataset"))
-        store = self._ctx.store
+        store = self._context.store
         with store.scratch_dir() as scratch:
             dataset.save(scratch / "dataset")
 
@@ -85,7 +85,7 @@ class DatasetService:
 
             if session is not None:
                 return insert(session)
-            with self._ctx.db.write() as s:
+            with self._context.db.write() as s:
                 return insert(s)
 
     def from_recordings(
@@ -93,7 +93,7 @@ class DatasetService:
     ) -> DatasetRow:
         """A measured dataset of the feature samples of complete recordings, in the given order."""
         ids = check_ids("recording_ids", recording_ids, max_items=1000)
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             recordings = {r.id: r for r in session.scalars(select(Recording).where(Recording.id.in_(ids)))}
             for rid in ids:
                 if rid not in recordings:
@@ -170,19 +170,19 @@ class DatasetService:
             for value, clause in ((line, DatasetRow.line_name == line), (origin, DatasetRow.origin == origin))
             if value is not None
         ]
-        return newest_first_page(self._ctx.db, DatasetRow, limit=limit, offset=offset, where=where)
+        return newest_first_page(self._context.db, DatasetRow, limit=limit, offset=offset, where=where)
 
     def get(self, dataset_id: str) -> DatasetRow:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id")
 
     def files(self, dataset_id: str) -> tuple[bytes, bytes]:
         """The stored ``(npz bytes, manifest bytes)``, checksums verified."""
         row = self.get(dataset_id)
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             npz = session.get(Artifact, row.npz_artifact_id)
             manifest = session.get(Artifact, row.manifest_artifact_id)
-        return self._ctx.store.read_bytes(npz), self._ctx.store.read_bytes(manifest)
+        return self._context.store.read_bytes(npz), self._context.store.read_bytes(manifest)
 
     def load(self, dataset_id: str) -> Dataset:
         """The dataset object, validated on load."""
@@ -204,7 +204,7 @@ class DatasetService:
         check_int("label", label, 1, 18)
         dataset = self.load(dataset_id)
         keep = (dataset.source == "measured") & ~dataset.flagged
-        with self._ctx.store.scratch_dir() as scratch, domain_errors("dataset"):
+        with self._context.store.scratch_dir() as scratch, domain_errors("dataset"):
             rule_base = FuzzyRuleBase.from_measurements(dataset.X[keep], dataset.y[keep])
             path = plot_membership_functions(rule_base, scratch / "membership.png", label=label)
             return Path(path).read_bytes()

@@ -35,8 +35,8 @@ class LineTypeView:
 class LineTypeService:
     """List, read, create, update and delete line types."""
 
-    def __init__(self, ctx: ServiceContext) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext) -> None:
+        self._context = service_context
 
     def list(self, *, limit: int = 100, offset: int = 0, builtin: bool | None = None) -> Page[LineTypeView]:
         """Built-ins first (catalog order), then custom types by name."""
@@ -45,7 +45,7 @@ class LineTypeService:
         if builtin in (None, True):
             views += [LineTypeView(line, True) for line in builtin_lines().values()]
         if builtin in (None, False):
-            with self._ctx.db.read() as session:
+            with self._context.db.read() as session:
                 rows = session.scalars(select(LineTypeRow).order_by(LineTypeRow.name)).all()
                 views += [LineTypeView(row.to_line_type(), False) for row in rows]
         return Page(views[offset : offset + limit], len(views), limit, offset)
@@ -54,7 +54,7 @@ class LineTypeService:
         catalog = builtin_lines()
         if name in catalog:
             return LineTypeView(catalog[name], True)
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == name))
             if row is None:
                 raise NotFound(f"no line type named {name!r}", field="name")
@@ -83,7 +83,7 @@ class LineTypeService:
             raise Conflict(
                 f"{line.name!r} is a built-in line type", field="name", allowed="a name not in the built-in catalog"
             )
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             if session.scalar(select(func.count()).where(LineTypeRow.name == line.name)):
                 raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
             row = LineTypeRow()
@@ -93,7 +93,7 @@ class LineTypeService:
 
     def update(self, name: str, changes: Mapping[str, Any]) -> LineTypeView:
         """Change fields of a custom line type (a rename keeps names unique)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = _custom_row(session, name)
             merged = dict(row.to_line_type().to_dict(), **dict(changes))
             with domain_errors():
@@ -108,7 +108,7 @@ class LineTypeService:
         return LineTypeView(line, False)
 
     def delete(self, name: str) -> None:
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = _custom_row(session, name)
             session.delete(row)
 

@@ -28,8 +28,8 @@ def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
 class ModelService:
     """Store, list, read, download and load LVQ models."""
 
-    def __init__(self, ctx: ServiceContext) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext) -> None:
+        self._context = service_context
 
     def store(
         self,
@@ -45,7 +45,7 @@ class ModelService:
     ) -> ModelRow:
         """Save a fitted :class:`learning.lvq.LVQClassifier` and insert its row."""
         metrics = _metrics_json(metrics)
-        with self._ctx.store.scratch_dir() as scratch:
+        with self._context.store.scratch_dir() as scratch:
             with domain_errors("model"):
                 save_model(model, scratch / "model", metrics=metrics, provenance=provenance or {})
             npz_bytes = (scratch / "model.npz").read_bytes()
@@ -98,7 +98,7 @@ class ModelService:
         accuracy = metrics.get("accuracy")
 
         def insert(s: Session) -> ModelRow:
-            artifact = self._ctx.store.put_bytes(s, "model", ".npz", npz_bytes)
+            artifact = self._context.store.put_bytes(s, "model", ".npz", npz_bytes)
             row = ModelRow(
                 name=name,
                 origin=origin,
@@ -116,22 +116,22 @@ class ModelService:
 
         if session is not None:
             return insert(session)
-        with self._ctx.db.write() as s:
+        with self._context.db.write() as s:
             return insert(s)
 
     def list(self, *, limit: int = 50, offset: int = 0) -> Page[ModelRow]:
-        return newest_first_page(self._ctx.db, ModelRow, limit=limit, offset=offset)
+        return newest_first_page(self._context.db, ModelRow, limit=limit, offset=offset)
 
     def get(self, model_id: str) -> ModelRow:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return fetch_or_not_found(session, ModelRow, model_id, "model", field="model_id")
 
     def files(self, model_id: str) -> tuple[bytes, str]:
         """``(npz bytes, manifest JSON)`` of a stored model, checksum verified (download, sweeps)."""
         row = self.get(model_id)
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             artifact = session.get(Artifact, row.npz_artifact_id)
-        return self._ctx.store.read_bytes(artifact), json.dumps(row.manifest)
+        return self._context.store.read_bytes(artifact), json.dumps(row.manifest)
 
     def load(self, model_id: str) -> Any:
         """The fitted classifier (``.predict``), rebuilt from arrays only."""

@@ -58,8 +58,8 @@ def _jsonable(value: Any) -> Any:
 class RunService:
     """Queue, store, list and read insertion runs."""
 
-    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._context = service_context
         self._line_types = line_types
         self._models = models
 
@@ -85,22 +85,22 @@ class RunService:
     ) -> tuple[Run, Any]:
         """Queue a headless run; returns ``(run row, JobInfo)``."""
         row = self._new_row(model_id, line, condition, seed, "headless")
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             session.add(row)
             session.flush()
-        job = self._ctx.jobs.submit("run", {"run_id": row.id})
-        with self._ctx.db.write() as session:
+        job = self._context.jobs.submit("run", {"run_id": row.id})
+        with self._context.db.write() as session:
             stored = session.get(Run, row.id)
             stored.job_id = job.id
             return stored, job
 
     def store_result(self, run_id: str, record: Mapping[str, Any]) -> Run:
         """Write a finished run's outcome and trace (``record``: the insertion runner's result dict)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
             trace = {k: np.asarray(v) for k, v in (record.get("trace") or {}).items()}
             if trace:
-                row.trace_artifact_id = self._ctx.store.put_arrays(session, "trace", trace).id
+                row.trace_artifact_id = self._context.store.put_arrays(session, "trace", trace).id
             for key, value in result_fields(record).items():
                 setattr(row, key, value)
             row.status = "succeeded"
@@ -108,7 +108,7 @@ class RunService:
             return row
 
     def mark(self, run_id: str, status: str, error: str | None = None) -> None:
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Run, run_id)
             if row is not None:
                 row.status = status
@@ -122,7 +122,7 @@ class RunService:
         """Store a run the studio executed live (``result`` is an InsertionResult)."""
         row = self._new_row(model_id, line, condition, seed, "live")
         row.status = "running"
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             session.add(row)
             session.flush()
         return self.store_result(row.id, result.record(seed=seed, with_trace=True))
@@ -145,10 +145,10 @@ class RunService:
             )
             if value is not None
         ]
-        return newest_first_page(self._ctx.db, Run, limit=limit, offset=offset, where=where)
+        return newest_first_page(self._context.db, Run, limit=limit, offset=offset, where=where)
 
     def get(self, run_id: str) -> Run:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
             return row
 
@@ -156,9 +156,9 @@ class RunService:
         row = self.get(run_id)
         if row.trace_artifact_id is None:
             raise Conflict(f"run {run_id} has no trace ({row.status})", field="run_id", allowed="finished runs")
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return session.get(Artifact, row.trace_artifact_id)
 
     def trace(self, run_id: str) -> dict[str, np.ndarray]:
         """The run's trace arrays (time_s, tip_pos_m, insertion_depth_m, wrench, ...) for replay."""
-        return self._ctx.store.load_arrays(self.trace_artifact(run_id))
+        return self._context.store.load_arrays(self.trace_artifact(run_id))

@@ -19,8 +19,8 @@ from server.workflows.sweep_spec import SweepSpec
 class SweepService:
     """Start, list and read sweeps."""
 
-    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._context = service_context
         self._line_types = line_types
         self._models = models
 
@@ -55,19 +55,19 @@ class SweepService:
         label = name or f"sweep {len(ids)}×{len(line_dicts)}×{len(condition_dicts)}×{len(seed_list)}"
         if not isinstance(label, str) or len(label) > 128 or not label.strip():
             raise Invalid("must be 1..128 characters", field="name", allowed="1..128 characters")
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = Sweep(name=label, spec=spec.grid_params(), status="queued", n_tasks=spec.n_runs)
             session.add(row)
             session.flush()
-        job = self._ctx.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
-        with self._ctx.db.write() as session:
+        job = self._context.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
+        with self._context.db.write() as session:
             stored = session.get(Sweep, row.id)
             stored.job_id = job.id
             return stored, job
 
     def finish(self, sweep_id: str, *, status: str, result: Mapping[str, Any] | None = None) -> None:
         """Record the end of a sweep job (called by the job wrapper)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Sweep, sweep_id)
             if row is None:
                 return
@@ -78,20 +78,20 @@ class SweepService:
             row.finished_at = None if status == "queued" else utcnow()
 
     def set_running(self, sweep_id: str) -> None:
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Sweep, sweep_id)
             if row is not None:
                 row.status = "running"
 
     def list(self, *, limit: int = 50, offset: int = 0) -> Page[Sweep]:
-        return newest_first_page(self._ctx.db, Sweep, limit=limit, offset=offset)
+        return newest_first_page(self._context.db, Sweep, limit=limit, offset=offset)
 
     def get(self, sweep_id: str) -> Sweep:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return fetch_or_not_found(session, Sweep, sweep_id, "sweep", field="sweep_id")
 
     def done_count(self, sweep: Sweep) -> int:
         """Runs with a stored result: the final count, or the task results written so far while running."""
         if sweep.status in ("queued", "running") and sweep.job_id:
-            return len(self._ctx.jobs.task_results(sweep.job_id))
+            return len(self._context.jobs.task_results(sweep.job_id))
         return sweep.n_done
