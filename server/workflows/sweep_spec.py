@@ -64,7 +64,7 @@ def task_id(model_id: str, line_name: str, condition: Mapping[str, Any], seed: i
 
 def _non_empty(name: str, values: Sequence[Any]) -> list[Any]:
     if not isinstance(values, (list, tuple)) or not values:
-        raise Invalid("must be a non-empty list", field=name)
+        raise Invalid("must be a non-empty list", field=name, allowed="a non-empty list")
     return list(values)
 
 
