@@ -16,7 +16,7 @@ NAME_PATTERN = r"^[^/]+$"
 def _ranged(field: str, default: Any = ...) -> Any:
     """A pydantic ``Field`` with ``sim.line_type.FIELD_RANGES[field]`` as its bounds."""
     low, high, inclusive = FIELD_RANGES[field]
-    return Field(default, **({"ge": low} if inclusive else {"gt": low}), le=high)
+    return Field(default, ge=low, le=high) if inclusive else Field(default, gt=low, le=high)
 
 
 class LineTypeCreate(StrictModel):
