@@ -16,7 +16,6 @@ import socket
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
@@ -145,7 +144,8 @@ def test_kill_9_mid_job_leaves_a_consistent_store(tmp_path):
         assert recording.status_code == 202, recording.text
         job_ids = [training.json()["id"], recording.json()["id"]]
         wait_running(client, job_ids)
-        time.sleep(1.0)  # let the take write part of its data
+        # The crash must hit a take in progress: wait until the recording job has opened one.
+        wait_until(lambda: client.get("/api/recordings").json()["items"], timeout_s=60, what="the first take")
         server.kill()
         client.close()
 
