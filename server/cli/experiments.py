@@ -69,8 +69,9 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
         "--roll-source",
         choices=ROLL_SOURCES,
         default=config["roll_source"],
-        help="where the sleeve roll step comes from: the moment about the sleeve entrance "
-        f"(default: {config['roll_source']}) or the recognised class's roll sign, the paper's literal rule",
+        help="where the sleeve roll step comes from: the moment about the sleeve entrance"
+        f"{' (default)' if config['roll_source'] == 'entrance_moment' else ''} or the recognised class's roll "
+        f"sign{' (default)' if config['roll_source'] == 'class' else ''}, the paper's literal rule",
     )
     p.add_argument(
         "--roll-gain-deg-per-Nm",
