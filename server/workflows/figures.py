@@ -65,7 +65,7 @@ def plot_insertions(
 ) -> Path:
     """Fig. 11/12/15 analogue: one column per condition (run dicts with a ``trace``)."""
     fig, axes = plt.subplots(5, len(runs), figsize=(4.2 * len(runs), 11), sharex="col", squeeze=False)
-    for col, (run, name) in enumerate(zip(runs, names)):
+    for col, (run, name) in enumerate(zip(runs, names, strict=True)):
         tr = run.get("trace")
         if not tr:
             continue

@@ -321,7 +321,7 @@ def run_paper(
     timings["insertions"] = time.perf_counter() - t2
 
     rows: list[PaperRow] = []
-    by_key = dict(zip(keys, results))
+    by_key = dict(zip(keys, results, strict=True))
     for exp, label, model_name, line, paper in experiments:
         for ci, name in enumerate(cond_names):
             cell = summarize([by_key[(exp, ci, s)] for s in range(seeds)])
@@ -354,7 +354,7 @@ def run_paper(
             "probe_seed": probe_seed,
             "line_a": a.to_dict(),
             "line_b": b.to_dict(),
-            "conditions": {n: c.to_dict() for n, c in zip(cond_names, conds)},
+            "conditions": {n: c.to_dict() for n, c in zip(cond_names, conds, strict=True)},
             "protocol": protocol.to_dict(),
             "controller": config.to_dict(),
             "table_mode": "given" if table is not None else table_mode,
