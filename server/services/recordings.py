@@ -82,8 +82,8 @@ def stream_samples(
 class RecordingService:
     """Live and scripted probe recordings."""
 
-    def __init__(self, ctx: ServiceContext, line_types: LineTypeService) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext, line_types: LineTypeService) -> None:
+        self._context = service_context
         self._line_types = line_types
 
     # ---- live takes ------------------------------------------------------------------------------
@@ -103,7 +103,7 @@ class RecordingService:
         check_int("case", case, 1, N_CLASSES)
         if operator not in OPERATORS:
             raise Invalid(f"{operator!r}", field="operator", allowed=", ".join(OPERATORS))
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = Recording(
                 line_name=line_type.name,
                 line_params=line_type.to_dict(),
@@ -114,7 +114,7 @@ class RecordingService:
                 meta=dict(meta or {}),
                 job_id=job_id,
                 group_id=group_id,
-                owner=self._ctx.jobs.owner,
+                owner=self._context.jobs.owner,
             )
             session.add(row)
             session.flush()
@@ -130,7 +130,7 @@ class RecordingService:
     def append_chunk(self, recording_id: str, arrays: Mapping[str, Any]) -> int:
         """Store one chunk of the take's 1 kHz stream; returns the chunk index."""
         stream = check_stream(arrays)
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = self._open_row(session, recording_id)
             steps = session.scalar(
                 select(func.coalesce(func.sum(RecordingChunk.n_steps), 0)).where(
@@ -139,7 +139,7 @@ class RecordingService:
             )
             if int(steps) + len(stream["time_s"]) > MAX_TAKE_STEPS:
                 raise Invalid("the take is too long", field="time_s", allowed=f"<= {MAX_TAKE_STEPS} steps per take")
-            artifact = self._ctx.store.put_arrays(session, "chunk", stream)
+            artifact = self._context.store.put_arrays(session, "chunk", stream)
             index = row.n_chunks
             session.add(
                 RecordingChunk(
@@ -162,7 +162,7 @@ class RecordingService:
         the stream itself (studio takes re-seat the line, and windows must not straddle a re-seat);
         without them the whole stream is windowed and audited here.
         """
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             row = self._open_row(session, recording_id, lock=False)
             chunks = session.scalars(
                 select(Artifact)
@@ -173,7 +173,7 @@ class RecordingService:
             case = row.case
         if not chunks:
             raise Conflict("the take has no data", field="recording_id", allowed="a take with at least one chunk")
-        parts = [self._ctx.store.load_arrays(chunk) for chunk in chunks]
+        parts = [self._context.store.load_arrays(chunk) for chunk in chunks]
         stream = {name: np.concatenate([p[name] for p in parts]) for name in STREAM_FIELDS}
         return self.complete(
             recording_id, stream, case=case, samples=samples, drop_chunks=chunks, audit_reasons=audit_reasons
@@ -194,7 +194,7 @@ class RecordingService:
         ``samples`` (X, time_s, flagged) may be given by a workflow that windowed the stream itself
         (the scripted recorder never lets a window straddle a re-seat); otherwise they are computed here.
         """
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             case = case if case is not None else self._open_row(session, recording_id, lock=False).case
         if samples is None:
             samples = stream_samples(stream, case)
@@ -211,9 +211,9 @@ class RecordingService:
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(times))):
             raise Invalid("holds non-finite values", field="samples", allowed="finite N, N·m and s")
         trace = {name: np.asarray(value) for name, value in stream.items() if np.asarray(value).dtype.kind in "biuf"}
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = self._open_row(session, recording_id)
-            artifact = self._ctx.store.put_arrays(session, "trace", trace)
+            artifact = self._context.store.put_arrays(session, "trace", trace)
             session.add_all(
                 FeatureSample(
                     recording_id=recording_id,
@@ -241,12 +241,12 @@ class RecordingService:
             if drop_chunks:
                 session.execute(delete(RecordingChunk).where(RecordingChunk.recording_id == recording_id))
                 for chunk in drop_chunks:
-                    self._ctx.store.delete(session, session.merge(chunk))
+                    self._context.store.delete(session, session.merge(chunk))
             return row
 
     def abort(self, recording_id: str, reason: str = "aborted by the operator") -> Recording:
         """Mark an open take incomplete (its chunks stay for inspection; no samples are written)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = self._open_row(session, recording_id)
             row.status = "incomplete"
             row.status_reason = str(reason)[:500]
@@ -255,7 +255,7 @@ class RecordingService:
 
     def discard(self, recording_id: str) -> None:
         """Delete a take, its samples and its files (datasets built from it keep their own copy)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
             artifact_ids = [c.artifact_id for c in row.chunks]
             if row.trace_artifact_id:
@@ -267,7 +267,7 @@ class RecordingService:
             for artifact_id in artifact_ids:
                 artifact = session.get(Artifact, artifact_id)
                 if artifact is not None:
-                    self._ctx.store.delete(session, artifact)
+                    self._context.store.delete(session, artifact)
 
     def mark_abandoned(self, reason: str = "the server stopped during the take") -> int:
         """Mark takes still ``recording`` incomplete when nothing can finish them any more.
@@ -276,7 +276,7 @@ class RecordingService:
         recorded it is provably gone (``server.jobs.owner.owner_is_dead``); takes of live server processes
         sharing the database are left alone. Returns how many takes were closed.
         """
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             active_jobs = select(Job.id).where(Job.state.in_(("queued", "running")))
             candidates = session.scalars(
                 select(Recording)
@@ -315,17 +315,17 @@ class RecordingService:
             )
             if value is not None
         ]
-        return newest_first_page(self._ctx.db, Recording, limit=limit, offset=offset, where=where)
+        return newest_first_page(self._context.db, Recording, limit=limit, offset=offset, where=where)
 
     def get(self, recording_id: str) -> Recording:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
             return row
 
     def samples(self, recording_id: str) -> dict[str, np.ndarray]:
         """The take's feature samples: X (m, 5) N/N·m, time_s (m,), label (m,), flagged (m,)."""
         self.get(recording_id)
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             rows = session.execute(
                 select(
                     FeatureSample.time_s,
@@ -355,9 +355,9 @@ class RecordingService:
                 field="recording_id",
                 allowed="complete recordings",
             )
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return session.get(Artifact, row.trace_artifact_id)
 
     def trace(self, recording_id: str) -> dict[str, np.ndarray]:
         """The 1 kHz trace of a complete take (for replay)."""
-        return self._ctx.store.load_arrays(self.trace_artifact(recording_id))
+        return self._context.store.load_arrays(self.trace_artifact(recording_id))

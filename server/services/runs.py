@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from learning.model_file import code_version
 from server.db.base import utcnow
 from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
@@ -16,22 +17,11 @@ from server.services.deletion import delete_atomically, refuse_if_in_use
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from server.workflows.insertion import InsertionResult, run_insertion
+from server.workflows.seeds import MAX_SEED
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.discrete_event import Decision
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
-
-#: Largest seed accepted (seeds are stored as 32-bit integers).
-MAX_SEED = 2**31 - 1
-
-
-def code_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("liveline-studio")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def resolve_condition(spec: int | Mapping[str, Any], *, field: str = "condition") -> InitialCondition:
@@ -46,17 +36,16 @@ def resolve_condition(spec: int | Mapping[str, Any], *, field: str = "condition"
     raise Invalid(f"must be 1..3 or an object, got {type(spec).__name__}", field=field)
 
 
-def result_fields(result: Any) -> dict[str, Any]:
-    """Row columns of an :class:`~server.workflows.insertion.InsertionResult`."""
-    timeline = list(result.timeline) + [dict(d, kind="decision") for d in getattr(result, "decisions", [])]
-    timeline = _jsonable(timeline)
+def result_fields(record: Mapping[str, Any]) -> dict[str, Any]:
+    """Row columns of an insertion record (:meth:`~server.workflows.insertion.InsertionResult.record`)."""
+    timeline = list(record["timeline"]) + [dict(d, kind="decision") for d in record.get("decisions", [])]
     return {
-        "success": bool(result.success),
-        "event": str(result.event),
-        "insertion_time_s": float(result.insertion_time_s),
-        "final_depth_m": float(result.final_depth_m),
-        "max_force_N": float(result.max_force_N),
-        "timeline": timeline,
+        "success": bool(record["success"]),
+        "event": str(record["event"]),
+        "insertion_time_s": float(record["insertion_time_s"]),
+        "final_depth_m": float(record["final_depth_m"]),
+        "max_force_N": float(record["max_force_N"]),
+        "timeline": _jsonable(timeline),
     }
 
 
@@ -75,8 +64,8 @@ def _jsonable(value: Any) -> Any:
 class RunService:
     """Queue, store, list and read insertion runs."""
 
-    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._context = service_context
         self._line_types = line_types
         self._models = models
 
@@ -102,30 +91,30 @@ class RunService:
     ) -> tuple[Run, Any]:
         """Queue a headless run; returns ``(run row, JobInfo)``."""
         row = self._new_row(model_id, line, condition, seed, "headless")
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             session.add(row)
             session.flush()
-        job = self._ctx.jobs.submit("run", {"run_id": row.id})
-        with self._ctx.db.write() as session:
+        job = self._context.jobs.submit("run", {"run_id": row.id})
+        with self._context.db.write() as session:
             stored = session.get(Run, row.id)
             stored.job_id = job.id
             return stored, job
 
-    def store_result(self, run_id: str, result: Any) -> Run:
-        """Write a finished run's outcome and trace (called by the run job)."""
-        with self._ctx.db.write() as session:
+    def store_result(self, run_id: str, record: Mapping[str, Any]) -> Run:
+        """Write a finished run's outcome and trace (``record``: the insertion runner's result dict)."""
+        with self._context.db.write() as session:
             row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
-            trace = {k: np.asarray(v) for k, v in (getattr(result, "trace", None) or {}).items()}
+            trace = {k: np.asarray(v) for k, v in (record.get("trace") or {}).items()}
             if trace:
-                row.trace_artifact_id = self._ctx.store.put_arrays(session, "trace", trace).id
-            for key, value in result_fields(result).items():
+                row.trace_artifact_id = self._context.store.put_arrays(session, "trace", trace).id
+            for key, value in result_fields(record).items():
                 setattr(row, key, value)
             row.status = "succeeded"
             row.finished_at = utcnow()
             return row
 
     def mark(self, run_id: str, status: str, error: str | None = None) -> None:
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Run, run_id)
             if row is not None:
                 row.status = status
@@ -169,10 +158,10 @@ class RunService:
         """Store a run the studio executed live (``result`` is an InsertionResult)."""
         row = self._new_row(model_id, line, condition, seed, "live")
         row.status = "running"
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             session.add(row)
             session.flush()
-        return self.store_result(row.id, result)
+        return self.store_result(row.id, result.record(seed=seed, with_trace=True))
 
     def list(
         self,
@@ -192,10 +181,10 @@ class RunService:
             )
             if value is not None
         ]
-        return newest_first_page(self._ctx.db, Run, limit=limit, offset=offset, where=where)
+        return newest_first_page(self._context.db, Run, limit=limit, offset=offset, where=where)
 
     def get(self, run_id: str) -> Run:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             row = fetch_or_not_found(session, Run, run_id, "run", field="run_id")
             return row
 
@@ -203,12 +192,12 @@ class RunService:
         row = self.get(run_id)
         if row.trace_artifact_id is None:
             raise Conflict(f"run {run_id} has no trace ({row.status})", field="run_id", allowed="finished runs")
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return session.get(Artifact, row.trace_artifact_id)
 
     def trace(self, run_id: str) -> dict[str, np.ndarray]:
         """The run's trace arrays (time_s, tip_pos_m, insertion_depth_m, wrench, ...) for replay."""
-        return self._ctx.store.load_arrays(self.trace_artifact(run_id))
+        return self._context.store.load_arrays(self.trace_artifact(run_id))
 
     def delete(self, run_id: str) -> None:
         """Delete the run's row and trace file together; :class:`Conflict` while it is queued or running."""
@@ -222,4 +211,4 @@ class RunService:
             session.delete(row)
             return [artifact]
 
-        delete_atomically(self._ctx, remove)
+        delete_atomically(self._context, remove)

@@ -1,4 +1,4 @@
-"""Sweeps: models × lines × conditions × seeds fanned out as insertion tasks (JOBS's sweep job)."""
+"""Sweeps: models × lines × conditions × seeds fanned out as insertion tasks (the job in ``sweep_job``)."""
 
 from __future__ import annotations
 
@@ -11,17 +11,16 @@ from server.errors import Invalid, NotFound
 from server.services.common import Page, ServiceContext, check_ids, check_int, fetch_or_not_found, newest_first_page
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
-from server.services.runs import MAX_SEED, resolve_condition
-
-#: Largest grid one sweep may hold.
-MAX_SWEEP_TASKS = 5000
+from server.services.runs import resolve_condition
+from server.workflows.seeds import MAX_SEED
+from server.workflows.sweep_spec import SweepSpec
 
 
 class SweepService:
     """Start, list and read sweeps."""
 
-    def __init__(self, ctx: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
-        self._ctx = ctx
+    def __init__(self, service_context: ServiceContext, line_types: LineTypeService, models: ModelService) -> None:
+        self._context = service_context
         self._line_types = line_types
         self._models = models
 
@@ -50,26 +49,25 @@ class SweepService:
         if not seeds or len(seeds) > 1000:
             raise Invalid(f"{len(seeds)} seeds given", field="seeds", allowed="1..1000 seeds")
         seed_list = list(dict.fromkeys(check_int(f"seeds[{i}]", s, 0, MAX_SEED) for i, s in enumerate(seeds)))
-        n_tasks = len(ids) * len(line_dicts) * len(condition_dicts) * len(seed_list)
-        if n_tasks > MAX_SWEEP_TASKS:
-            raise Invalid(f"{n_tasks} runs", field="seeds", allowed=f"a grid of at most {MAX_SWEEP_TASKS} runs")
-        spec = {"model_ids": ids, "lines": line_dicts, "conditions": condition_dicts, "seeds": seed_list}
+        spec = SweepSpec(
+            model_ids=tuple(ids), lines=tuple(line_dicts), conditions=tuple(condition_dicts), seeds=tuple(seed_list)
+        )
         label = name or f"sweep {len(ids)}×{len(line_dicts)}×{len(condition_dicts)}×{len(seed_list)}"
         if not isinstance(label, str) or len(label) > 128 or not label.strip():
             raise Invalid("must be 1..128 characters", field="name", allowed="1..128 characters")
-        with self._ctx.db.write() as session:
-            row = Sweep(name=label, spec=spec, status="queued", n_tasks=n_tasks)
+        with self._context.db.write() as session:
+            row = Sweep(name=label, spec=spec.grid_params(), status="queued", n_tasks=spec.n_runs)
             session.add(row)
             session.flush()
-        job = self._ctx.jobs.submit("sweep", dict(spec, sweep_id=row.id))
-        with self._ctx.db.write() as session:
+        job = self._context.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
+        with self._context.db.write() as session:
             stored = session.get(Sweep, row.id)
             stored.job_id = job.id
             return stored, job
 
     def finish(self, sweep_id: str, *, status: str, result: Mapping[str, Any] | None = None) -> None:
         """Record the end of a sweep job (called by the job wrapper)."""
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Sweep, sweep_id)
             if row is None:
                 return
@@ -80,20 +78,20 @@ class SweepService:
             row.finished_at = None if status == "queued" else utcnow()
 
     def set_running(self, sweep_id: str) -> None:
-        with self._ctx.db.write() as session:
+        with self._context.db.write() as session:
             row = session.get(Sweep, sweep_id)
             if row is not None:
                 row.status = "running"
 
     def list(self, *, limit: int = 50, offset: int = 0) -> Page[Sweep]:
-        return newest_first_page(self._ctx.db, Sweep, limit=limit, offset=offset)
+        return newest_first_page(self._context.db, Sweep, limit=limit, offset=offset)
 
     def get(self, sweep_id: str) -> Sweep:
-        with self._ctx.db.read() as session:
+        with self._context.db.read() as session:
             return fetch_or_not_found(session, Sweep, sweep_id, "sweep", field="sweep_id")
 
     def done_count(self, sweep: Sweep) -> int:
         """Runs with a stored result: the final count, or the task results written so far while running."""
         if sweep.status in ("queued", "running") and sweep.job_id:
-            return len(self._ctx.jobs.task_results(sweep.job_id))
+            return len(self._context.jobs.task_results(sweep.job_id))
         return sweep.n_done

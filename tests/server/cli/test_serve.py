@@ -8,12 +8,12 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import httpx
 
 from server.db.migrate import current_revision, head_revision
 from server.db.session import Database
+from tests.wait import wait_until
 
 
 def _free_port() -> int:
