@@ -16,12 +16,14 @@ import os
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from learning import safe_npz
 from learning.classes import N_CLASSES
 from learning.errors import InvalidInputError
+from learning.features import N_FEATURES
 from learning.lvq import LVQClassifier, one_hot_layer
 
 FORMAT = "liveline-lvq-model"
@@ -114,14 +116,15 @@ def save_model(
         json.dumps(manifest, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError("metrics/provenance", f"is not JSON-serialisable ({exc})") from None
+    _check_metrics(manifest)  # a file this writes must load
     npz_path, _ = safe_npz.write_pair(path, arrays, manifest)
     return npz_path
 
 
-def load_model(path: str | os.PathLike) -> tuple[LVQClassifier, dict]:
+def load_model(path: str | os.PathLike, *, n_features: int | None = N_FEATURES) -> tuple[LVQClassifier, dict]:
     """Read a pair written by :func:`save_model` (``base``, ``base.npz`` or ``base.json``): (model, manifest)."""
     data, text = safe_npz.read_pair(path)
-    return load_model_bytes(data, text)
+    return load_model_bytes(data, text, n_features=n_features)
 
 
 def _require(manifest: dict, key: str, kind, allowed: str):
@@ -148,15 +151,102 @@ def _parameters(manifest: dict) -> dict:
     return params
 
 
-def load_model_bytes(npz_bytes: bytes, manifest_json: str | bytes) -> tuple[LVQClassifier, dict]:
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_metrics(manifest: dict[str, Any]) -> None:
+    """``metrics`` is an object whose ``accuracy``, ``confusion`` and ``per_class_recall`` (when present) are
+    what the API serves: a share in [0, 1], an 18×18 matrix of counts, 18 shares in [0, 1] or null."""
+    metrics = manifest.get("metrics", {})
+    if not isinstance(metrics, dict):
+        raise InvalidInputError("manifest.metrics", f"{metrics!r} is invalid", allowed="a JSON object")
+    accuracy = metrics.get("accuracy")
+    if accuracy is not None and not (_is_number(accuracy) and 0.0 <= accuracy <= 1.0):
+        raise InvalidInputError("manifest.metrics.accuracy", f"{accuracy!r} is invalid", allowed="null or 0..1")
+    confusion = metrics.get("confusion")
+    if confusion is not None and not (
+        isinstance(confusion, list)
+        and len(confusion) == N_CLASSES
+        and all(
+            isinstance(row, list)
+            and len(row) == N_CLASSES
+            and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in row)
+            for row in confusion
+        )
+    ):
+        raise InvalidInputError(
+            "manifest.metrics.confusion",
+            "is not a confusion matrix",
+            allowed=f"null or {N_CLASSES}×{N_CLASSES} integer counts >= 0 (rows = true class)",
+        )
+    recall = metrics.get("per_class_recall")
+    if recall is not None and not (
+        isinstance(recall, list)
+        and len(recall) == N_CLASSES
+        and all(v is None or (_is_number(v) and 0.0 <= v <= 1.0) for v in recall)
+    ):
+        raise InvalidInputError(
+            "manifest.metrics.per_class_recall",
+            "is not a list of recalls",
+            allowed=f"null or {N_CLASSES} values in 0..1 or null",
+        )
+
+
+def _normalization_arrays(
+    arrays: dict[str, np.ndarray], normalization: dict[str, Any], n_features: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean, scale)`` of a standardizing model, checked against the manifest's lists."""
+    for name in ("mean", "scale"):
+        arr = arrays[name]
+        if arr.dtype != np.float64 or arr.shape != (n_features,) or not np.all(np.isfinite(arr)):
+            raise InvalidInputError(
+                f"npz[{name}]",
+                f"is {arr.dtype} {arr.shape}",
+                allowed=f"finite float64 ({n_features},)",
+            )
+        listed = normalization.get(name)
+        same = (
+            isinstance(listed, list)
+            and len(listed) == arr.size
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in listed)
+        )
+        if not same or not np.array_equal(np.asarray(listed, dtype=np.float64), arr):
+            raise InvalidInputError(f"manifest.normalization.{name}", "disagrees with the npz")
+    if np.any(arrays["scale"] <= 0):
+        raise InvalidInputError("npz[scale]", "must be positive")
+    return arrays["mean"], arrays["scale"]
+
+
+def _prototypes(arrays: dict[str, np.ndarray], manifest: dict[str, Any], n_features: int | None) -> np.ndarray:
+    W = arrays["prototypes"]
+    sized = W.ndim == 2 and 1 <= W.shape[0] <= _MAX_PROTOTYPES and 1 <= W.shape[1] <= _MAX_FEATURES
+    if W.dtype != np.float64 or not sized:
+        raise InvalidInputError("npz[prototypes]", f"is {W.dtype} {W.shape}", allowed="float64 (S1, d)")
+    if not np.all(np.isfinite(W)):
+        raise InvalidInputError("npz[prototypes]", "is not finite")
+    if n_features is not None and W.shape[1] != n_features:
+        raise InvalidInputError(
+            "npz[prototypes]", f"has {W.shape[1]} features per prototype", allowed=f"(S1, {n_features})"
+        )
+    if manifest.get("n_features", W.shape[1]) != W.shape[1]:
+        raise InvalidInputError("manifest.n_features", f"{manifest.get('n_features')!r} disagrees with npz[prototypes]")
+    return W
+
+
+def load_model_bytes(
+    npz_bytes: bytes, manifest_json: str | bytes, *, n_features: int | None = N_FEATURES
+) -> tuple[LVQClassifier, dict]:
     """Validate uploaded npz bytes + manifest text and rebuild the model: (model, manifest).
 
-    Every malformed input raises :class:`InvalidInputError` naming the entry (``manifest.<key>`` or
-    ``npz[<entry>]``).
+    ``n_features`` is the width of the feature vectors the model will classify (the cell's
+    :data:`learning.features.N_FEATURES`); ``None`` accepts any width. Every malformed input raises
+    :class:`InvalidInputError` naming the entry (``manifest.<key>`` or ``npz[<entry>]``).
     """
     manifest = safe_npz.parse_manifest(manifest_json, kind=FORMAT, versions=(FORMAT_VERSION,))
     safe_npz.check_checksum(npz_bytes, manifest)
     params = _parameters(manifest)
+    _check_metrics(manifest)
     normalization = _require(manifest, "normalization", dict, '{"kind": "none" | "standardize", ...}')
     kind = normalization.get("kind")
     if kind not in ("none", "standardize"):
@@ -167,12 +257,7 @@ def load_model_bytes(npz_bytes: bytes, manifest_json: str | bytes) -> tuple[LVQC
     required = {"prototypes", "prototype_class_index", "classes"} | ({"mean", "scale"} if standardized else set())
     arrays = safe_npz.read_npz(npz_bytes, required=required, max_elements=_MAX_PROTOTYPES * _MAX_FEATURES)
 
-    W = arrays["prototypes"]
-    sized = W.ndim == 2 and 1 <= W.shape[0] <= _MAX_PROTOTYPES and 1 <= W.shape[1] <= _MAX_FEATURES
-    if W.dtype != np.float64 or not sized:
-        raise InvalidInputError("npz[prototypes]", f"is {W.dtype} {W.shape}", allowed="float64 (S1, d)")
-    if not np.all(np.isfinite(W)):
-        raise InvalidInputError("npz[prototypes]", "is not finite")
+    W = _prototypes(arrays, manifest, n_features)
     classes = arrays["classes"]
     if classes.dtype != np.int64 or classes.ndim != 1 or classes.size == 0:
         raise InvalidInputError("npz[classes]", f"is {classes.dtype} {classes.shape}", allowed="int64 (S2,)")
@@ -216,26 +301,7 @@ def load_model_bytes(npz_bytes: bytes, manifest_json: str | bytes) -> tuple[LVQC
         )
     model = LVQClassifier(**params)
     if standardized:
-        for name in ("mean", "scale"):
-            arr = arrays[name]
-            if arr.dtype != np.float64 or arr.shape != (W.shape[1],) or not np.all(np.isfinite(arr)):
-                raise InvalidInputError(
-                    f"npz[{name}]",
-                    f"is {arr.dtype} {arr.shape}",
-                    allowed=f"finite float64 ({W.shape[1]},)",
-                )
-            listed = normalization.get(name)
-            same = (
-                isinstance(listed, list)
-                and len(listed) == arr.size
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in listed)
-            )
-            if not same or not np.array_equal(np.asarray(listed, dtype=np.float64), arr):
-                raise InvalidInputError(f"manifest.normalization.{name}", "disagrees with the npz")
-        if np.any(arrays["scale"] <= 0):
-            raise InvalidInputError("npz[scale]", "must be positive")
-        model.mean_ = arrays["mean"]
-        model.scale_ = arrays["scale"]
+        model.mean_, model.scale_ = _normalization_arrays(arrays, normalization, W.shape[1])
     model.classes_ = classes
     model.prototypes_ = np.ascontiguousarray(W)
     model.prototype_classes_ = classes[index]

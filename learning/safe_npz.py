@@ -2,7 +2,9 @@
 
 Shared by :mod:`learning.dataset` and :mod:`learning.model_file`. Reading never unpickles: each member's
 ``.npy`` header is parsed first and object dtypes, oversized shapes and unknown members are refused
-before any data is read, so an upload cannot execute code or allocate without bound.
+before any data is read, so an upload cannot execute code or allocate without bound: the bytes an array
+would take (item size × element count, from the header) are bounded per member and over the archive, and
+text columns are bounded in characters per item.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ import numpy as np
 from learning.errors import InvalidInputError
 
 _HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+#: Default bound on the decoded arrays of one archive, bytes (a 100 000-sample dataset needs about 40 MB).
+MAX_ARRAY_BYTES = 128 * 1024 * 1024
+#: Default bound on one item of a text column, characters (the longest stored name is 128 characters).
+MAX_STR_CHARS = 128
 
 
 def file_pair(path: str | os.PathLike) -> tuple[Path, Path]:
@@ -95,6 +101,7 @@ def parse_manifest(text: str | bytes, *, kind: str, versions: tuple[int, ...]) -
         raise InvalidInputError("manifest", f"is not valid JSON ({exc})") from None
     if not isinstance(manifest, dict):
         raise InvalidInputError("manifest", "must be a JSON object")
+    check_text("manifest", manifest)
     if manifest.get("format") != kind:
         raise InvalidInputError("manifest.format", f"{manifest.get('format')!r} is not {kind!r}", allowed=kind)
     version = manifest.get("format_version")
@@ -103,6 +110,30 @@ def parse_manifest(text: str | bytes, *, kind: str, versions: tuple[int, ...]) -
             "manifest.format_version", f"{version!r} is not supported", allowed=", ".join(map(str, versions))
         )
     return manifest
+
+
+def check_text(field: str, value: object) -> None:
+    """Refuse any string (keys included, at any depth) that cannot be encoded as UTF-8 (lone surrogates).
+
+    JSON allows ``"\\ud800"`` escapes that decode to a lone surrogate, which no UTF-8 file, database
+    driver or response can hold. Raises :class:`InvalidInputError` naming the path (``manifest.meta.x``).
+    """
+    stack: list[tuple[str, object]] = [(field, value)]
+    while stack:
+        where, item = stack.pop()
+        if isinstance(item, dict):
+            for key, child in item.items():
+                stack.append((where, key))
+                stack.append((f"{where}.{key}", child))
+        elif isinstance(item, list):
+            stack.extend((f"{where}[{i}]", child) for i, child in enumerate(item))
+        elif isinstance(item, str):
+            try:
+                item.encode("utf-8")
+            except UnicodeEncodeError:
+                raise InvalidInputError(
+                    where, "holds a lone surrogate (not encodable as UTF-8)", allowed="valid Unicode text"
+                ) from None
 
 
 def check_checksum(data: bytes, manifest: dict) -> None:
@@ -116,12 +147,22 @@ def check_checksum(data: bytes, manifest: dict) -> None:
 
 
 def read_npz(
-    data: bytes, *, required: set[str], optional: set[str] = frozenset(), max_elements: int = 50_000_000
+    data: bytes,
+    *,
+    required: set[str],
+    optional: set[str] = frozenset(),
+    max_elements: int = 50_000_000,
+    max_bytes: int = MAX_ARRAY_BYTES,
+    max_str_chars: int = MAX_STR_CHARS,
 ) -> dict[str, np.ndarray]:
     """Arrays of an uncompressed or deflated ``.npz`` without pickle, checking members before reading.
 
+    Every member's header is checked before any member's data is read: at most ``max_elements`` elements
+    per member, at most ``max_bytes`` bytes (item size × elements) over all members, and text (``<U``)
+    items of at most ``max_str_chars`` characters.
+
     Raises :class:`InvalidInputError` naming the entry for a bad archive, an unknown, missing, object
-    or oversized member, or a truncated array.
+    or oversized member, or a truncated array; never lets ``MemoryError`` out.
     """
     try:
         archive = zipfile.ZipFile(io.BytesIO(data))
@@ -143,27 +184,49 @@ def read_npz(
     missing = sorted(required - entries.keys())
     if missing:
         raise InvalidInputError(f"npz[{missing[0]}]", "is missing")
+    total_bytes = 0
+    for entry, member in entries.items():
+        total_bytes += _checked_header(archive, member, f"npz[{entry}]", max_elements, max_str_chars)
+        if total_bytes > max_bytes:
+            raise InvalidInputError(
+                f"npz[{entry}]", f"the arrays would take {total_bytes} bytes", allowed=f"<= {max_bytes} bytes in all"
+            )
     arrays: dict[str, np.ndarray] = {}
     for entry, member in entries.items():
-        field = f"npz[{entry}]"
         try:
             with archive.open(member) as fh:
-                version = np.lib.format.read_magic(fh)
-                if version not in _HEADER_READERS:
-                    raise InvalidInputError(field, f".npy format {version} is not supported", allowed="1.0, 2.0")
-                shape, _fortran, dtype = _HEADER_READERS[version](fh)
-                if dtype.hasobject:
-                    raise InvalidInputError(
-                        field,
-                        "holds Python objects (would need pickle)",
-                        allowed="numeric, bool or str",
-                    )
-                if int(np.prod(shape, dtype=np.int64)) > max_elements:
-                    raise InvalidInputError(field, f"shape {shape} is too large", allowed=f"<= {max_elements} elements")
-            with archive.open(member) as fh:
                 arrays[entry] = np.lib.format.read_array(fh, allow_pickle=False)
-        except InvalidInputError:
-            raise
+        except MemoryError:
+            raise InvalidInputError(
+                f"npz[{entry}]", "does not fit in memory", allowed=f"<= {max_bytes} bytes"
+            ) from None
         except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError, TypeError, RuntimeError) as exc:
-            raise InvalidInputError(field, f"cannot be read ({exc})") from None
+            raise InvalidInputError(f"npz[{entry}]", f"cannot be read ({exc})") from None
     return arrays
+
+
+def _checked_header(archive: zipfile.ZipFile, member: str, field: str, max_elements: int, max_str_chars: int) -> int:
+    """Bytes the member's array would take, after refusing object dtypes and oversized shapes or items."""
+    try:
+        with archive.open(member) as fh:
+            version = np.lib.format.read_magic(fh)
+            if version not in _HEADER_READERS:
+                raise InvalidInputError(field, f".npy format {version} is not supported", allowed="1.0, 2.0")
+            shape, _fortran, dtype = _HEADER_READERS[version](fh)
+    except InvalidInputError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError, TypeError, RuntimeError, MemoryError) as exc:
+        raise InvalidInputError(field, f"cannot be read ({exc})") from None
+    if dtype.hasobject:
+        raise InvalidInputError(field, "holds Python objects (would need pickle)", allowed="numeric, bool or str")
+    if dtype.kind == "U" and dtype.itemsize // 4 > max_str_chars:
+        raise InvalidInputError(
+            field, f"text items of {dtype.itemsize // 4} characters are too long", allowed=f"<= {max_str_chars}"
+        )
+    # Python ints: a hostile shape cannot overflow the product.
+    n_elements = 1
+    for dim in shape:
+        n_elements *= int(dim)
+    if n_elements > max_elements:
+        raise InvalidInputError(field, f"shape {shape} is too large", allowed=f"<= {max_elements} elements")
+    return n_elements * int(dtype.itemsize)

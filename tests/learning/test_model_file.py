@@ -29,7 +29,7 @@ def test_round_trip_predicts_identically(tmp_path, model, data):
     path = save_model(
         model,
         tmp_path / "m",
-        metrics={"accuracy": np.float64(0.9), "confusion": np.eye(2, dtype=int)},
+        metrics={"accuracy": np.float64(0.9), "confusion": np.eye(18, dtype=int)},
         provenance={"datasets": ["probe-A"], "seed": 3},
     )
     assert path == tmp_path / "m.npz"
@@ -40,7 +40,7 @@ def test_round_trip_predicts_identically(tmp_path, model, data):
     assert np.array_equal(loaded.predict(X), model.predict(X))
     assert [loaded.predict_one(x) for x in X[:20]] == model.predict(X[:20]).tolist()
     assert loaded.get_params() == model.get_params()
-    assert manifest["metrics"] == {"accuracy": 0.9, "confusion": [[1, 0], [0, 1]]}
+    assert manifest["metrics"] == {"accuracy": 0.9, "confusion": np.eye(18, dtype=int).tolist()}
     assert manifest["provenance"] == {"datasets": ["probe-A"], "seed": 3}
     if model.standardize:
         assert np.array_equal(loaded.mean_, model.mean_) and np.array_equal(loaded.scale_, model.scale_)
@@ -72,9 +72,9 @@ def test_manifest_has_the_documented_fields(tmp_path, model):
 
 
 def test_nan_metrics_become_null(tmp_path, model):
-    save_model(model, tmp_path / "m", metrics={"per_class_recall": np.array([np.nan, 1.0])})
+    save_model(model, tmp_path / "m", metrics={"per_class_recall": np.array([np.nan] + [1.0] * 17)})
     _, manifest = load_model(tmp_path / "m")
-    assert manifest["metrics"]["per_class_recall"] == [None, 1.0]
+    assert manifest["metrics"]["per_class_recall"] == [None] + [1.0] * 17
 
 
 def test_load_model_bytes_is_the_upload_path(tmp_path, model):
