@@ -25,7 +25,7 @@ from sqlalchemy.orm import Session
 from learning.safe_npz import atomic_write_bytes
 from server.db.base import new_id
 from server.db.models.artifact import ARTIFACT_KINDS, Artifact
-from server.errors import Conflict, Invalid, NotFound
+from server.errors import Conflict, Invalid, NotFound, ServerError
 
 #: Media types by file suffix.
 MEDIA_TYPES = {
@@ -37,6 +37,10 @@ MEDIA_TYPES = {
     ".png": "image/png",
 }
 _CHUNK_BYTES = 1 << 20
+
+
+class StorageUnavailable(ServerError):
+    """The artifact store or the database cannot be written now (HTTP 503; retry when fixed)."""
 
 
 def sha256_file(path: Path) -> str:
@@ -60,6 +64,23 @@ class ArtifactStore:
         self.root.mkdir(parents=True, exist_ok=True)
         self._scratch = self.root / ".scratch"
         self._scratch.mkdir(exist_ok=True)
+
+    def write_problem(self) -> str | None:
+        """Why a file cannot be written into the store now (read-only, full, missing), or ``None``.
+
+        Creates and removes a probe file in the scratch directory, so the answer is the filesystem's.
+        """
+        try:
+            self._scratch.mkdir(parents=True, exist_ok=True)
+            fd, probe = tempfile.mkstemp(prefix="probe-", dir=self._scratch)
+            try:
+                os.write(fd, b"\0")
+            finally:
+                os.close(fd)
+                os.unlink(probe)
+        except OSError as exc:
+            return f"the artifact store {self.root} cannot be written ({exc.strerror or exc})"
+        return None
 
     def _relpath(self, kind: str, artifact_id: str, suffix: str) -> str:
         if kind not in ARTIFACT_KINDS:

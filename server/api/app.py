@@ -14,7 +14,7 @@ from contextlib import asynccontextmanager
 from fastapi import APIRouter, Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
-from server.api.deps import require_token
+from server.api.deps import reject_unknown_query, require_token, require_writable
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
 from server.api.limits import BodyLimitMiddleware
@@ -50,7 +50,11 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.",
     )
     app.state.services = services if services is not None else Services(settings)
-    api = APIRouter(prefix="/api", dependencies=[Depends(require_token)], responses=ERROR_RESPONSES)
+    api = APIRouter(
+        prefix="/api",
+        dependencies=[Depends(require_token), Depends(reject_unknown_query), Depends(require_writable)],
+        responses=ERROR_RESPONSES,
+    )
     for module in (system, line_types, recordings, datasets, jobs, models, runs):
         api.include_router(module.router)
     app.include_router(api)

@@ -1,30 +1,46 @@
-"""Translate errors to JSON 4xx bodies (:class:`~server.api.schemas.common.ErrorPublic`).
+"""Translate errors to JSON bodies (:class:`~server.api.schemas.common.ErrorPublic`), never bare text.
 
 Service errors keep their ``field`` and ``allowed``; request-validation errors name the first bad field
-(``body.n_prototypes``, ``query.limit``) and its allowed range from pydantic's constraint context.
+(``body.n_prototypes``, ``query.limit``) and its allowed range from pydantic's constraint context. For a
+union field (a built-in name or number, or a JSON object) the reported error is the one of the branch the
+client meant: an error about a value wins over "wrong type for the other branch", and the branch's tag
+never appears in ``field``. Storage that cannot be written answers 503; anything unexpected 500, both
+in the same JSON shape. A mutating request with a wrong token is a 401 even when its body is malformed.
 """
 
 from __future__ import annotations
 
+import errno
+import logging
+import re
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from learning.errors import LearningError
-from server.api.deps import Unauthorized
+from server.api.deps import Unauthorized, token_accepted, unauthorized
 from server.api.schemas.common import ErrorPublic
 from server.errors import Conflict, Invalid, NotFound, ServerError
+from server.storage import StorageUnavailable
 from sim.errors import SimError
+
+_log = logging.getLogger(__name__)
 
 _STATUS = {
     NotFound: (404, "not_found"),
     Conflict: (409, "conflict"),
     Invalid: (422, "invalid"),
     Unauthorized: (401, "unauthorized"),
+    StorageUnavailable: (503, "unavailable"),
 }
+#: Errno values that mean "the data directory cannot take writes" rather than a bug.
+_STORAGE_ERRNOS = frozenset({errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT})
+#: Location segments pydantic adds for union branches and validator wrappers (not field names).
+_TAG = re.compile(r"^(constrained-\w+|function-(after|before|wrap|plain)\[.*\]|int|str|float|bool|[A-Z]\w*)$")
 _CONSTRAINTS = (
     ("ge", ">= {}"),
     ("gt", "> {}"),
@@ -34,6 +50,7 @@ _CONSTRAINTS = (
     ("max_length", "length <= {}"),
     ("expected", "{}"),
     ("pattern", "matching {}"),
+    ("allowed", "{}"),
 )
 
 #: Documented error responses of every route.
@@ -46,6 +63,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (409, "conflicts with stored state"),
         (413, "request body too large"),
         (422, "invalid parameters (names the field and the range)"),
+        (503, "storage or database cannot be written now"),
     )
 }
 
@@ -69,11 +87,16 @@ def _allowed(ctx: dict[str, Any] | None) -> str | None:
 
 
 def _jsonable_ctx(detail: dict[str, Any]) -> dict[str, Any]:
+    loc = [str(p) for p in detail.get("loc", ())]
+    ctx = detail.get("ctx") or {}
+    where = ctx.get("where") if detail.get("type") == "text" else None
+    field = ".".join([p for p in loc if not _TAG.match(p)] + ([str(where)] if where else []))
     return {
-        "loc": [str(p) for p in detail.get("loc", ())],
+        "loc": loc,
+        "field": field,
         "msg": str(detail.get("msg", "")),
         "type": str(detail.get("type", "")),
-        "allowed": _allowed(detail.get("ctx")),
+        "allowed": _allowed(ctx),
     }
 
 
@@ -98,11 +121,15 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
-        details = [_jsonable_ctx(d) for d in exc.errors()]
-        first = details[0] if details else {"loc": [], "msg": "invalid request", "allowed": None}
-        field = ".".join(p for p in first["loc"] if p not in ("function-after", "function-before"))
+        if not token_accepted(request):
+            return await _server_error(request, unauthorized())
+        raw = list(exc.errors())
+        details = [_jsonable_ctx(d) for d in raw]
+        if not details:
+            return JSONResponse(error_body("invalid", "invalid request"), status_code=422)
+        first = details[_meant(raw)]
         return JSONResponse(
-            error_body("invalid", first["msg"], field=field or None, allowed=first["allowed"], errors=details),
+            error_body("invalid", first["msg"], field=first["field"] or None, allowed=first["allowed"], errors=details),
             status_code=422,
         )
 
@@ -112,3 +139,48 @@ def install_error_handlers(app: FastAPI) -> None:
         return JSONResponse(
             error_body(kind, str(exc.detail)), status_code=exc.status_code, headers=getattr(exc, "headers", None)
         )
+
+    @app.exception_handler(OSError)
+    async def _os_error(request: Request, exc: OSError) -> JSONResponse:
+        if exc.errno in _STORAGE_ERRNOS:
+            return await _server_error(
+                request,
+                StorageUnavailable(
+                    f"the data directory cannot be written ({exc.strerror})",
+                    field="storage",
+                    allowed="a writable data directory",
+                ),
+            )
+        return _unexpected(request, exc)
+
+    @app.exception_handler(OperationalError)
+    async def _database_error(request: Request, exc: OperationalError) -> JSONResponse:
+        if "readonly" in str(exc.orig).replace("-", "").lower() or "read-only" in str(exc.orig).lower():
+            return await _server_error(
+                request,
+                StorageUnavailable("the database cannot be written", field="database", allowed="a writable database"),
+            )
+        return _unexpected(request, exc)
+
+    @app.exception_handler(Exception)
+    async def _any_error(request: Request, exc: Exception) -> JSONResponse:
+        return _unexpected(request, exc)
+
+
+def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    """A bug or an outage we do not classify: logged with its traceback, answered without internals."""
+    _log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=exc)
+    return JSONResponse(error_body("internal", "internal server error (logged on the server)"), status_code=500)
+
+
+def _meant(errors: list[Any]) -> int:
+    """Index of the error to report: the first that is not a "wrong type for this branch" error of a
+    union whose other branch has a real complaint (so ``{"x_offset_mm": 6.1}`` reports the bound)."""
+    for i, error in enumerate(errors):
+        loc = [str(p) for p in error.get("loc", ())]
+        is_branch_type_error = any(_TAG.match(p) for p in loc) and str(error.get("type", "")).endswith(
+            ("_type", "_parsing")
+        )
+        if not is_branch_type_error:
+            return i
+    return 0

@@ -17,6 +17,7 @@ Usage::
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -112,6 +113,27 @@ class Database:
         """A session for reads only (a deferred transaction on SQLite); rolled back at the end."""
         with self._read() as session:
             yield session
+
+    def write_problem(self) -> str | None:
+        """Why the database cannot take writes now, or ``None``.
+
+        SQLite: the file and its directory (for the journal) must be writable. PostgreSQL: the session
+        must not be read-only (a hot standby or ``default_transaction_read_only``).
+        """
+        try:
+            if self.is_sqlite:
+                path = make_url(self.url).database
+                if not path or path == ":memory:":
+                    return None
+                for target in (Path(path), Path(path).parent):
+                    if target.exists() and not os.access(target, os.W_OK):
+                        return f"the database file {target} is read-only"
+                return None
+            with self.engine.connect() as connection:
+                read_only = connection.exec_driver_sql("SHOW transaction_read_only").scalar()
+            return "the database is read-only" if read_only == "on" else None
+        except Exception as exc:
+            return f"the database cannot be reached ({type(exc).__name__})"
 
     def create_all(self) -> None:
         """Create every table from the models (tests only; real databases are upgraded with Alembic)."""

@@ -91,7 +91,12 @@ def test_run_requests_are_validated(client, model_id):
         assert response.json()["field"].startswith(field), response.json()
     huge = client.post(
         "/api/sweeps",
-        json={"model_ids": [model_id], "lines": ["A"] * 50, "conditions": [1, 2, 3] * 10, "seeds": list(range(1000))},
+        json={
+            "model_ids": [model_id],
+            "lines": ["A", "B"],
+            "conditions": [{"x_offset_mm": k / 10} for k in range(50)],
+            "seeds": list(range(1000)),
+        },
     )
     assert huge.status_code == 422 and huge.json()["allowed"].startswith("a grid of at most")
     assert client.get("/api/runs").json()["total"] == 0

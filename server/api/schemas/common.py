@@ -1,12 +1,81 @@
-"""Schemas shared by every resource: errors and paginated lists."""
+"""Schemas shared by every resource: errors, paginated lists, and the text rules of every request body.
+
+Text rules, checked before any route runs (so a refused request stores nothing):
+
+- every string at any depth of a body (dict keys included) is valid Unicode (no lone surrogates, which
+  no UTF-8 file, database driver or response can hold) and at most :data:`MAX_TEXT_CHARS` characters;
+- names (:data:`Name`, :data:`SegmentName`) are 1..N printable characters, not only blanks;
+  :data:`SegmentName` (used as it is in URLs such as ``/api/line-types/{name}``) also has no ``/``
+  and is not only dots (``.`` and ``..`` are path steps, not names).
+"""
 
 from __future__ import annotations
 
-from typing import Any, Generic, TypeVar
+from typing import Annotated, Any, Generic, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
 
 T = TypeVar("T")
+
+#: Longest string anywhere in a request body, characters (names are shorter: see the name types).
+MAX_TEXT_CHARS = 10_000
+#: Longest stored name (datasets, models, sweeps, jobs), characters; the database column's length.
+MAX_NAME_CHARS = 128
+#: Longest line-type name, characters (``sim.line_type.MAX_NAME_LENGTH``; the database column's length).
+MAX_SEGMENT_NAME_CHARS = 64
+
+
+def _text_error(where: str, message: str, allowed: str) -> PydanticCustomError:
+    return PydanticCustomError("text", "{where}: " + message, {"where": where, "allowed": allowed})
+
+
+def check_body_text(value: Any) -> None:
+    """Raise a pydantic ``text`` error for the first string in ``value`` (any depth) that breaks the rules.
+
+    ``value`` is a body's raw object; its own fields' strings are bounded by their declared lengths (a
+    base64 upload is long), strings nested deeper (free-form JSON such as a manifest) by
+    :data:`MAX_TEXT_CHARS`.
+    """
+    stack: list[tuple[str, Any, int]] = [("", value, 0)]
+    while stack:
+        at, item, depth = stack.pop()
+        if isinstance(item, dict):
+            for key, child in item.items():
+                stack.append((at, key, depth + 2))
+                stack.append((f"{at}.{key}" if at else str(key), child, depth + 1))
+        elif isinstance(item, (list, tuple)):
+            stack.extend((f"{at}[{i}]", child, depth + 1) for i, child in enumerate(item))
+        elif isinstance(item, str):
+            if depth >= 2 and len(item) > MAX_TEXT_CHARS:
+                raise _text_error(at or "body", "text is too long", f"<= {MAX_TEXT_CHARS} characters")
+            try:
+                item.encode("utf-8")
+            except UnicodeEncodeError:
+                raise _text_error(at or "body", "holds a lone surrogate", "valid Unicode text") from None
+
+
+def _name(max_chars: int, *, segment: bool) -> Any:
+    rule = f"1..{max_chars} printable characters, not only blanks" + (", no '/', not only dots" if segment else "")
+
+    def check(value: str) -> str:
+        if not value.strip() or len(value) > max_chars or not value.isprintable():
+            raise PydanticCustomError("name", "is not a usable name", {"allowed": rule})
+        if segment and ("/" in value or not value.strip(".")):
+            raise PydanticCustomError("name", "cannot be used as a URL path segment", {"allowed": rule})
+        return value
+
+    return AfterValidator(check)
+
+
+#: A display name (dataset, model, sweep, job).
+Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS), _name(MAX_NAME_CHARS, segment=False)]
+#: A name that is also a URL path segment (line types).
+SegmentName = Annotated[
+    str, Field(min_length=1, max_length=MAX_SEGMENT_NAME_CHARS), _name(MAX_SEGMENT_NAME_CHARS, segment=True)
+]
+#: A stored id (``/api/<things>/{id}``).
+Id = Annotated[str, Field(min_length=1, max_length=64)]
 
 
 class ErrorPublic(BaseModel):
@@ -29,9 +98,16 @@ class PagePublic(BaseModel, Generic[T]):
 
 
 class StrictModel(BaseModel):
-    """Request bodies: unknown keys are errors (a typo must not be silently ignored)."""
+    """Request bodies: unknown keys are errors (a typo must not be silently ignored), and every string at
+    any depth follows the text rules of this module."""
 
     model_config = ConfigDict(extra="forbid")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _valid_text(cls, data: Any) -> Any:
+        check_body_text(data)
+        return data
 
 
 class ORMModel(BaseModel):

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 from pydantic import Field
 
-from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.common import Id, Name, ORMModel, SeedField, StrictModel
 from server.api.schemas.runs import LineSpec
 
 
@@ -54,8 +54,8 @@ class SamplesPublic(StrictModel):
 
 
 class DatasetCreate(StrictModel):
-    recording_ids: list[str] = Field(min_length=1, max_length=1000)
-    name: str | None = Field(None, min_length=1, max_length=128)
+    recording_ids: list[Id] = Field(min_length=1, max_length=1000)
+    name: Name | None = None
     include_flagged: bool = True
 
 
@@ -64,7 +64,7 @@ class UploadCreate(StrictModel):
 
     npz_base64: str = Field(min_length=4)
     manifest: dict[str, Any]
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None
 
 
 class DatasetPublic(ORMModel):

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from server.api.schemas.common import SeedField, StrictModel
+from server.api.schemas.common import Id, Name, SeedField, StrictModel
 from server.api.schemas.runs import LineSpec
 
 
@@ -28,12 +28,12 @@ class JobPublic(BaseModel):
 
 
 class TrainingJobCreate(StrictModel):
-    dataset_ids: list[str] = Field(min_length=1, max_length=100)
+    dataset_ids: list[Id] = Field(min_length=1, max_length=100)
     n_prototypes: int = Field(30, ge=18, le=1000, description="competitive neurons S1")
     learning_rate: float = Field(0.01, gt=0.0, le=1.0)
     epochs: int = Field(100, ge=1, le=2000)
     seed: int = SeedField
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None
 
 
 class GenerationJobCreate(StrictModel):
@@ -42,4 +42,4 @@ class GenerationJobCreate(StrictModel):
     n_samples: int = Field(5400, ge=18, le=100_000)
     seed: int = SeedField
     calibration_dataset_id: str | None = Field(None, min_length=1, max_length=64)
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None

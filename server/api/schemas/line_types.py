@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from server.api.schemas.common import StrictModel
-
-#: Names are used in URLs (``/api/line-types/{name}``), so no slash.
-NAME_PATTERN = r"^[^/]+$"
+from server.api.schemas.common import SegmentName, StrictModel
 
 
 class LineTypeCreate(StrictModel):
-    name: str = Field(min_length=1, max_length=64, pattern=NAME_PATTERN)
+    name: SegmentName
     outer_diameter_mm: float = Field(ge=5.0, le=40.0)
     bending_stiffness_Nm2: float = Field(ge=0.05, le=2000.0)
     linear_density_kg_m: float = Field(ge=0.02, le=5.0)
@@ -21,7 +18,7 @@ class LineTypeCreate(StrictModel):
 
 
 class LineTypeUpdate(StrictModel):
-    name: str | None = Field(None, min_length=1, max_length=64, pattern=NAME_PATTERN)
+    name: SegmentName | None = None
     outer_diameter_mm: float | None = Field(None, ge=5.0, le=40.0)
     bending_stiffness_Nm2: float | None = Field(None, ge=0.05, le=2000.0)
     linear_density_kg_m: float | None = Field(None, ge=0.02, le=5.0)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Union
+from typing import Annotated, Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
+from pydantic_core import PydanticCustomError
 
-from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.common import Name, ORMModel, SeedField, SegmentName, StrictModel
 from server.api.schemas.line_types import LineTypeCreate
 
 
@@ -17,8 +18,8 @@ class ConditionCreate(StrictModel):
     sleeve_roll_deg: float = Field(0.0, ge=-10.0, le=10.0)
 
 
-LineSpec = Union[Annotated[str, Field(min_length=1, max_length=64)], LineTypeCreate]
-ConditionSpec = Union[Annotated[int, Field(ge=1, le=3)], ConditionCreate]
+LineSpec = SegmentName | LineTypeCreate
+ConditionSpec = Annotated[int, Field(ge=1, le=3)] | ConditionCreate
 
 
 def spec_value(value: Any) -> Any:
@@ -65,7 +66,21 @@ class SweepCreate(StrictModel):
     lines: list[LineSpec] = Field(min_length=1, max_length=50)
     conditions: list[ConditionSpec] = Field(min_length=1, max_length=50)
     seeds: list[Annotated[int, Field(ge=0, le=2**31 - 1)]] = Field(min_length=1, max_length=1000)
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None
+
+    @field_validator("model_ids", "lines", "conditions", "seeds")
+    @classmethod
+    def _distinct(cls, values: list[Any]) -> list[Any]:
+        """The grid must not repeat a task: every axis holds distinct values (lines by name)."""
+        seen: list[Any] = []
+        for value in values:
+            key = value.name if isinstance(value, LineTypeCreate) else spec_value(value)
+            if key in seen:
+                raise PydanticCustomError(
+                    "repeated", "repeats {value}", {"value": repr(key), "allowed": "distinct values"}
+                )
+            seen.append(key)
+        return values
 
 
 class SweepPublic(ORMModel):
