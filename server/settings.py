@@ -14,6 +14,8 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 #: File name of the embedded SQLite database inside ``data_dir``.
 SQLITE_FILE_NAME = "liveline.sqlite3"
+#: Shortest bearer token accepted for a non-loopback bind, characters.
+MIN_TOKEN_CHARS = 16
 
 
 class Settings(BaseSettings):
@@ -25,7 +27,8 @@ class Settings(BaseSettings):
             are served by psycopg 3.
         dask_scheduler: address of a Dask scheduler (``tcp://host:8786``); empty means a LocalCluster
             started lazily by the job executor.
-        api_token: bearer token required on mutating endpoints when set; required for non-loopback binds.
+        api_token: bearer token required on mutating endpoints when set; surrounding blanks are removed, so a
+            blank value means no token. Non-loopback binds need one of at least :data:`MIN_TOKEN_CHARS`.
         host, port: REST API bind address.
         studio_port: port of the viser studio.
         max_body_bytes: largest accepted request body, bytes (model uploads are the largest bodies).
@@ -43,6 +46,21 @@ class Settings(BaseSettings):
     studio_port: int = Field(8080, ge=1, le=65535)
     max_body_bytes: int = Field(32 * 1024 * 1024, ge=1024)
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+
+    @field_validator("api_token", mode="after")
+    @classmethod
+    def _strip_token(cls, value: str) -> str:
+        return value.strip()
+
+    def bind_problem(self, host_is_loopback: bool) -> str | None:
+        """Why serving on ``host`` with this token would be unsafe, or ``None``."""
+        if host_is_loopback:
+            return None
+        if not self.api_token:
+            return "not a loopback address and LIVELINE_API_TOKEN is not set (or blank)"
+        if len(self.api_token) < MIN_TOKEN_CHARS:
+            return f"not a loopback address and LIVELINE_API_TOKEN is shorter than {MIN_TOKEN_CHARS} characters"
+        return None
 
     @field_validator("cors_origins", mode="before")
     @classmethod

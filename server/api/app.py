@@ -57,6 +57,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     )
     for module in (system, line_types, recordings, datasets, jobs, models, runs):
         api.include_router(module.router)
+    api.include_router(recordings.probe_router)
     app.include_router(api)
     app.include_router(landing_router)
     install_error_handlers(app)

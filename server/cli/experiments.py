@@ -301,7 +301,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser(
         "probe",
-        help="record the scripted 18-case human probe of a line type",
+        help="run the scripted operator: the 18-case probe of a line type, recorded as a dataset",
         description="Record the 18 probe cases (paper Section 3.3) with the scripted operator "
         "and save the labelled feature dataset (.npz + .json).",
     )

@@ -29,17 +29,18 @@ def _serve(args: argparse.Namespace) -> int:
     from server.api import create_app
     from server.db.migrate import upgrade
     from server.services import Services
-    from server.settings import Settings
+    from server.settings import MIN_TOKEN_CHARS, Settings
 
     overrides = {
         k: v for k, v in (("host", args.host), ("port", args.port), ("studio_port", args.studio_port)) if v is not None
     }
     settings = Settings(**overrides)
-    if not is_loopback(settings.host) and not settings.api_token:
+    problem = settings.bind_problem(is_loopback(settings.host))
+    if problem is not None:
         raise Invalid(
-            f"refusing to bind {settings.host}: not a loopback address and LIVELINE_API_TOKEN is not set",
+            f"refusing to bind {settings.host}: {problem}",
             field="host",
-            allowed="127.0.0.1 / ::1 / localhost, or set LIVELINE_API_TOKEN",
+            allowed=f"127.0.0.1 / ::1 / localhost, or LIVELINE_API_TOKEN of >= {MIN_TOKEN_CHARS} characters",
         )
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     services = Services(settings)

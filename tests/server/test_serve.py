@@ -43,7 +43,9 @@ def test_serve_upgrades_and_answers(tmp_path):
                 break
             except httpx.HTTPError:
                 time.sleep(0.3)
-        assert health == {"status": "ok", "database": "sqlite", "jobs_running": 0}, process.stderr.read()
+        assert health is not None, process.stderr.read()
+        assert (health["status"], health["database"], health["jobs_running"]) == ("ok", "sqlite", 0), health
+        assert health["database_writable"] == health["storage_writable"] == "ok", health
         assert httpx.get(f"http://127.0.0.1:{port}/api/line-types").json()["total"] == 18
     finally:
         process.send_signal(signal.SIGINT)

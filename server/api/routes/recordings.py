@@ -1,5 +1,7 @@
-"""``/api/recordings``: start scripted takes (a case, a list or the whole protocol), list, detail, samples,
-trace download, discard."""
+"""``/api/probe-jobs`` queues the scripted operator's takes (a case, a list or the whole protocol);
+``/api/recordings`` lists them, shows detail, samples and the trace, and discards takes no job uses.
+
+``POST /api/recordings`` is the former name of ``POST /api/probe-jobs`` (deprecated, same behaviour)."""
 
 from __future__ import annotations
 
@@ -15,19 +17,36 @@ from server.api.schemas.common import PagePublic
 from server.api.schemas.data import RecordingCreate, RecordingDetail, RecordingPublic, SamplesPublic
 from server.api.schemas.jobs import JobPublic
 from server.api.schemas.runs import spec_value
+from server.errors import Conflict, NotFound
+from server.services import Services
 
 router = APIRouter(prefix="/recordings", tags=["recordings"])
+probe_router = APIRouter(prefix="/probe-jobs", tags=["recordings"])
 IdPath = Annotated[str, Path(min_length=1, max_length=64)]
 
 
-@router.post("", response_model=JobPublic, status_code=202)
-def start_recording(body: RecordingCreate, services: ServicesDep) -> JobPublic:
-    """Queue scripted takes; the job's result lists ``recording_ids`` (and ``dataset_id`` for a whole protocol)."""
+def _job_active(services: Services, job_id: str) -> bool:
+    try:
+        return not services.jobs.get(job_id).terminal
+    except NotFound:  # the job row was purged: nothing uses the recording any more
+        return False
+
+
+@probe_router.post("", response_model=JobPublic, status_code=202)
+def start_probe_job(body: RecordingCreate, services: ServicesDep) -> JobPublic:
+    """Queue the scripted operator's takes; the job's result lists ``recording_ids`` (and ``dataset_id``
+    for a whole protocol)."""
     return job_public(
         services.start_recording(
             spec_value(body.line), cases=body.cases, seed=body.seed, build_dataset=body.build_dataset
         )
     )
+
+
+@router.post("", response_model=JobPublic, status_code=202, deprecated=True)
+def start_recording(body: RecordingCreate, services: ServicesDep) -> JobPublic:
+    """Former name of ``POST /api/probe-jobs`` (kept for existing clients)."""
+    return start_probe_job(body, services)
 
 
 @router.get("", response_model=PagePublic[RecordingPublic])
@@ -85,5 +104,13 @@ def download_trace(recording_id: IdPath, services: ServicesDep) -> Response:
 
 @router.delete("/{recording_id}", status_code=204, response_class=Response)
 def discard_recording(recording_id: IdPath, services: ServicesDep) -> Response:
+    """Delete a take and its files; 409 while the job that records it (or builds a dataset from it) runs."""
+    row = services.recordings.get(recording_id)
+    if row.job_id is not None and _job_active(services, row.job_id):
+        raise Conflict(
+            f"job {row.job_id} is still using this recording",
+            field="recording_id",
+            allowed="recordings whose job has finished (cancel the job first)",
+        )
     services.recordings.discard(recording_id)
     return Response(status_code=204)
