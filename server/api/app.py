@@ -17,7 +17,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from server.api.deps import reject_unknown_query, require_token, require_writable
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
-from server.api.limits import BodyLimitMiddleware
+from server.api.limits import BodyLimitMiddleware, JsonTextMiddleware
 from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
 from server.services import Services
 from server.services.runs import code_version
@@ -68,5 +68,6 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
             allow_methods=["*"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    app.add_middleware(JsonTextMiddleware)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     return app

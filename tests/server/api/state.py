@@ -16,17 +16,24 @@ from sqlalchemy import inspect, text
 from learning import safe_npz
 from server.services import Services
 
+#: A running job's lease, renewed by the server's own heartbeat whatever the requests do.
+_LIVENESS_COLUMNS = frozenset({"lease_expires_at", "heartbeat_at"})
+
 
 def stored_state(services: Services) -> dict[str, Any]:
     """Every row of every table and every file (relative path -> sha256) under the artifact directory.
 
     The SQLite file itself is not compared byte for byte: SQLite may rewrite pages on a read-only
-    transaction (WAL checkpoints); the rows are what a write would change.
+    transaction (WAL checkpoints); the rows are what a write would change. A running job's lease
+    columns are left out (the server renews them on its own).
     """
     rows: dict[str, list[tuple[Any, ...]]] = {}
     with services.db.engine.connect() as connection:
-        for table in sorted(inspect(connection).get_table_names()):
-            result = connection.execute(text(f'SELECT * FROM "{table}"'))
+        inspector = inspect(connection)
+        for table in sorted(inspector.get_table_names()):
+            columns = [c["name"] for c in inspector.get_columns(table) if c["name"] not in _LIVENESS_COLUMNS]
+            names = ", ".join(f'"{c}"' for c in columns)
+            result = connection.execute(text(f'SELECT {names} FROM "{table}"'))
             rows[table] = sorted((tuple(repr(v) for v in row) for row in result), key=repr)
     root = Path(services.settings.artifacts_dir)
     files = {

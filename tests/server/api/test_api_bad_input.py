@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -231,6 +232,9 @@ def test_blank_token_is_no_token(tmp_path):
 def test_recording_in_use_by_a_running_job_cannot_be_deleted(client, services, gate):
     job = services.jobs.submit("hold")
     row = services.recordings.start("A", 1, operator="scripted", job_id=job.id)
+    deadline = time.monotonic() + 30
+    while services.jobs.get(job.id).state != "running" and time.monotonic() < deadline:
+        time.sleep(0.02)
     error = _refused(client, services, "DELETE", f"/api/recordings/{row.id}", status=409)
     assert error["field"] == "recording_id" and job.id in error["message"]
     gate.set()
