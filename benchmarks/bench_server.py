@@ -1,10 +1,10 @@
-"""Benchmarks of the studio server (issue 5, section 6). One JSON document on stdout.
+"""Benchmarks of the studio server. One JSON document on stdout.
 
 * ``api_latency``: p50/p99 latency of list and detail endpoints (jobs, datasets, models, line types,
   recordings) with 50 concurrent httpx async clients on loopback, while a training job runs in the
-  server's LocalCluster (target p99 <= 50 ms). Two load shapes: ``polling`` (each client waits 1 s
-  between requests, like a browser polling job progress; clients staggered over the period) and
-  ``saturated`` (each client sends its
+  server's LocalCluster (target p99 <= 50 ms at 1 s think time). Three load shapes: ``polling`` (each
+  client waits 1 s between requests, like a browser polling job progress; clients staggered over the
+  period), ``polling_fast`` (0.1 s think time) and ``saturated`` (each client sends its
   next request as soon as the previous answer arrives). Each repeat sends a bounded number of requests;
   the figures are medians over repeats.
 * ``sweep_throughput``: runs/s of a sweep of real headless insertions (server.jobs.sweep.insertion_task)
@@ -15,6 +15,9 @@
   worker processes) during an API sweep (target <= 1.5 GB), and the RSS over 100 consecutive training
   jobs (target: no growth; "met" when RSS after job 100 exceeds RSS after job 20 by at most
   max(25 MB, 3 %)).
+* ``hostile_uploads``: peak RSS of the server process tree while it refuses hostile dataset and model
+  uploads (an npz whose text column declares 32 GiB, one holding 200 MB of zero-filled text that
+  compresses to ~200 kB, one declaring 10^12 float rows); target <= 600 MB, every answer a 4xx.
 
 The server is ``liveline serve --no-studio`` on 127.0.0.1 with a temporary LIVELINE_DATA_DIR, killed at
 the end with its whole process group. The machine's 1-minute load average and whether CFS autogroup is
@@ -29,6 +32,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import base64
+import contextlib
 import json
 import os
 import signal
@@ -51,6 +55,8 @@ LIVELINE = Path(sys.executable).with_name("liveline")
 MB = 1024 * 1024
 #: Think time of a "polling" client between requests, s (a browser polling job progress once a second).
 POLL_PERIOD_S = 1.0
+#: Think time of the faster polling shape, s.
+FAST_POLL_PERIOD_S = 0.1
 
 
 # ----------------------------------------------------------------------------------------- server process
@@ -135,10 +141,8 @@ class ServerProcess:
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(10)
-        try:  # LocalCluster workers that outlived a graceful stop
+        with contextlib.suppress(ProcessLookupError):  # LocalCluster workers that outlived a graceful stop
             os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
 
 
 def synthetic_dataset(path: Path, *, per_class: int, seed: int) -> dict[str, Any]:
@@ -233,7 +237,7 @@ def bench_api_latency(
         return training["job"]
 
     out: dict[str, Any] = {"clients": clients, "requests_per_client": per_client, "endpoints": paths}
-    for shape, think_s in (("polling", POLL_PERIOD_S), ("saturated", 0.0)):
+    for shape, think_s in (("polling", POLL_PERIOD_S), ("polling_fast", FAST_POLL_PERIOD_S), ("saturated", 0.0)):
         runs = []
         for _ in range(repeats):
             job_id = ensure_training()
@@ -333,7 +337,7 @@ def bench_sweep_throughput(tmp: Path, *, n_runs: int, repeats: int) -> dict[str,
     for _ in range(repeats):
         for n_workers in (1, 2):
             times[n_workers].append(_timed_sweep(n_workers, files, seeds, tmp))
-    ratios = [t1 / t2 for t1, t2 in zip(times[1], times[2])]
+    ratios = [t1 / t2 for t1, t2 in zip(times[1], times[2], strict=True)]
     ratio = statistics.median(ratios)
     return {
         "runs_per_sweep": n_runs,
@@ -421,6 +425,72 @@ def bench_memory(server: ServerProcess, tmp: Path, *, sweep_seeds: int, n_jobs: 
     }
 
 
+def _npy_header(dtype: str, shape: tuple[int, ...]) -> bytes:
+    header = repr({"descr": dtype, "fortran_order": False, "shape": shape}).encode("latin1")
+    header += b" " * (63 - (len(header) + 10) % 64) + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header
+
+
+def _hostile_npz(column: str, dtype: str, shape: tuple[int, ...], fill_bytes: int) -> bytes:
+    """A deflated dataset npz: every column a valid 1-row array except ``column``, which declares ``shape``
+    of ``dtype`` and holds ``fill_bytes`` zeros (so only the size checks on its header can refuse it)."""
+    import io
+    import zipfile
+
+    small = {
+        "X": np.zeros((1, 5)),
+        "y": np.ones(1, dtype=np.int64),
+        "line": np.array(["A"]),
+        "case": np.ones(1, dtype=np.int64),
+        "recording": np.array(["r"]),
+        "time_s": np.zeros(1),
+        "source": np.array(["measured"]),
+        "flagged": np.zeros(1, dtype=bool),
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, arr in small.items():
+            if name != column:
+                member = io.BytesIO()
+                np.save(member, arr, allow_pickle=False)
+                archive.writestr(f"{name}.npy", member.getvalue())
+        with archive.open(f"{column}.npy", "w", force_zip64=True) as fh:
+            fh.write(_npy_header(dtype, shape))
+            block = b"\0" * MB
+            for start in range(0, fill_bytes, MB):
+                fh.write(block[: min(MB, fill_bytes - start)])
+    return buf.getvalue()
+
+
+def bench_hostile_uploads(server: ServerProcess) -> dict[str, Any]:
+    import hashlib
+
+    cases = {
+        "text_32GiB_declared": _hostile_npz("line", "<U536870911", (16,), 0),
+        "text_200MB_zero_filled": _hostile_npz("line", "<U5000000", (10,), 200_000_000),
+        "float_1e12_rows_declared": _hostile_npz("X", "<f8", (10**12, 5), 0),
+    }
+    answers: dict[str, list[Any]] = {}
+    with _Sampler(server, period_s=0.02) as sampler:
+        baseline = server.rss_bytes()
+        for label, npz in cases.items():
+            manifest = {"format": "liveline-dataset", "format_version": 1, "n_samples": 1, "meta": {}}
+            manifest["npz_sha256"] = hashlib.sha256(npz).hexdigest()
+            body = {"npz_base64": base64.b64encode(npz).decode(), "manifest": manifest}
+            response = server.client.post("/api/datasets/upload", json=body)
+            is_json = response.headers.get("content-type", "").startswith("application/json")
+            answers[label] = [response.status_code, response.json().get("field") if is_json else response.text[:80]]
+    return {
+        "request_kB": {label: round(len(npz) * 4 / 3 / 1024, 1) for label, npz in cases.items()},
+        "status_codes": answers,
+        "all_4xx": all(400 <= code < 500 for code, _field in answers.values()),
+        "rss_mb_before": baseline / MB,
+        "peak_rss_mb": sampler.peak / MB,
+        "target_mb": 600,
+        "met": sampler.peak / MB <= 600,
+    }
+
+
 def _autogroup() -> bool | None:
     """Whether Linux CFS autogroup is on: CPU is then shared per session, not per process, so on a busy
     shared machine a second worker in the benchmark's session gains little CPU (the ratio then says
@@ -439,14 +509,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clients", type=int, default=50, help="concurrent API clients")
     parser.add_argument("--requests", type=int, default=20, help="requests per client per repeat")
     parser.add_argument(
-        "--only", choices=["api", "sweep", "memory"], action="append", help="run only these parts (repeatable)"
+        "--only",
+        choices=["api", "sweep", "memory", "hostile"],
+        action="append",
+        help="run only these parts (repeatable)",
     )
     parser.add_argument("--quick", action="store_true", help="small sizes for a smoke run")
     parser.add_argument("--json", action="store_true", help="accepted for run_all; the output is always JSON")
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.sweep_runs, args.jobs, args.requests = 1, 8, 20, 5
-    parts = set(args.only or ["api", "sweep", "memory"])
+    parts = set(args.only or ["api", "sweep", "memory", "hostile"])
     report: dict[str, Any] = {
         "benchmark": "server",
         "cpu_count": os.cpu_count(),
@@ -457,9 +530,11 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp_name)
         if "sweep" in parts:
             report["sweep_throughput"] = bench_sweep_throughput(tmp, n_runs=args.sweep_runs, repeats=args.repeats)
-        if parts & {"api", "memory"}:
+        if parts & {"api", "memory", "hostile"}:
             server = ServerProcess(tmp / "data")
             try:
+                if "hostile" in parts:
+                    report["hostile_uploads"] = bench_hostile_uploads(server)
                 if "api" in parts:
                     report["api_latency"] = bench_api_latency(
                         server, tmp, repeats=args.repeats, clients=args.clients, per_client=args.requests
