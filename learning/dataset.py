@@ -24,6 +24,8 @@ from learning.features import FEATURE_NAMES, N_FEATURES
 FORMAT = "liveline-dataset"
 FORMAT_VERSION = 1
 SOURCES: tuple[str, ...] = ("measured", "virtual")
+#: Longest line-type name, characters (as ``sim.line_type.MAX_NAME_LENGTH``).
+MAX_LINE_NAME_CHARS = 64
 #: Column name -> required on-disk dtype.
 _COLUMNS: dict[str, np.dtype] = {
     "X": np.dtype(np.float64),
@@ -242,6 +244,10 @@ class Dataset:
             ok = arr.dtype.kind == "U" if dtype.kind == "U" else arr.dtype == dtype
             if not ok:
                 raise InvalidInputError(f"npz[{name}]", f"has dtype {arr.dtype}", allowed=str(dtype))
+        if arrays["line"].dtype.itemsize // 4 > MAX_LINE_NAME_CHARS:  # the stored line name's length
+            raise InvalidInputError(
+                "npz[line]", "holds names that are too long", allowed=f"<= {MAX_LINE_NAME_CHARS} characters"
+            )
         n = arrays["X"].shape[0] if arrays["X"].ndim == 2 else -1
         for name, arr in arrays.items():
             expected = (n, N_FEATURES) if name == "X" else (n,)

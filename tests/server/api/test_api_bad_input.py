@@ -95,8 +95,9 @@ def test_many_bytes_of_long_text_are_refused(client, services):
     assert error["field"] == "upload.npz[line]"
 
 
-def test_line_names_longer_than_stored_are_refused(client, services):
-    body = hostile_dataset_upload("<U100000", 1, fill=True)
+@pytest.mark.parametrize("chars", [65, 100_000])
+def test_line_names_longer_than_stored_are_refused(client, services, chars):
+    body = hostile_dataset_upload(f"<U{chars}", 1, fill=True)
     assert _refused(client, services, "POST", "/api/datasets/upload", json=body)["field"] == "upload.npz[line]"
 
 
