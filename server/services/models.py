@@ -9,10 +9,11 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from sqlalchemy import String, cast, false, or_, select
 from sqlalchemy.orm import Session
 
 from learning.model_file import load_model_bytes, save_model
-from server.db.models import Artifact, ModelRow
+from server.db.models import Artifact, DatasetRow, ModelRow
 from server.errors import Invalid
 from server.services.common import Page, ServiceContext, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.datasets import MAX_NAME_LENGTH
@@ -23,6 +24,15 @@ def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
     if not metrics:
         return {}
     return json.loads(json.dumps(metrics, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
+
+
+def _trained_on(dataset_id: str) -> Any:
+    """``ModelRow.dataset_ids`` (a JSON list) holds ``dataset_id``: a text match on the JSON, the same on
+    SQLite and PostgreSQL. Ids never hold quotes or backslashes, so such a filter matches nothing."""
+    if '"' in dataset_id or "\\" in dataset_id:
+        return false()
+    escaped = dataset_id.replace("%", "\\%").replace("_", "\\_")
+    return cast(ModelRow.dataset_ids, String).like(f'%"{escaped}"%', escape="\\")
 
 
 class ModelService:
@@ -119,8 +129,18 @@ class ModelService:
         with self._ctx.db.write() as s:
             return insert(s)
 
-    def list(self, *, limit: int = 50, offset: int = 0) -> Page[ModelRow]:
-        return newest_first_page(self._ctx.db, ModelRow, limit=limit, offset=offset)
+    def list(
+        self, *, limit: int = 50, offset: int = 0, line: str | None = None, dataset: str | None = None
+    ) -> Page[ModelRow]:
+        """Models, newest first; ``dataset``: trained on that dataset; ``line``: on a dataset of that line."""
+        where: list[Any] = []
+        if dataset is not None:
+            where.append(_trained_on(dataset))
+        if line is not None:
+            with self._ctx.db.read() as session:
+                ids = session.scalars(select(DatasetRow.id).where(DatasetRow.line_name == line)).all()
+            where.append(or_(*(_trained_on(i) for i in ids)) if ids else false())
+        return newest_first_page(self._ctx.db, ModelRow, limit=limit, offset=offset, where=where)
 
     def get(self, model_id: str) -> ModelRow:
         with self._ctx.db.read() as session:

@@ -20,8 +20,13 @@ IdPath = Annotated[str, Path(min_length=1, max_length=64)]
 
 
 @router.get("", response_model=PagePublic[ModelPublic])
-def list_models(services: ServicesDep, paging: PagingDep) -> PagePublic[ModelPublic]:
-    page = services.models.list(limit=paging.limit, offset=paging.offset)
+def list_models(
+    services: ServicesDep,
+    paging: PagingDep,
+    line: Annotated[str | None, Query(max_length=64, description="trained on a dataset of this line")] = None,
+    dataset: Annotated[str | None, Query(max_length=64, description="trained on this dataset id")] = None,
+) -> PagePublic[ModelPublic]:
+    page = services.models.list(limit=paging.limit, offset=paging.offset, line=line, dataset=dataset)
     return PagePublic(
         items=[ModelPublic.model_validate(r) for r in page.items],
         total=page.total,

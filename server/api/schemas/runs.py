@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import BaseModel, Field, field_validator
+from pydantic import BaseModel, Field, computed_field, field_serializer, field_validator
 from pydantic_core import PydanticCustomError
 
 from server.api.schemas.common import Name, ORMModel, SeedField, SegmentName, StrictModel
@@ -54,6 +54,24 @@ class RunPublic(ORMModel):
     code_version: str
     created_at: datetime
     finished_at: datetime | None
+
+    # Numbers as people read them: the 1 kHz control step, 10 µm, 0.01 N (the stored row keeps them all).
+    @field_serializer("insertion_time_s")
+    def _time_at_control_step(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 3)
+
+    @field_serializer("final_depth_m")
+    def _depth_m(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 5)
+
+    @field_serializer("max_force_N")
+    def _force(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 2)
+
+    @computed_field(description="final_depth_m in mm, 0.01 mm")  # type: ignore[prop-decorator]
+    @property
+    def final_depth_mm(self) -> float | None:
+        return None if self.final_depth_m is None else round(self.final_depth_m * 1000.0, 2)
 
 
 class RunDetail(RunPublic):

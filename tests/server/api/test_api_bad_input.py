@@ -302,3 +302,41 @@ def test_health_reports_each_part(client):
     assert health["database_writable"] == "ok" and health["storage_writable"] == "ok"
     assert health["executor"] == "threads"
     json.dumps(health)
+
+
+def test_models_filter_by_line_and_dataset(client, services, model_npz):
+    from learning import load_model
+    from tests.server.api_support import synthetic_dataset
+
+    model, _ = load_model(model_npz)
+    on_b = services.datasets.store(synthetic_dataset(per_class=2, line="B"), origin="upload", name="b")
+    on_a = services.datasets.store(synthetic_dataset(per_class=2, line="A"), origin="upload", name="a")
+    trained_b = services.models.store(model, name="on B", origin="training", dataset_ids=[on_b.id])
+    services.models.store(model, name="on A", origin="training", dataset_ids=[on_a.id])
+    assert client.get("/api/models").json()["total"] == 2
+    for params in ({"line": "B"}, {"dataset": on_b.id}, {"line": "B", "dataset": on_b.id}):
+        page = client.get("/api/models", params=params).json()
+        assert [m["id"] for m in page["items"]] == [trained_b.id] and page["total"] == 1, params
+    assert client.get("/api/models", params={"line": "C"}).json()["total"] == 0
+    assert client.get("/api/models", params={"dataset": "ds_%"}).json()["total"] == 0  # no wildcard
+
+
+def test_run_numbers_are_rounded_at_the_edge(client, services, model_npz):
+    from server.workflows.insertion import InsertionResult
+
+    model_id = services.models.upload(model_npz.read_bytes(), model_npz.with_suffix(".json").read_text()).id
+    result = InsertionResult(
+        success=True,
+        event="inserted",
+        insertion_time_s=8.905000000000504,
+        final_depth_m=0.080123456,
+        max_force_N=12.3456,
+        timeline=[],
+        decisions=[],
+        trace={"time_s": np.arange(3.0), "wrench": np.zeros((3, 6))},
+    )
+    row = services.runs.store_live(model_id, "B", {"x_offset_mm": -1.0}, 9, result)
+    run = client.get(f"/api/runs/{row.id}").json()
+    assert run["insertion_time_s"] == 8.905 and run["final_depth_m"] == 0.08012
+    assert run["final_depth_mm"] == 80.12 and run["max_force_N"] == 12.35
+    assert row.insertion_time_s == 8.905000000000504  # stored as measured
