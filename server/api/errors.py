@@ -155,7 +155,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(OperationalError)
     async def _database_error(request: Request, exc: OperationalError) -> JSONResponse:
-        if "readonly" in str(exc.orig).replace("-", "").lower() or "read-only" in str(exc.orig).lower():
+        if "readonly" in str(exc.orig).replace("-", "").lower():  # SQLite "readonly", PostgreSQL "read-only"
             return await _server_error(
                 request,
                 StorageUnavailable("the database cannot be written", field="database", allowed="a writable database"),
