@@ -340,3 +340,18 @@ def test_run_numbers_are_rounded_at_the_edge(client, services, model_npz):
     assert run["insertion_time_s"] == 8.905 and run["final_depth_m"] == 0.08012
     assert run["final_depth_mm"] == 80.12 and run["max_force_N"] == 12.35
     assert row.insertion_time_s == 8.905000000000504  # stored as measured
+
+
+def test_a_read_only_database_is_a_json_503(client, services, monkeypatch):
+    import sqlite3
+
+    from sqlalchemy.exc import OperationalError
+
+    from tests.server.test_api_line_types import CUSTOM
+
+    def read_only(*args, **kwargs):
+        raise OperationalError("INSERT", {}, sqlite3.OperationalError("attempt to write a readonly database"))
+
+    monkeypatch.setattr(services.line_types, "create", read_only)
+    error = _refused(client, services, "POST", "/api/line-types", status=503, json=CUSTOM)
+    assert error["error"] == "unavailable" and error["field"] == "database"
