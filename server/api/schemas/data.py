@@ -5,7 +5,8 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import Field
+from pydantic import Field, field_validator
+from pydantic_core import PydanticCustomError
 
 from server.api.schemas.common import Id, Name, ORMModel, SeedField, StrictModel
 from server.api.schemas.runs import LineSpec
@@ -20,6 +21,13 @@ class RecordingCreate(StrictModel):
     )
     seed: int = SeedField
     build_dataset: bool | None = Field(None, description="build a dataset at the end (default: whole protocol)")
+
+    @field_validator("cases")
+    @classmethod
+    def _distinct_cases(cls, cases: list[int] | None) -> list[int] | None:
+        if cases is not None and len(set(cases)) != len(cases):
+            raise PydanticCustomError("repeated", "repeats a case", {"allowed": "distinct cases 1..18"})
+        return cases
 
 
 class RecordingPublic(ORMModel):

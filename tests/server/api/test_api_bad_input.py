@@ -176,6 +176,11 @@ def test_free_text_is_bounded(client, services, model_npz):
     assert error["field"] == "body.manifest.provenance.note" and error["allowed"] == "<= 10000 characters"
 
 
+def test_probe_cases_must_not_repeat(client, services):
+    error = _refused(client, services, "POST", "/api/probe-jobs", json={"line": "A", "cases": [3, 3]})
+    assert error["field"] == "body.cases" and error["allowed"] == "distinct cases 1..18"
+
+
 def test_sweep_axes_must_not_repeat(client, services):
     base = {"model_ids": ["m"], "lines": ["A"], "conditions": [1], "seeds": [0]}
     for axis, values in (
