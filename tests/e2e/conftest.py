@@ -91,11 +91,12 @@ def open_studio(browser, stack):
         contexts.append(context)
         page = context.new_page()
         page.goto(stack["studio"].url)
-        page.get_by_text("Take control").first.wait_until(timeout=60_000)
+        page.get_by_text("Take control").first.wait_for(timeout=60_000)
         # viser warns about software WebGL in a toast that would cover the cell in screenshots.
+        # A dispatched click: no hit-test wait, which on a loaded machine can outlast the toast's animation.
         close = page.locator(".mantine-Notification-closeButton")
         if close.count():
-            close.first.click()
+            close.first.dispatch_event("click")
         return page
 
     yield _open
