@@ -100,7 +100,7 @@ def headless_rtf(take_s: float, case: int = 1) -> float:
     from sim.episode import Episode
     from sim.protocol import ProbeProtocol
     from web.cell_runner import CellRunner
-    from web.probe_take import OperatorInput, ProbeTakeJob
+    from web.probe_take import OperatorInput, ProbeTake
 
     protocol = ProbeProtocol(duration_s=take_s)
     runner = CellRunner(Episode(get_line("A"), PAPER_CONDITIONS[1], seed=0))
@@ -109,7 +109,7 @@ def headless_rtf(take_s: float, case: int = 1) -> float:
         operator = OperatorInput(protocol.push_amplitude_mm / 1000)
         operator.set_axis("x", -1)
         operator.set_axis("z", -1)
-        job = ProbeTakeJob(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(), countdown_s=0.0)
+        job = ProbeTake(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(), countdown_s=0.0)
         job.rate_factor = None
         runner.submit(job)
         _wait(lambda: job.phase == "recording", 60, "recording")

@@ -19,12 +19,15 @@ import viser
 import viser.uplot
 
 from sim.catalog import builtin_lines
+from sim.contact_state import FEATURE_COLUMNS
+from sim.contact_state import N_CLASSES as N_CASES
 from sim.line_type import LineType
-from sim.protocol import N_CASES, ProbeProtocol
+from sim.protocol import ProbeProtocol
 from web.context import StudioContext
-from web.probe_take import FEATURE_COLUMNS, OperatorInput, ProbeTakeJob, TakeResult
+from web.probe_take import OperatorInput, ProbeTake, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
+from web.text import as_text
 
 #: Seconds of live F/T shown during a take.
 LIVE_WINDOW_S = 20.0
@@ -114,7 +117,7 @@ class ProbeTab:
         self.operator = OperatorInput(self.protocol.push_amplitude_mm / 1000.0)
         self.line = line
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
-        self.take: ProbeTakeJob | None = None
+        self.take: ProbeTake | None = None
         #: Completes when the last started take has ended (stored for review, or marked incomplete).
         self.take_done: Future[None] | None = None
         self.pending_review: tuple[int, str, TakeResult] | None = None
@@ -204,7 +207,7 @@ class ProbeTab:
         )
 
     def _refresh(self) -> None:
-        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{self.line.name}**"
+        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{as_text(self.line.name)}**"
         icon = {"pending": "pending", "recorded": "**recorded**", "flagged": "**flagged**"}
         rows = ["| case | instruction | status |", "|---:|---|---|"]
         for k, slot in self.slots.items():
@@ -229,7 +232,7 @@ class ProbeTab:
         self.context.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
         self._refresh()
 
-    def start_take(self, case: int) -> ProbeTakeJob:
+    def start_take(self, case: int) -> ProbeTake:
         """Countdown then record ``case``; rows stream to storage while recording."""
         if self.take_running:
             raise RuntimeError("a take is already running")
@@ -246,7 +249,7 @@ class ProbeTab:
             on_finish=self._take_finished,
             on_abort=self._take_aborted,
         )
-        take = ProbeTakeJob(
+        take = ProbeTake(
             self.line,
             case,
             protocol=self.protocol,
@@ -328,7 +331,7 @@ class ProbeTab:
         self._take_over(f"Case {result.case} recorded — review it below.")
 
     def _take_aborted(self, recording_id: str | None, reason: str) -> None:
-        self.review_text.content = f"Take stopped ({reason}); recording `{recording_id}` marked incomplete."
+        self.review_text.content = f"Take stopped ({as_text(reason)}); recording `{recording_id}` marked incomplete."
         self._take_over("Take stopped (incomplete).")
 
     def _take_over(self, status: str) -> None:

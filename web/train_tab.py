@@ -12,7 +12,6 @@ with a ``RuntimeError`` naming the job and its state when it failed or was cance
 from __future__ import annotations
 
 import base64
-import html
 import threading
 from concurrent.futures import Future
 
@@ -22,6 +21,7 @@ import viser
 from sim.catalog import builtin_lines
 from web.context import StudioContext
 from web.services_port import JobInfo
+from web.text import as_text
 
 #: Seconds between job status polls.
 POLL_S = 0.5
@@ -68,7 +68,7 @@ class TrainTab:
         with tab:
             with gui.add_folder("LVQ training"):
                 self.dataset_dropdown = gui.add_dropdown("Dataset", ["(no dataset yet)"])
-                buttons = gui.add_button_group("Selection", ["Add", "Clear", "Refresh"])
+                self.selection_buttons = gui.add_button_group("Selection", ["Add", "Clear", "Refresh"])
                 self.selection_text = gui.add_markdown("Selected: none")
                 self.n_prototypes = gui.add_number("Prototypes (S1)", 30, min=18, max=1000, step=1)
                 self.learning_rate = gui.add_number("Learning rate", 0.01, min=1e-6, max=1.0, step=0.001)
@@ -99,7 +99,7 @@ class TrainTab:
             self.target_dropdown,
             self.n_samples,
         )
-        buttons.on_click(
+        self.selection_buttons.on_click(
             lambda e: (
                 self._selection(e.target.value)
                 if e.target.value == "Refresh" or context.control.allows(e.client)
@@ -187,7 +187,7 @@ class TrainTab:
         try:
             png = self.context.services.datasets.membership_png(source_id, label=int(self.mf_label.value))
         except Exception as exc:
-            self.membership.content = f"<p>Membership functions unavailable: {html.escape(str(exc))}</p>"
+            self.membership.content = f"<p>Membership functions unavailable: {as_text(exc)}</p>"
             return
         data = base64.b64encode(png).decode("ascii")
         self.membership.content = f"<img style='width:100%' src='data:image/png;base64,{data}'/>"
@@ -204,7 +204,7 @@ class TrainTab:
                     self._follow(kind, self.context.services.jobs.get(job_id))
                 except Exception as exc:  # keep polling; show what went wrong
                     status = self.train_status if kind == "training" else self.generate_status
-                    status.content = f"Polling failed: {type(exc).__name__}: {exc}"
+                    status.content = f"Polling failed: {as_text(f'{type(exc).__name__}: {exc}')}"
                     ended = (self.training_job_id if kind == "training" else self.generation_job_id) is None
                     done = self.training_done if kind == "training" else self.generation_done
                     if ended and done is not None and not done.done():  # failed after the job's end
@@ -216,7 +216,7 @@ class TrainTab:
         done = self.training_done if kind == "training" else self.generation_done
         state = str(getattr(info.state, "value", info.state))
         bar.value = float(info.progress) * 100.0
-        status.content = f"Job `{info.id}`: **{state}** {info.message or ''}"
+        status.content = f"Job `{info.id}`: **{state}** {as_text(info.message or '')}"
         if state not in _TERMINAL:
             return
         if kind == "training":
@@ -224,7 +224,7 @@ class TrainTab:
         else:
             self.generation_job_id = None
         if state != "succeeded":
-            status.content = f"Job `{info.id}` **{state}**: {info.error or ''}"
+            status.content = f"Job `{info.id}` **{state}**: {as_text(info.error or '')}"
             if done is not None:
                 done.set_exception(RuntimeError(f"job {info.id} {state}: {info.error or ''}"))
             return

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import text
 
+from learning.classes import N_CLASSES
 from server.api.deps import ServicesDep
 from server.services.runs import code_version
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
@@ -121,4 +122,8 @@ def conditions() -> ConditionsPublic:
 @router.get("/probe-cases", response_model=list[ProbeCasePublic])
 def probe_cases() -> list[ProbeCasePublic]:
     """The 18 cases of the scripted probe (what ``POST /api/probe-jobs`` records, in this order)."""
-    return [ProbeCasePublic(**{**c.to_dict(), "push_mm": list(c.push_mm)}) for c in ProbeProtocol().cases()]
+    protocol = ProbeProtocol()
+    return [
+        ProbeCasePublic(**{**c.to_dict(), "push_mm": list(c.push_mm)})
+        for c in (protocol.case(label) for label in range(1, N_CLASSES + 1))
+    ]

@@ -25,6 +25,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 def _settings(tmp_path: Path, **overrides) -> Settings:
     values = {"data_dir": tmp_path / "data", "dask_scheduler": "threads", "database_url": "", "api_token": TOKEN}
+    values["allowed_hosts"] = ["testserver"]  # the Host name Starlette's TestClient sends
     return Settings(_env_file=None, **{**values, "cors_origins": [], **overrides})
 
 

@@ -104,6 +104,7 @@ _VALID: dict[str, Any] = {
 
 def _settings(tmp_path) -> Settings:
     values = {"data_dir": tmp_path / "data", "dask_scheduler": "threads", "database_url": "", "api_token": ""}
+    values["allowed_hosts"] = ["testserver"]  # the Host name Starlette's TestClient sends
     return Settings(_env_file=None, **values, cors_origins=[])
 
 

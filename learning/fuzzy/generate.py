@@ -27,8 +27,8 @@ import numpy as np
 
 from learning.classes import CLASSES, N_CLASSES, validate_labels
 from learning.errors import InvalidInputError, LearningError
-from learning.fuzzy_ratios import as_features, contact_mask, wrench_norm, wrench_ratios
-from learning.fuzzy_rules import CONTACT_FRACTION, FuzzyRuleBase
+from learning.fuzzy.ratios import as_features, contact_mask, wrench_norm, wrench_ratios
+from learning.fuzzy.rules import CONTACT_FRACTION, FuzzyRuleBase
 
 #: Default jitter of the sampled directions, in units of the rule's antecedent spread.
 JITTER = 0.5
@@ -118,7 +118,7 @@ def generate_virtual(
     per_class = np.full(N_CLASSES, n_samples // N_CLASSES)
     per_class[: n_samples % N_CLASSES] += 1
     virtual = np.concatenate(
-        [regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng) for k, n in zip(CLASSES, per_class)]
+        [regions.draw(k, int(n), jitter=jitter, scale=scale, rng=rng) for k, n in zip(CLASSES, per_class, strict=True)]
     )
     labels = rb.infer(virtual).classes
     for k in CLASSES:
