@@ -240,3 +240,42 @@ def test_hostile_npz_files_store_nothing(client, services, tmp_path):
 
             _check(client, services, send)
             assert response is not None and 400 <= response.status_code < 500, (url, label, response.text[:200])
+
+
+def _hostile_models(tmp_path) -> list[tuple[str, dict[str, Any]]]:
+    """Model uploads with a valid manifest whose npz declares far too much, so only the npz checks refuse."""
+    from learning import LVQClassifier, save_model
+
+    rng = np.random.default_rng(0)
+    y = np.repeat(np.arange(1, 19), 2)
+    model = LVQClassifier(random_state=0, max_epochs=1, n_prototypes=18).fit(rng.normal(size=(len(y), 5)), y)
+    path = save_model(model, tmp_path / "m")
+    manifest = json.loads(path.with_suffix(".json").read_text())
+    members = {
+        "prototype_class_index.npy": npy_header_only("<i8", (18,)) + np.arange(18, dtype="<i8").tobytes(),
+        "classes.npy": npy_header_only("<i8", (18,)) + np.arange(1, 19, dtype="<i8").tobytes(),
+    }
+    return [
+        (label, _with_npz(_archive({**members, "prototypes.npy": npy_header_only(dtype, shape)}), manifest))
+        for label, dtype, shape in (
+            ("10^12 prototypes", "<f8", (10**12, 5)),
+            ("32 GiB of text prototypes", "<U536870911", (16,)),
+            ("overflowing shape", "<f8", (2**40, 2**40)),
+        )
+    ]
+
+
+def test_hostile_model_npz_files_store_nothing(client, services, tmp_path):
+    for label, body in _hostile_models(tmp_path):
+        response = None
+
+        def send(body=body):
+            nonlocal response
+            response = client.post(
+                "/api/models/upload", content=json.dumps(body), headers={"content-type": "application/json"}
+            )
+            return response
+
+        _check(client, services, send)
+        assert response is not None and response.status_code == 422, (label, response.text[:200])
+        assert response.json()["field"] == "upload.npz[prototypes]", (label, response.json())
