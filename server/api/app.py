@@ -15,10 +15,10 @@ from fastapi import APIRouter, Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 from learning.model_file import code_version
-from server.api.deps import require_token
+from server.api.deps import reject_unknown_query, require_token, require_writable
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
-from server.api.limits import BodyLimitMiddleware
+from server.api.limits import BodyLimitMiddleware, JsonTextMiddleware
 from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
 from server.api.security import install_security
 from server.services import Services
@@ -53,9 +53,14 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         "`Authorization: Bearer <token>` when the server has LIVELINE_API_TOKEN set.",
     )
     app.state.services = services if services is not None else Services(settings)
-    api = APIRouter(prefix="/api", dependencies=[Depends(require_token)], responses=ERROR_RESPONSES)
+    api = APIRouter(
+        prefix="/api",
+        dependencies=[Depends(require_token), Depends(reject_unknown_query), Depends(require_writable)],
+        responses=ERROR_RESPONSES,
+    )
     for module in (system, line_types, recordings, datasets, jobs, models, runs):
         api.include_router(module.router)
+    api.include_router(recordings.probe_router)
     app.include_router(api)
     app.include_router(landing_router)
     install_error_handlers(app)
@@ -66,6 +71,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
             allow_methods=["*"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    app.add_middleware(JsonTextMiddleware)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_security(app, settings)
     return app

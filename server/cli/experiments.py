@@ -24,7 +24,7 @@ def _positive_int(text: str) -> int:
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
     from server.workflows.insertion import CONTROLLER_DEFAULTS, STEP_DEFAULTS
-    from sim.discrete_event import ROLL_SOURCES
+    from sim.controller_config import ROLL_SOURCES
 
     config, steps = CONTROLLER_DEFAULTS, STEP_DEFAULTS
     p.add_argument(
@@ -347,7 +347,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser(
         "probe",
-        help="record the scripted 18-case human probe of a line type",
+        help="run the scripted operator: the 18-case probe of a line type, recorded as a dataset",
         description="Record the 18 probe cases (paper Section 3.3) with the scripted operator "
         "and save the labelled feature dataset (.npz + .json).",
     )

@@ -44,19 +44,19 @@ def refuse_if_in_use(session: Session, item_id: str, *, field: str) -> None:
             )
 
 
-def delete_atomically(ctx: ServiceContext, remove_rows: Callable[[Session], Iterable[str | None]]) -> None:
+def delete_atomically(service_context: ServiceContext, remove_rows: Callable[[Session], Iterable[str | None]]) -> None:
     """Run ``remove_rows(session)`` (deletes rows, returns the artifact ids they owned) and delete those
     artifacts' rows and files, all in one transaction: on any error nothing is deleted."""
     moved: list[tuple[Path, Path]] = []
     try:
-        with ctx.db.write() as session:
+        with service_context.db.write() as session:
             artifact_ids = [a for a in remove_rows(session) if a]
             session.flush()
             for artifact_id in artifact_ids:
                 artifact = session.get(Artifact, artifact_id)
                 if artifact is None:
                     continue
-                path = ctx.store.path_of(artifact)
+                path = service_context.store.path_of(artifact)
                 session.delete(artifact)
                 if path.exists():
                     aside = path.with_name(path.name + DELETING_SUFFIX)

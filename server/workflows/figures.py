@@ -204,7 +204,8 @@ def plot_study(report, path: str | os.PathLike) -> Path:
 
     columns = [(m, c) for m in MODEL_KINDS for c in report.conditions]
     grid = np.array(
-        [[100 * report.cell(t["name"], m, c).success_rate for m, c in columns] for t in report.targets], dtype=float
+        [[100 * report.cell(t["name"], m, c).summary.success_rate for m, c in columns] for t in report.targets],
+        dtype=float,
     )
     fig, ax = plt.subplots(figsize=(max(6.0, 2.4 + 0.42 * len(columns)), max(3.0, 1.6 + 0.32 * len(report.targets))))
     image = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")

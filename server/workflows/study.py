@@ -28,16 +28,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from learning.dataset import Dataset
+from learning.metrics import axis_accuracy
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import insertion_task, jitter_condition
+from server.workflows.insertion import insertion_task
 from server.workflows.probe import record_case, recordings_to_dataset
+from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
+from server.workflows.success import SuccessSummary, summarize
 from server.workflows.training import train_model
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
-from sim.contact_state import MOTIONS, N_CLASSES
+from sim.contact_state import N_CLASSES
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
 from sim.errors import InvalidParameterError
@@ -51,7 +52,7 @@ MODEL_KINDS = {
     "rescaled": "source probe + source probe rescaled to the target",
     "oracle": "the target's own probe",
 }
-#: Per-axis accuracy columns: motion sign of x push, z push and sleeve roll.
+#: Per-axis accuracy columns (``learning.metrics.axis_accuracy``): sign of the x push, z push and sleeve roll.
 AXES = ("x", "z", "roll")
 #: Largest number of insertions one study may run (targets × models × conditions × seeds).
 MAX_INSERTIONS = 20_000
@@ -65,14 +66,6 @@ def in_process_map(fn: Callable[..., Any], tasks: Mapping[str, Mapping[str, Any]
         yield task_id, fn(**kwargs)
 
 
-def axis_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
-    """Share of samples whose predicted class has the true class's sign on each axis (x, z, roll)."""
-    true, pred = MOTIONS[np.asarray(y_true) - 1], MOTIONS[np.asarray(y_pred) - 1]
-    if len(true) == 0:
-        return {axis: float("nan") for axis in AXES}
-    return {axis: float(np.mean(true[:, i] == pred[:, i])) for i, axis in enumerate(AXES)}
-
-
 def stiffness_ratio(target: LineType, source: LineType) -> float:
     """Bending stiffness EI of ``target`` over that of ``source`` (the table's sort key)."""
     return target.bending_stiffness_Nm2 / source.bending_stiffness_Nm2
@@ -80,22 +73,15 @@ def stiffness_ratio(target: LineType, source: LineType) -> float:
 
 @dataclass(frozen=True)
 class StudyCell:
-    """Success of one model on one target in one condition, over ``n`` seeds."""
+    """Success of one model on one target in one condition (over the study's seeds)."""
 
     target: str
     model: str
     condition: str
-    n: int
-    successes: int
-    events: dict[str, int]
-    mean_insertion_time_s: float | None
-
-    @property
-    def success_rate(self) -> float:
-        return self.successes / self.n if self.n else float("nan")
+    summary: SuccessSummary
 
     def to_dict(self) -> dict[str, Any]:
-        return {**self.__dict__, "success_rate": self.success_rate}
+        return {"target": self.target, "model": self.model, "condition": self.condition, **self.summary.to_dict()}
 
 
 @dataclass
@@ -144,13 +130,16 @@ class StudyReport:
             name = t["name"]
             row = [name, f"{t['stiffness_ratio']:.2f}"]
             for m in MODEL_KINDS:
-                row.append(" ".join(f"{self.cell(name, m, c).successes}/{self.seeds}" for c in self.conditions))
+                row.append(" ".join(f"{self.cell(name, m, c).summary.successes}/{self.seeds}" for c in self.conditions))
             for m in MODEL_KINDS:
                 acc = self.accuracy[name][m]
                 row.append("/".join(f"{100 * acc[a]:.0f}" for a in AXES))
             lines.append("| " + " | ".join(row) + " |")
         totals = {
-            m: (sum(c.successes for c in self.cells if c.model == m), sum(c.n for c in self.cells if c.model == m))
+            m: (
+                sum(c.summary.successes for c in self.cells if c.model == m),
+                sum(c.summary.n for c in self.cells if c.model == m),
+            )
             for m in MODEL_KINDS
         }
         lines += ["", "Totals: " + ", ".join(f"{m} {s}/{n}" for m, (s, n) in totals.items())]
@@ -285,17 +274,7 @@ def run_study(
             m: axis_accuracy(own.y[keep], models[(t.name, m)].predict(own.X[keep])) for m in MODEL_KINDS
         }
 
-    starts = [
-        [
-            cond
-            if s == 0
-            else jitter_condition(
-                cond, np.random.default_rng([probe_seed, ci, s]), offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg
-            )
-            for s in range(seeds)
-        ]
-        for ci, cond in enumerate(conds)
-    ]
+    starts = start_poses(conds, range(seeds), key=probe_seed, offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
     cells = _insert_all(
         targets, names, starts, models, config, table, cache, map_tasks, progress,
         settings_key=_digest([protocol.to_dict(), config.to_dict(), table.to_dict(), probe_seed, probe_seeds,
@@ -408,7 +387,7 @@ def _insert_all(
                             "model_manifest": manifest,
                             "line": t.to_dict(),
                             "condition": starts[ci][s].to_dict(),
-                            "seed": 1000 + s,
+                            "seed": EPISODE_SEED_BASE + s,
                             "config": config.to_dict(),
                             "table": table.to_dict(),
                         }
@@ -418,7 +397,7 @@ def _insert_all(
         for task_id, summary in map_tasks(insertion_task, tasks):
             target, model_kind, cond, seed = cell_of[task_id]
             per_seed = results[(target, model_kind, cond)]
-            per_seed[seed] = {k: summary[k] for k in ("success", "event", "insertion_time_s")}
+            per_seed[seed] = {k: summary[k] for k in ("success", "event", "insertion_time_s", "max_force_N")}
             finished += 1
             progress("insert", finished, total)
             if len(per_seed) == seeds:
@@ -426,23 +405,7 @@ def _insert_all(
                 entry = {"key": cell_keys[(target, model_kind, cond)], "runs": runs}
                 cache.add_cell(entry)
                 done[entry["key"]] = entry
-    return [_cell(t, m, c, done[key]["runs"]) for (t, m, c), key in cell_keys.items()]
-
-
-def _cell(target: str, model: str, condition: str, runs: Sequence[Mapping[str, Any]]) -> StudyCell:
-    events: dict[str, int] = {}
-    for r in runs:
-        events[r["event"]] = events.get(r["event"], 0) + 1
-    times = [r["insertion_time_s"] for r in runs if r["success"]]
-    return StudyCell(
-        target=target,
-        model=model,
-        condition=condition,
-        n=len(runs),
-        successes=sum(bool(r["success"]) for r in runs),
-        events=dict(sorted(events.items())),
-        mean_insertion_time_s=float(np.mean(times)) if times else None,
-    )
+    return [StudyCell(t, m, c, summarize(done[key]["runs"])) for (t, m, c), key in cell_keys.items()]
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -20,7 +20,8 @@ from server.errors import Invalid
 from server.workflows.insertion import NO_CORRECTION, straight_push_config
 from server.workflows.seeds import MAX_SEED, start_pose
 from sim.conditions import InitialCondition
-from sim.discrete_event import ControllerConfig, CorrectionTable
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
 from sim.line_type import LineType
 
 #: Largest sweep (runs over every row) either sweep accepts.

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 import pytest
 
 from tests.e2e.conftest import free_port
-from tests.server.test_api_line_types import CUSTOM
+from tests.server.api.test_api_line_types import CUSTOM
 from tests.wait import wait_until
 from web.guard import TOKEN_COOKIE
 

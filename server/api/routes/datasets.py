@@ -8,12 +8,11 @@ import json
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
-from pydantic import BaseModel, ConfigDict, Field
 
 from server.api.deps import PagingDep, ServicesDep
 from server.api.routes.files import BINARY_RESPONSE, download
 from server.api.schemas.common import PagePublic
-from server.api.schemas.data import DatasetCreate, DatasetDetail, DatasetPublic, UploadCreate
+from server.api.schemas.data import DatasetCreate, DatasetDerive, DatasetDetail, DatasetPublic, UploadCreate
 from server.errors import Invalid
 from server.exports import EXPORT_FORMATS, build, export_bytes
 from server.exports.source import load_stored
@@ -102,17 +101,6 @@ def membership_functions(
 ) -> Response:
     """Fuzzy membership functions designed from the dataset's measured samples (paper Fig. 14 analogue)."""
     return Response(services.datasets.membership_png(dataset_id, label=label), media_type="image/png")
-
-
-class DatasetDerive(BaseModel):
-    """A new dataset from this one: episodes (indices of its 15 Hz export, one per take) and recordings
-    dropped, other datasets appended."""
-
-    model_config = ConfigDict(extra="forbid")
-    drop_episodes: list[int] = Field(default_factory=list, max_length=100_000)
-    drop_recordings: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=1000)
-    merge_with: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=100)
-    name: str | None = Field(default=None, max_length=128)
 
 
 @router.post("/{dataset_id}/derive", response_model=DatasetDetail, status_code=201)

@@ -5,9 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import Field
+from pydantic import Field, field_validator
+from pydantic_core import PydanticCustomError
 
-from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.common import Id, Name, ORMModel, SeedField, StrictModel
 from server.api.schemas.runs import LineSpec
 
 
@@ -20,6 +21,13 @@ class RecordingCreate(StrictModel):
     )
     seed: int = SeedField
     build_dataset: bool | None = Field(None, description="build a dataset at the end (default: whole protocol)")
+
+    @field_validator("cases")
+    @classmethod
+    def _distinct_cases(cls, cases: list[int] | None) -> list[int] | None:
+        if cases is not None and len(set(cases)) != len(cases):
+            raise PydanticCustomError("repeated", "repeats a case", {"allowed": "distinct cases 1..18"})
+        return cases
 
 
 class RecordingPublic(ORMModel):
@@ -54,8 +62,8 @@ class SamplesPublic(StrictModel):
 
 
 class DatasetCreate(StrictModel):
-    recording_ids: list[str] = Field(min_length=1, max_length=1000)
-    name: str | None = Field(None, min_length=1, max_length=128)
+    recording_ids: list[Id] = Field(min_length=1, max_length=1000)
+    name: Name | None = None
     include_flagged: bool = True
 
 
@@ -64,7 +72,7 @@ class UploadCreate(StrictModel):
 
     npz_base64: str = Field(min_length=4)
     manifest: dict[str, Any]
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None
 
 
 class DatasetPublic(ORMModel):
@@ -105,3 +113,13 @@ class ConfusionPublic(StrictModel):
     matrix: list[list[int]] = Field(description="rows = true class, columns = predicted")
     per_class_recall: list[float | None]
     accuracy: float | None
+
+
+class DatasetDerive(StrictModel):
+    """A new dataset from this one: episodes (indices of its 15 Hz export, one per take) and recordings
+    dropped, other datasets appended."""
+
+    drop_episodes: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list, max_length=100_000)
+    drop_recordings: list[Id] = Field(default_factory=list, max_length=1000)
+    merge_with: list[Id] = Field(default_factory=list, max_length=100)
+    name: Name | None = None

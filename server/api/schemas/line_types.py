@@ -6,11 +6,8 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from server.api.schemas.common import StrictModel
-from sim.line_type import FIELD_RANGES, MAX_NAME_LENGTH
-
-#: Names are used in URLs (``/api/line-types/{name}``), so no slash.
-NAME_PATTERN = r"^[^/]+$"
+from server.api.schemas.common import SegmentName, StrictModel
+from sim.line_type import FIELD_RANGES
 
 
 def _ranged(field: str, default: Any = ...) -> Any:
@@ -20,7 +17,7 @@ def _ranged(field: str, default: Any = ...) -> Any:
 
 
 class LineTypeCreate(StrictModel):
-    name: str = Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=NAME_PATTERN)
+    name: SegmentName
     outer_diameter_mm: float = _ranged("outer_diameter_mm")
     bending_stiffness_Nm2: float = _ranged("bending_stiffness_Nm2")
     linear_density_kg_m: float = _ranged("linear_density_kg_m")
@@ -30,7 +27,7 @@ class LineTypeCreate(StrictModel):
 
 
 class LineTypeUpdate(StrictModel):
-    name: str | None = Field(None, min_length=1, max_length=MAX_NAME_LENGTH, pattern=NAME_PATTERN)
+    name: SegmentName | None = None
     outer_diameter_mm: float | None = _ranged("outer_diameter_mm", None)
     bending_stiffness_Nm2: float | None = _ranged("bending_stiffness_Nm2", None)
     linear_density_kg_m: float | None = _ranged("linear_density_kg_m", None)

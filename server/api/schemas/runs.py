@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Union
+from typing import Annotated, Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, computed_field, field_serializer, field_validator
+from pydantic_core import PydanticCustomError
 
-from server.api.schemas.common import ORMModel, SeedField, StrictModel
+from server.api.schemas.common import Name, ORMModel, SeedField, SegmentName, StrictModel
 from server.api.schemas.line_types import LineTypeCreate
 from server.workflows.seeds import MAX_SEED
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
@@ -24,8 +25,8 @@ class ConditionCreate(StrictModel):
     sleeve_roll_deg: float = _limited("sleeve_roll_deg")
 
 
-LineSpec = Union[Annotated[str, Field(min_length=1, max_length=64)], LineTypeCreate]
-ConditionSpec = Union[Annotated[int, Field(ge=min(PAPER_CONDITIONS), le=max(PAPER_CONDITIONS))], ConditionCreate]
+LineSpec = SegmentName | LineTypeCreate
+ConditionSpec = Annotated[int, Field(ge=min(PAPER_CONDITIONS), le=max(PAPER_CONDITIONS))] | ConditionCreate
 
 
 def spec_value(value: Any) -> Any:
@@ -61,6 +62,24 @@ class RunPublic(ORMModel):
     created_at: datetime
     finished_at: datetime | None
 
+    # Numbers as people read them: the 1 kHz control step, 10 µm, 0.01 N (the stored row keeps them all).
+    @field_serializer("insertion_time_s")
+    def _time_at_control_step(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 3)
+
+    @field_serializer("final_depth_m")
+    def _depth_m(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 5)
+
+    @field_serializer("max_force_N")
+    def _force(self, value: float | None) -> float | None:
+        return None if value is None else round(value, 2)
+
+    @computed_field(description="final_depth_m in mm, 0.01 mm")  # type: ignore[prop-decorator]
+    @property
+    def final_depth_mm(self) -> float | None:
+        return None if self.final_depth_m is None else round(self.final_depth_m * 1000.0, 2)
+
 
 class RunDetail(RunPublic):
     timeline: list[Any]
@@ -72,7 +91,21 @@ class SweepCreate(StrictModel):
     lines: list[LineSpec] = Field(min_length=1, max_length=50)
     conditions: list[ConditionSpec] = Field(min_length=1, max_length=50)
     seeds: list[Annotated[int, Field(ge=0, le=MAX_SEED)]] = Field(min_length=1, max_length=1000)
-    name: str | None = Field(None, min_length=1, max_length=128)
+    name: Name | None = None
+
+    @field_validator("model_ids", "lines", "conditions", "seeds")
+    @classmethod
+    def _distinct(cls, values: list[Any]) -> list[Any]:
+        """The grid must not repeat a task: every axis holds distinct values (lines by name)."""
+        seen: list[Any] = []
+        for value in values:
+            key = value.name if isinstance(value, LineTypeCreate) else spec_value(value)
+            if key in seen:
+                raise PydanticCustomError(
+                    "repeated", "repeats {value}", {"value": repr(key), "allowed": "distinct values"}
+                )
+            seen.append(key)
+        return values
 
 
 class SweepPublic(ORMModel):

@@ -23,13 +23,14 @@ def _free_port() -> int:
 
 
 def _wait_for_json(url: str, process: subprocess.Popen, timeout_s: float = 90.0) -> object:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and process.poll() is None:
+    def answered() -> object:
+        assert process.poll() is None, process.stderr.read() if process.stderr else "server exited"
         try:
             return httpx.get(url, timeout=2).json()
         except httpx.HTTPError:
-            time.sleep(0.3)
-    return None
+            return None
+
+    return wait_until(answered, timeout_s=timeout_s, interval_s=0.3, what=f"{url} to answer")
 
 
 def test_serve_upgrades_and_answers_with_the_studio_next_to_the_api(tmp_path):
@@ -42,7 +43,8 @@ def test_serve_upgrades_and_answers_with_the_studio_next_to_the_api(tmp_path):
     process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         health = _wait_for_json(f"http://127.0.0.1:{port}/api/health", process)
-        assert health == {"status": "ok", "database": "sqlite", "jobs_running": 0}, process.stderr.read()
+        assert (health["status"], health["database"], health["jobs_running"]) == ("ok", "sqlite", 0), health
+        assert health["database_writable"] == health["storage_writable"] == "ok", health
         assert httpx.get(f"http://127.0.0.1:{port}/api/line-types").json()["total"] == 18
         landing = httpx.get(f"http://127.0.0.1:{port}/").text
         assert f"href='http://127.0.0.1:{studio_port}/'" in landing

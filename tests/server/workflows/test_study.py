@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
-from server.workflows.study import MODEL_KINDS, axis_accuracy, in_process_map, run_study
+from server.workflows.study import MODEL_KINDS, in_process_map, run_study
 from sim.conditions import PAPER_CONDITIONS
-from sim.contact_state import MOTIONS, N_CLASSES
+from sim.contact_state import N_CLASSES
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
@@ -71,7 +68,7 @@ def test_study_fills_every_cell_sorted_by_stiffness_and_writes_its_files(tmp_pat
     assert [t["stiffness_ratio"] for t in report.targets] == [1.0, 2.0]
     assert len(report.cells) == 2 * len(MODEL_KINDS)
     for cell in report.cells:
-        assert cell.n == 1 and cell.successes in (0, 1) and sum(cell.events.values()) == 1
+        assert cell.summary.n == 1 and cell.summary.successes in (0, 1) and sum(cell.summary.events.values()) == 1
     for target in ("short", "stiffer"):
         for model in MODEL_KINDS:
             assert set(report.accuracy[target][model]) == {"x", "z", "roll"}
@@ -114,13 +111,3 @@ def test_bad_study_arguments_name_their_field(tmp_path, kwargs, field):
     with pytest.raises(InvalidParameterError) as err:
         run_study(SHORT, args.pop("targets"), out_dir=tmp_path, protocol=TINY, **args)
     assert err.value.field == field
-
-
-@given(st.lists(st.tuples(st.integers(1, 18), st.integers(1, 18)), min_size=1, max_size=50))
-def test_axis_accuracy_counts_sign_agreement_per_axis(pairs):
-    y_true, y_pred = (np.array(v) for v in zip(*pairs, strict=True))
-    acc = axis_accuracy(y_true, y_pred)
-    for i, axis in enumerate(("x", "z", "roll")):
-        expected = np.mean([MOTIONS[t - 1][i] == MOTIONS[p - 1][i] for t, p in pairs])
-        assert acc[axis] == pytest.approx(expected)
-    assert axis_accuracy(y_true, y_true) == {"x": 1.0, "z": 1.0, "roll": 1.0}

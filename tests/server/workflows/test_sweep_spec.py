@@ -9,7 +9,7 @@ from server.workflows.seeds import MAX_SEED, start_pose
 from server.workflows.sweep_spec import MAX_SWEEP_RUNS, SweepSpec, task_arguments
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
-from sim.discrete_event import ControllerConfig
+from sim.controller_config import ControllerConfig
 from sim.errors import InvalidParameterError
 
 LINE = get_line("A").to_dict()
