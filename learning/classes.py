@@ -7,6 +7,7 @@ The codec (``class_of``, ``motion_of``, ``CLASSES``, ``MOTIONS``) is defined onc
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from learning.errors import InvalidInputError
 from sim.contact_state import CLASSES, MOTIONS, N_CLASSES, Motion, class_of, motion_of
@@ -14,7 +15,7 @@ from sim.contact_state import CLASSES, MOTIONS, N_CLASSES, Motion, class_of, mot
 __all__ = ["CLASSES", "MOTIONS", "N_CLASSES", "Motion", "class_of", "motion_of", "validate_labels"]
 
 
-def validate_labels(y: np.ndarray, *, field: str = "y") -> np.ndarray:
+def validate_labels(y: npt.ArrayLike, *, field: str = "y") -> npt.NDArray[np.int64]:
     """Return ``y`` as an int64 vector of classes 1..18, or raise :class:`InvalidInputError` naming ``field``."""
     arr = np.asarray(y)
     if arr.ndim != 1:

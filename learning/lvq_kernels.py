@@ -256,7 +256,8 @@ def nearest_one(W: np.ndarray, x: np.ndarray, mean: np.ndarray, scale: np.ndarra
 # -- numpy references -----------------------------------------------------------------------------------
 def _squared_distances(W: np.ndarray, x: np.ndarray) -> np.ndarray:
     diff = x[None, :] - W
-    return np.einsum("ij,ij->i", diff, diff)
+    squared: np.ndarray = np.einsum("ij,ij->i", diff, diff)
+    return squared
 
 
 def _reference_rate(lr: float, step: int, total_steps: int) -> float:

@@ -11,12 +11,13 @@ import os
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, validate_labels
 from learning.errors import InvalidInputError
 
 
-def _pair(y_true, y_pred) -> tuple[np.ndarray, np.ndarray]:
+def _pair(y_true: npt.ArrayLike, y_pred: npt.ArrayLike) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     t = validate_labels(y_true, field="y_true")
     p = validate_labels(y_pred, field="y_pred")
     if t.shape != p.shape:
@@ -24,7 +25,7 @@ def _pair(y_true, y_pred) -> tuple[np.ndarray, np.ndarray]:
     return t, p
 
 
-def accuracy(y_true, y_pred) -> float:
+def accuracy(y_true: npt.ArrayLike, y_pred: npt.ArrayLike) -> float:
     """Fraction of samples whose predicted class equals the true class, in [0, 1]."""
     t, p = _pair(y_true, y_pred)
     if t.size == 0:
@@ -36,7 +37,7 @@ def accuracy(y_true, y_pred) -> float:
 AXES: dict[str, int] = {"x": 0, "z": 1, "roll": 2}
 
 
-def axis_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
+def axis_accuracy(y_true: npt.ArrayLike, y_pred: npt.ArrayLike) -> dict[str, float]:
     """Per-axis accuracy in [0, 1]: the fraction of samples whose predicted class has the true class's
     sign of Dx (``"x"``), of Dz (``"z"``) and of the sleeve roll Dφ (``"roll"``).
 
@@ -48,14 +49,14 @@ def axis_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
     return {name: float(np.mean(MOTIONS[t - 1, col] == MOTIONS[p - 1, col])) for name, col in AXES.items()}
 
 
-def confusion_matrix(y_true, y_pred) -> np.ndarray:
+def confusion_matrix(y_true: npt.ArrayLike, y_pred: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """(18, 18) int64 counts: row = true class − 1, column = predicted class − 1."""
     t, p = _pair(y_true, y_pred)
     flat = np.bincount((t - 1) * N_CLASSES + (p - 1), minlength=N_CLASSES * N_CLASSES)
     return flat.reshape(N_CLASSES, N_CLASSES).astype(np.int64)
 
 
-def per_class_recall(y_true, y_pred) -> np.ndarray:
+def per_class_recall(y_true: npt.ArrayLike, y_pred: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(18,) recall of each class (correct / true samples of it); NaN for a class absent from ``y_true``."""
     m = confusion_matrix(y_true, y_pred)
     support = m.sum(axis=1)
@@ -63,7 +64,7 @@ def per_class_recall(y_true, y_pred) -> np.ndarray:
         return np.where(support > 0, np.diag(m) / support, np.nan)
 
 
-def plot_confusion(matrix: np.ndarray, path: str | os.PathLike, *, title: str) -> Path:
+def plot_confusion(matrix: npt.ArrayLike, path: str | os.PathLike[str], *, title: str) -> Path:
     """Write an (18, 18) confusion matrix as a PNG heat map with counts; returns the path.
 
     Uses matplotlib's object API with the Agg canvas (no global backend switch), and writes to a temp

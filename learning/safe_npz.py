@@ -15,7 +15,10 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Mapping
+from collections.abc import Set as AbstractSet
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +31,7 @@ MAX_ARRAY_BYTES = 128 * 1024 * 1024
 MAX_STR_CHARS = 128
 
 
-def file_pair(path: str | os.PathLike) -> tuple[Path, Path]:
+def file_pair(path: str | os.PathLike[str]) -> tuple[Path, Path]:
     """``(base.npz, base.json)`` for ``base``, ``base.npz`` or ``base.json``."""
     p = Path(path)
     if p.suffix in (".npz", ".json"):
@@ -69,7 +72,9 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buf.getvalue()
 
 
-def write_pair(path: str | os.PathLike, arrays: dict[str, np.ndarray], manifest: dict) -> tuple[Path, Path]:
+def write_pair(
+    path: str | os.PathLike[str], arrays: dict[str, np.ndarray], manifest: Mapping[str, Any]
+) -> tuple[Path, Path]:
     """Write ``base.npz`` then ``base.json`` atomically; the manifest gains ``npz_file`` and ``npz_sha256``.
 
     The npz goes first so a reader that finds a manifest always finds the data it describes; a crash
@@ -84,7 +89,7 @@ def write_pair(path: str | os.PathLike, arrays: dict[str, np.ndarray], manifest:
     return npz_path, json_path
 
 
-def read_pair(path: str | os.PathLike) -> tuple[bytes, str]:
+def read_pair(path: str | os.PathLike[str]) -> tuple[bytes, str]:
     """Raw ``(npz bytes, manifest text)`` of the pair at ``path``; missing files raise :class:`InvalidInputError`."""
     npz_path, json_path = file_pair(path)
     for field, p in (("manifest", json_path), ("npz", npz_path)):
@@ -93,7 +98,7 @@ def read_pair(path: str | os.PathLike) -> tuple[bytes, str]:
     return npz_path.read_bytes(), json_path.read_text(encoding="utf-8")
 
 
-def parse_manifest(text: str | bytes, *, kind: str, versions: tuple[int, ...]) -> dict:
+def parse_manifest(text: str | bytes, *, kind: str, versions: tuple[int, ...]) -> dict[str, Any]:
     """Parse a manifest and check its ``format`` and ``format_version``."""
     try:
         manifest = json.loads(text)
@@ -136,7 +141,7 @@ def check_text(field: str, value: object) -> None:
                 ) from None
 
 
-def check_checksum(data: bytes, manifest: dict) -> None:
+def check_checksum(data: bytes, manifest: Mapping[str, Any]) -> None:
     """Refuse ``data`` unless its sha256 equals the manifest's ``npz_sha256``."""
     expected = manifest.get("npz_sha256")
     if not isinstance(expected, str):
@@ -149,8 +154,8 @@ def check_checksum(data: bytes, manifest: dict) -> None:
 def read_npz(
     data: bytes,
     *,
-    required: set[str],
-    optional: set[str] = frozenset(),
+    required: AbstractSet[str],
+    optional: AbstractSet[str] = frozenset(),
     max_elements: int = 50_000_000,
     max_bytes: int = MAX_ARRAY_BYTES,
     max_str_chars: int = MAX_STR_CHARS,

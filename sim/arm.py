@@ -191,7 +191,7 @@ def solve_ik(
         mujoco.mju_subQuat(local, target_quat, site_quat)
         err[3:] = data.site_xmat[site_id].reshape(3, 3) @ local  # subQuat is in the site frame
         if np.linalg.norm(err) < tolerance_m:
-            return data.qpos[qadr].copy()
+            return np.array(data.qpos[qadr], dtype=np.float64)
         mujoco.mj_jacSite(model, data, jacp, jacr, site_id)
         jac = np.vstack([jacp[:, dadr], jacr[:, dadr]])
         step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), err)

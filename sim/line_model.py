@@ -34,9 +34,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: Vertex spacing must exceed the diameter (MuJoCo); this margin keeps neighbouring capsules apart.
 SPACING_MARGIN = 1.05
@@ -150,7 +154,7 @@ def clamp_mjcf(disc: LineDiscretisation, gripper: str, timestep_s: float) -> str
     )
 
 
-def set_clamp_anchors(model, disc: LineDiscretisation) -> None:
+def set_clamp_anchors(model: mujoco.MjModel, disc: LineDiscretisation) -> None:
     """Anchor the clamp vertices at the gripper origin and one spacing along the gripper's −y."""
     for k in (0, 1):
         eq = model.equality(f"line_clamp{k}").id

@@ -5,6 +5,7 @@ Headless runs (training data, experiments, benchmarks) do not pace and run as fa
 
 from __future__ import annotations
 
+import math
 import time
 
 from sim.errors import InvalidParameterError
@@ -20,7 +21,7 @@ class RealtimePacer:
     """
 
     def __init__(self, rate_factor: float = 1.0, *, max_lag_s: float = 0.25) -> None:
-        if not (rate_factor > 0.0) or rate_factor != rate_factor or rate_factor == float("inf"):
+        if not 0.0 < rate_factor < math.inf:
             raise InvalidParameterError(
                 "rate_factor", f"{rate_factor} must be a positive finite number", allowed="(0, inf)"
             )

@@ -24,6 +24,7 @@ inferred as k, the rule base cannot express the class and :class:`~learning.erro
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from learning.classes import CLASSES, N_CLASSES, validate_labels
 from learning.errors import InvalidInputError, LearningError
@@ -50,17 +51,21 @@ def _check_scale(scale: float) -> float:
 class _Regions:
     """Measured contact samples of each class: their ratio vectors and wrench norms."""
 
-    def __init__(self, rule_base: FuzzyRuleBase, X: np.ndarray, y: np.ndarray, contact_fraction: float) -> None:
+    def __init__(
+        self, rule_base: FuzzyRuleBase, X: npt.NDArray[np.float64], y: npt.NDArray[np.int64], contact_fraction: float
+    ) -> None:
         self.rule_base = rule_base
         self.ratios = wrench_ratios(X, length_m=rule_base.length_m)
         self.norms = wrench_norm(X, length_m=rule_base.length_m)
-        self.members = {}
+        self.members: dict[int, npt.NDArray[np.intp]] = {}
         for k in CLASSES:
             idx = np.flatnonzero(y == k)
             contact = idx[contact_mask(self.norms[idx], fraction=contact_fraction)]
             self.members[k] = contact if contact.size else idx
 
-    def draw(self, k: int, n: int | None, *, jitter: float, scale: float, rng: np.random.Generator) -> np.ndarray:
+    def draw(
+        self, k: int, n: int | None, *, jitter: float, scale: float, rng: np.random.Generator
+    ) -> npt.NDArray[np.float64]:
         """``n`` virtual feature rows (n, 5) from region k; ``n=None``: one per measured direction."""
         idx = self.members[k]
         r = self.ratios[idx if n is None else rng.choice(idx, n)]
@@ -70,23 +75,23 @@ class _Regions:
             length = np.linalg.norm(moved, axis=1, keepdims=True)
             r = np.where(length > 0, moved / np.where(length > 0, length, 1.0), r)
         magnitude = self.norms[rng.choice(idx, n)] * scale
-        X = r * magnitude[:, None]
+        X: npt.NDArray[np.float64] = r * magnitude[:, None]
         X[:, 3:] *= self.rule_base.length_m
         return X
 
 
 def generate_virtual(
-    source_X,
-    source_y,
+    source_X: npt.ArrayLike,
+    source_y: npt.ArrayLike,
     *,
     scale: float,
     n_samples: int = 5400,
-    rng,
+    rng: np.random.Generator | int,
     rule_base: FuzzyRuleBase | None = None,
     jitter: float = JITTER,
     contact_fraction: float | None = None,
     require_all_classes: bool = True,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Virtual features X (n_samples, 5) [N, N·m] and fuzzy labels y (n_samples,) for a target line.
 
     Args:
@@ -138,8 +143,8 @@ def generate_virtual(
 
 def _repair(
     k: int,
-    virtual: np.ndarray,
-    labels: np.ndarray,
+    virtual: npt.NDArray[np.float64],
+    labels: npt.NDArray[np.int64],
     regions: _Regions,
     *,
     n_wanted: int,

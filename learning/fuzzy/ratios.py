@@ -20,6 +20,7 @@ The zero wrench has no direction: its ratios are the zero vector (no NaN).
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from learning.errors import InvalidInputError
 
@@ -35,7 +36,7 @@ LENGTH_BOUNDS_M = (1e-3, 10.0)
 RATIO_GRID = 2.0**-20
 
 
-def as_features(X, *, field: str = "X") -> np.ndarray:
+def as_features(X: npt.ArrayLike, *, field: str = "X") -> npt.NDArray[np.float64]:
     """``X`` as a finite float64 array of shape (n, 5), or raise naming ``field``."""
     arr = np.asarray(X, dtype=np.float64)
     if arr.ndim == 1 and arr.shape[0] == N_FEATURES:
@@ -55,23 +56,24 @@ def _check_length(length_m: float) -> float:
     return float(length_m)
 
 
-def weighted_wrench(X, *, length_m: float = DEFAULT_LENGTH_M) -> np.ndarray:
+def weighted_wrench(X: npt.ArrayLike, *, length_m: float = DEFAULT_LENGTH_M) -> npt.NDArray[np.float64]:
     """``(Fx, Fy, Fz, Mx/L, Mz/L)`` of each row, N; shape (n, 5)."""
     arr = as_features(X).copy()
     arr[:, 3:] /= _check_length(length_m)
     return arr
 
 
-def wrench_norm(X, *, length_m: float = DEFAULT_LENGTH_M) -> np.ndarray:
+def wrench_norm(X: npt.ArrayLike, *, length_m: float = DEFAULT_LENGTH_M) -> npt.NDArray[np.float64]:
     """Magnitude ``W = |(Fx, Fy, Fz, Mx/L, Mz/L)|`` of each row, N; shape (n,). Homogeneous: W(kX) = k·W(X)."""
     w = weighted_wrench(X, length_m=length_m)
     peak = np.max(np.abs(w), axis=1)
     safe = np.where(peak > 0, peak, 1.0)
     # Dividing by the peak first keeps the squares away from overflow and underflow.
-    return peak * np.sqrt(np.sum((w / safe[:, None]) ** 2, axis=1))
+    norm: npt.NDArray[np.float64] = peak * np.sqrt(np.sum((w / safe[:, None]) ** 2, axis=1))
+    return norm
 
 
-def wrench_ratios(X, *, length_m: float = DEFAULT_LENGTH_M) -> np.ndarray:
+def wrench_ratios(X: npt.ArrayLike, *, length_m: float = DEFAULT_LENGTH_M) -> npt.NDArray[np.float64]:
     """Scale-invariant ratios (see :data:`RATIO_NAMES`) of feature rows ``X`` (n, 5) → (n, 5), in [−1, 1].
 
     ``length_m`` is the characteristic length L [m] dividing the moments; a fuzzy rule base passes the
@@ -85,7 +87,7 @@ def wrench_ratios(X, *, length_m: float = DEFAULT_LENGTH_M) -> np.ndarray:
     return np.round(ratios / RATIO_GRID) * RATIO_GRID
 
 
-def characteristic_length(X) -> float:
+def characteristic_length(X: npt.ArrayLike) -> float:
     """Length L [m] making forces and moments weigh alike: median |(Mx, Mz)| / median |(Fx, Fy, Fz)|.
 
     Rows with a zero force or moment part are ignored; if nothing is left, :data:`DEFAULT_LENGTH_M`.
@@ -100,7 +102,7 @@ def characteristic_length(X) -> float:
     return float(np.clip(np.median(moment) / np.median(force), *LENGTH_BOUNDS_M))
 
 
-def contact_mask(norms: np.ndarray, *, fraction: float) -> np.ndarray:
+def contact_mask(norms: npt.NDArray[np.float64], *, fraction: float) -> npt.NDArray[np.bool_]:
     """Rows whose wrench norm is at least ``fraction`` of the median nonzero norm (the contact samples).
 
     Samples far below the typical load (approach, release) have directions dominated by sensor noise.

@@ -26,10 +26,11 @@ Inference, vectorised over samples:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 import skfuzzy as fuzz
 
 from learning.classes import CLASSES, MOTIONS, N_CLASSES, class_of, validate_labels
@@ -62,7 +63,7 @@ OUTPUT_UNIVERSE = np.linspace(-2.0, 2.0, 201)
 _CHUNK = 256
 
 
-def _class_table() -> np.ndarray:
+def _class_table() -> npt.NDArray[np.int64]:
     """table[dx+1, dz+1, 0 if roll + else 1] = class, built from the codec once."""
     table = np.zeros((3, 3, 2), dtype=np.int64)
     for dx in (-1, 0, 1):
@@ -75,7 +76,7 @@ def _class_table() -> np.ndarray:
 _CLASS_TABLE = _class_table()
 
 
-def centroid_weights(universe: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def centroid_weights(universe: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Weights (moment, area) with ``centroid = (mf @ moment) / (mf @ area)`` for a sampled MF.
 
     The integrals of the piecewise-linear interpolant on ``universe``, as ``skfuzzy.centroid`` computes
@@ -92,7 +93,7 @@ def centroid_weights(universe: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return moment, area
 
 
-def output_term_mfs(universe: np.ndarray = OUTPUT_UNIVERSE) -> dict[str, np.ndarray]:
+def output_term_mfs(universe: npt.NDArray[np.float64] = OUTPUT_UNIVERSE) -> dict[str, npt.NDArray[np.float64]]:
     """Consequent MFs per output: (n_terms, n_universe) triangles, rows in :data:`OUTPUT_TERMS` order."""
     return {
         name: np.stack([fuzz.trimf(universe, [s - 1.0, float(s), s + 1.0]) for s in signs])
@@ -100,27 +101,28 @@ def output_term_mfs(universe: np.ndarray = OUTPUT_UNIVERSE) -> dict[str, np.ndar
     }
 
 
-def rule_label(label) -> int:
+def rule_label(label: object) -> int:
     """``label`` as a rule number 1..18, or raise naming the ``label`` field."""
     if isinstance(label, bool) or not isinstance(label, (int, np.integer)) or not 1 <= label <= N_CLASSES:
         raise InvalidInputError("label", f"{label!r} is not a class", allowed="integers 1..18")
     return int(label)
 
 
-def signs_to_classes(outputs: np.ndarray) -> np.ndarray:
+def signs_to_classes(outputs: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
     """Crisp (x, z, roll) rows (n, 3) → classes (n,) by rounding x, z to signs and taking roll's sign."""
     dx = np.where(outputs[:, 0] > 0.5, 1, np.where(outputs[:, 0] < -0.5, -1, 0))
     dz = np.where(outputs[:, 1] > 0.5, 1, np.where(outputs[:, 1] < -0.5, -1, 0))
     roll = np.where(outputs[:, 2] >= 0, 0, 1)
-    return _CLASS_TABLE[dx + 1, dz + 1, roll]
+    classes: npt.NDArray[np.int64] = _CLASS_TABLE[dx + 1, dz + 1, roll]
+    return classes
 
 
 class FuzzyOutput(NamedTuple):
     """Result of :meth:`FuzzyRuleBase.infer` for n samples."""
 
-    outputs: np.ndarray  #: (n, 3) crisp x, z, roll (dimensionless, in [−1, 1])
-    classes: np.ndarray  #: (n,) int64 classes 1..18
-    firing: np.ndarray  #: (n, 18) rule firing strengths divided by the strongest (max is 1)
+    outputs: npt.NDArray[np.float64]  #: (n, 3) crisp x, z, roll (dimensionless, in [−1, 1])
+    classes: npt.NDArray[np.int64]  #: (n,) int64 classes 1..18
+    firing: npt.NDArray[np.float64]  #: (n, 18) rule firing strengths divided by the strongest (max is 1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,9 +137,13 @@ class FuzzyRuleBase:
     """
 
     length_m: float
-    centers: np.ndarray
-    spreads: np.ndarray
-    counts: np.ndarray
+    centers: npt.NDArray[np.float64]
+    spreads: npt.NDArray[np.float64]
+    counts: npt.NDArray[np.int64]
+    # Derived in __post_init__ from the fixed output universe, so inference does not rebuild them.
+    _centroid: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] = field(init=False, repr=False)
+    _terms: dict[str, npt.NDArray[np.float64]] = field(init=False, repr=False)
+    _supports: dict[str, list[tuple[slice, npt.NDArray[np.float64]]]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         shape = (N_CLASSES, len(RATIO_NAMES))
@@ -161,7 +167,7 @@ class FuzzyRuleBase:
         object.__setattr__(self, "_centroid", (moment, area))
         terms = output_term_mfs(OUTPUT_UNIVERSE)
         object.__setattr__(self, "_terms", terms)
-        supports = {}
+        supports: dict[str, list[tuple[slice, npt.NDArray[np.float64]]]] = {}
         for name, mfs in terms.items():
             supports[name] = []
             for mf in mfs:
@@ -173,8 +179,8 @@ class FuzzyRuleBase:
     @classmethod
     def from_measurements(
         cls,
-        X,
-        y,
+        X: npt.ArrayLike,
+        y: npt.ArrayLike,
         *,
         length_m: float | None = None,
         spread_floor: float = SPREAD_FLOOR,
@@ -222,11 +228,11 @@ class FuzzyRuleBase:
         return cls(length_m=length, centers=centers, spreads=spreads, counts=counts)
 
     # ---- inference -------------------------------------------------------------------------------
-    def infer(self, X) -> FuzzyOutput:
+    def infer(self, X: npt.ArrayLike) -> FuzzyOutput:
         """Larsen product-max inference on feature rows ``X`` (n, 5) [N, N·m]; invariant to X → k·X, k > 0."""
         return self.infer_ratios(wrench_ratios(X, length_m=self.length_m))
 
-    def infer_ratios(self, ratios) -> FuzzyOutput:
+    def infer_ratios(self, ratios: npt.ArrayLike) -> FuzzyOutput:
         """Larsen product-max inference on ratio rows (n, 5) (see :data:`RATIO_NAMES`)."""
         r = np.asarray(ratios, dtype=np.float64)
         if r.ndim != 2 or r.shape[1] != len(RATIO_NAMES) or not np.all(np.isfinite(r)):
@@ -243,22 +249,24 @@ class FuzzyRuleBase:
                 outputs[start : start + _CHUNK, j] = moment / area
         return FuzzyOutput(outputs=outputs, classes=signs_to_classes(outputs), firing=firing)
 
-    def log_firing_strengths(self, ratios: np.ndarray) -> np.ndarray:
+    def log_firing_strengths(self, ratios: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Log of the product-AND firing strength of every rule, ``Σᵢ log gaussmf(rᵢ)``: (n, 18)."""
         z = (ratios[:, None, :] - self.centers[None, :, :]) / self.spreads[None, :, :]
-        return -0.5 * np.sum(z * z, axis=2)
+        log_w: npt.NDArray[np.float64] = -0.5 * np.sum(z * z, axis=2)
+        return log_w
 
-    def firing_strengths(self, ratios: np.ndarray) -> np.ndarray:
+    def firing_strengths(self, ratios: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Product-AND firing strength of every rule, divided by the strongest: (n, 18), max 1 per row."""
         log_w = self.log_firing_strengths(ratios)
-        return np.exp(log_w - log_w.max(axis=1, keepdims=True))
+        firing: npt.NDArray[np.float64] = np.exp(log_w - log_w.max(axis=1, keepdims=True))
+        return firing
 
-    def term_activations(self, firing: np.ndarray, output: str) -> np.ndarray:
+    def term_activations(self, firing: npt.NDArray[np.float64], output: str) -> npt.NDArray[np.float64]:
         """Strength of each consequent term of ``output``: max over the rules concluding it, (n, n_terms)."""
         column = OUTPUT_NAMES.index(output)
         return np.stack([firing[:, MOTIONS[:, column] == s].max(axis=1) for s in OUTPUT_TERMS[output]], axis=1)
 
-    def aggregate(self, firing: np.ndarray, output: str) -> np.ndarray:
+    def aggregate(self, firing: npt.NDArray[np.float64], output: str) -> npt.NDArray[np.float64]:
         """Larsen aggregate of ``output`` over :data:`OUTPUT_UNIVERSE`: max_k w_k·μ_term(k)(u), (n, n_u)."""
         activation = self.term_activations(firing, output)
         result = np.zeros((firing.shape[0], OUTPUT_UNIVERSE.size))
@@ -268,7 +276,7 @@ class FuzzyRuleBase:
         return result
 
     # ---- membership functions as skfuzzy arrays --------------------------------------------------
-    def input_mfs(self, label: int) -> np.ndarray:
+    def input_mfs(self, label: int) -> npt.NDArray[np.float64]:
         """Antecedent MFs of rule ``label`` sampled on :data:`INPUT_UNIVERSE`: (5, n_universe)."""
         k = rule_label(label)
         return np.stack(
@@ -278,6 +286,6 @@ class FuzzyRuleBase:
             ]
         )
 
-    def output_mfs(self) -> dict[str, np.ndarray]:
+    def output_mfs(self) -> dict[str, npt.NDArray[np.float64]]:
         """Consequent term MFs per output sampled on :data:`OUTPUT_UNIVERSE` (copies)."""
         return {name: mfs.copy() for name, mfs in self._terms.items()}

@@ -29,6 +29,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from learning.classes import CLASSES, validate_labels
 from learning.errors import InvalidInputError
@@ -78,7 +79,12 @@ def force_scale(source: Mapping[str, Any], target: Mapping[str, Any], *, offset_
 
 
 def calibrate_scale(
-    source_X, calibration_X, *, source_y=None, calibration_y=None, length_m: float | None = None
+    source_X: npt.ArrayLike,
+    calibration_X: npt.ArrayLike,
+    *,
+    source_y: npt.ArrayLike | None = None,
+    calibration_y: npt.ArrayLike | None = None,
+    length_m: float | None = None,
 ) -> float:
     """Measured force scale target/source from one short calibration recording of the target line.
 
