@@ -118,7 +118,7 @@ class Observation:
     entrance_distance_m: float = math.nan
 
 
-def _new_observation(**fields) -> Observation:
+def _new_observation(**fields: object) -> Observation:
     """An :class:`Observation` from all its fields, without the generated ``__init__``.
 
     A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``, which costs as much as
@@ -135,7 +135,7 @@ class _Settled:
     """An episode's state at the end of settling, so that resets need not settle again."""
 
     data: mujoco.MjData
-    controller: dict
+    controller: dict[str, np.ndarray]
     sensor_inputs: np.ndarray  # (settle steps + 1, 6) true wrenches the sensor saw
     tare_from: int
     steps: int
@@ -152,11 +152,13 @@ class Episode:
         self._line = line
         self._condition = condition
         self._seed = seed
-        self.cell: Cell | None = None
-        self.model: mujoco.MjModel | None = None
-        self.data: mujoco.MjData | None = None
+        self.cell: Cell
+        self.model: mujoco.MjModel
+        self.data: mujoco.MjData
         self.done = False
         self.last_event: str | None = None
+        # Building here rather than in reset() keeps cell, model and data set from construction on.
+        self._build()
         self.reset()
 
     # ------------------------------------------------------------------ setup
@@ -222,7 +224,7 @@ class Episode:
         restored and only the sensor chain is replayed with the new ``seed`` — bit-identical to a fresh
         :class:`Episode`, since the physics never reads the sensor noise.
         """
-        rebuild = self.cell is None
+        rebuild = False
         if line is not None and line != self._line:
             self._line, rebuild = line, True
         if condition is not None and condition != self._condition:
@@ -257,10 +259,11 @@ class Episode:
         self._force_avg = 0.0
         self._force_alpha = 1.0 - math.exp(-cfg.timestep_s / cfg.force_smoothing_s)
         self._push_clock = 0.0
-        if rebuild or self._settled is None:
+        settled = self._settled
+        if rebuild or settled is None:
             self._settle()
         else:
-            self._restore_settled()
+            self._restore_settled(settled)
         self._time = 0.0
         self._push_clock = 0.0
         obs = self._observe()
@@ -293,8 +296,8 @@ class Episode:
                 steps=self._steps,
             )
 
-    def _restore_settled(self) -> None:
-        settled, sensor = self._settled, self._sensor
+    def _restore_settled(self, settled: _Settled) -> None:
+        sensor = self._sensor
         mujoco.mj_copyData(self.data, self.model, settled.data)
         self.controller.restore(settled.controller)
         inputs = settled.sensor_inputs
@@ -451,4 +454,5 @@ class Episode:
 
     def line_vertices_m(self) -> np.ndarray:
         """(N, 3) flex vertex positions of the line, world frame, m (a copy), from the tip (0) to the clamp."""
-        return self.data.flexvert_xpos[self._verts].copy()
+        vertices: np.ndarray = self.data.flexvert_xpos[self._verts].copy()
+        return vertices
