@@ -22,9 +22,11 @@ With ``standardize=True`` the model works in the standardized space z = (x − m
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from numbers import Integral, Real
 
 import numpy as np
+import numpy.typing as npt
 from numpy.typing import ArrayLike
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
@@ -80,7 +82,7 @@ def allocate_neurons(shares: np.ndarray, n_prototypes: int) -> np.ndarray:
     return counts
 
 
-class LVQClassifier(ClassifierMixin, BaseEstimator):
+class LVQClassifier(ClassifierMixin, BaseEstimator):  # type: ignore[misc]  # scikit-learn ships no type hints
     """LVQ network (paper eq. 1 and its stable variants) with optional LVQ2.1 fine-tuning and standardization.
 
     Parameters
@@ -146,7 +148,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
 
     # -- parameters ---------------------------------------------------------------------------------
     def _check_params(self) -> None:
-        def integer(name, low):
+        def integer(name: str, low: int) -> None:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, Integral) or value < low:
                 raise InvalidInputError(name, f"{value!r} is invalid", allowed=f"integer >= {low}")
@@ -184,9 +186,10 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
                 allowed="None, int >= 0 or numpy.random.Generator",
             )
 
-    def _shares(self, counts: np.ndarray) -> np.ndarray:
+    def _shares(self, counts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         if self.class_shares is None:
-            return counts / counts.sum()
+            frequencies: npt.NDArray[np.float64] = counts / counts.sum()
+            return frequencies
         try:
             pc = np.asarray(self.class_shares, dtype=np.float64)
         except (TypeError, ValueError):
@@ -197,10 +200,17 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
                 f"must be {counts.size} positive finite shares, got {self.class_shares!r}",
                 allowed="one share > 0 per class in classes_ order",
             )
-        return pc / pc.sum()
+        shares: npt.NDArray[np.float64] = pc / pc.sum()
+        return shares
 
     # -- training -------------------------------------------------------------------------------------
-    def _initial_prototypes(self, Z, y_idx, proto_idx, rng) -> np.ndarray:
+    def _initial_prototypes(
+        self,
+        Z: npt.NDArray[np.float64],
+        y_idx: npt.NDArray[np.int64],
+        proto_idx: npt.NDArray[np.int64],
+        rng: np.random.Generator,
+    ) -> npt.NDArray[np.float64]:
         if self.init == "midpoint":
             centre = 0.5 * (Z.min(axis=0) + Z.max(axis=0))
             return np.tile(centre, (proto_idx.size, 1))
@@ -214,7 +224,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         return W
 
     @staticmethod
-    def _epoch_orders(rng, n_samples: int, n_epochs: int):
+    def _epoch_orders(rng: np.random.Generator, n_samples: int, n_epochs: int) -> Iterator[npt.NDArray[np.int64]]:
         """Yield (e, n) blocks of per-epoch permutations of range(n_samples), ``n_epochs`` rows in all."""
         per_block = max(1, _ORDER_CHUNK // max(n_samples, 1))
         base = np.arange(n_samples, dtype=np.int64)
@@ -284,16 +294,17 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             self.__dict__.pop("step_sizes_", None)
 
     # -- recall ----------------------------------------------------------------------------------------
-    def _transform(self, X) -> np.ndarray:
+    def _transform(self, X: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         if getattr(self, "mean_", None) is not None:
-            return (X - self.mean_) / self.scale_
+            standardized: npt.NDArray[np.float64] = (X - self.mean_) / self.scale_
+            return standardized
         return X
 
-    def _class_distances(self, X) -> np.ndarray:
+    def _class_distances(self, X: ArrayLike) -> npt.NDArray[np.float64]:
         """(n, S2) Euclidean distance from each sample to the nearest prototype of each class."""
         check_is_fitted(self, ("prototypes_", "W2_"))
-        X = validate_data(self, X, dtype=np.float64, reset=False)
-        Z = self._transform(X)
+        checked: npt.NDArray[np.float64] = validate_data(self, X, dtype=np.float64, reset=False)
+        Z = self._transform(checked)
         W = self.prototypes_
         owner = self.W2_.astype(bool)
         out = np.empty((Z.shape[0], owner.shape[0]), dtype=np.float64)
@@ -306,7 +317,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
                 out[start : start + _PREDICT_CHUNK, c] = sq[:, owner[c]].min(axis=1)
         return np.sqrt(out)
 
-    def decision_function(self, X) -> np.ndarray:
+    def decision_function(self, X: ArrayLike) -> npt.NDArray[np.float64]:
         """Distance scores: (n, S2) ``−d_class`` for S2 > 2; for two classes (n,) ``d_0 − d_1``, > 0 → classes_[1].
 
         ``d_class`` is the Euclidean distance to the class's nearest prototype, so argmax agrees with predict.
@@ -316,12 +327,13 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             return d[:, 0] - d[:, 1]
         return -d
 
-    def predict(self, X) -> np.ndarray:
-        """Class of the nearest prototype for each row of (n, d) ``X`` (ties to the lower class)."""
+    def predict(self, X: ArrayLike) -> np.ndarray:
+        """Class of the nearest prototype for each row of (n, d) ``X`` (ties to the lower class); dtype of ``classes_``."""
         d = self._class_distances(X)
-        return self.classes_[np.argmin(d, axis=1)]
+        predicted: np.ndarray = self.classes_[np.argmin(d, axis=1)]
+        return predicted
 
-    def predict_one(self, x):
+    def predict_one(self, x: ArrayLike) -> int | float | str:
         """Class of one (d,) feature vector, for the control loop: no scikit-learn validation (< 10 µs).
 
         Accepts a float64 (d,) array fast, anything array-like more slowly. Raises
@@ -340,7 +352,10 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
             raise InvalidInputError("x", "is not finite", allowed="finite feature values")
         return labels[i]
 
-    def _build_recall(self):
+    def _build_recall(
+        self,
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], list[int | float | str]]:
+        """(W, mean, scale, labels) that :meth:`predict_one` reads, cached until ``prototypes_`` changes."""
         check_is_fitted(self, ("prototypes_", "prototype_classes_"))
         W = self.prototypes_
         d = W.shape[1]
@@ -353,7 +368,7 @@ class LVQClassifier(ClassifierMixin, BaseEstimator):
         return recall
 
 
-def one_hot_layer(proto_idx: np.ndarray, n_classes: int) -> np.ndarray:
+def one_hot_layer(proto_idx: npt.NDArray[np.int64], n_classes: int) -> npt.NDArray[np.float64]:
     """W2 (S2, S1): ``W2[c, i] = 1`` when neuron i belongs to class index c."""
     W2 = np.zeros((n_classes, proto_idx.size), dtype=np.float64)
     W2[proto_idx, np.arange(proto_idx.size)] = 1.0
