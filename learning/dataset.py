@@ -15,6 +15,7 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,11 +49,12 @@ _COLUMNS: dict[str, np.dtype] = {
 _OPTIONAL_COLUMNS = {"take": NO_TAKE}
 
 
-def _json_copy(meta: object) -> dict:
+def _json_copy(meta: object) -> dict[str, Any]:
     if not isinstance(meta, dict):
         raise InvalidInputError("meta", f"must be a dict, got {type(meta).__name__}")
     try:
-        return json.loads(json.dumps(meta, allow_nan=False))
+        copied: dict[str, Any] = json.loads(json.dumps(meta, allow_nan=False))
+        return copied
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(
             "meta",
@@ -109,7 +111,7 @@ class Dataset:
     source: np.ndarray
     flagged: np.ndarray
     take: np.ndarray | None = None
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         X = np.asarray(self.X)
@@ -190,7 +192,7 @@ class Dataset:
         source: str | Sequence[str] = "measured",
         flagged: bool | Sequence[bool] = False,
         take: int | Sequence[int] = NO_TAKE,
-        meta: dict | None = None,
+        meta: dict[str, Any] | None = None,
     ) -> Dataset:
         """Build a dataset, broadcasting scalar provenance to every row; ``time_s`` defaults to 0.
 
@@ -238,7 +240,7 @@ class Dataset:
         rank[np.argsort(first, kind="stable")] = np.arange(first.size)
         return rank[inverse.ravel()]
 
-    def subset(self, mask: np.ndarray, *, meta: dict | None = None) -> Dataset:
+    def subset(self, mask: np.ndarray, *, meta: dict[str, Any] | None = None) -> Dataset:
         """Rows selected by a boolean mask or an index array, same ``meta`` unless given."""
         index = np.asarray(mask)
         return Dataset(
@@ -246,7 +248,7 @@ class Dataset:
             meta=self.meta if meta is None else meta,
         )
 
-    def manifest(self) -> dict:
+    def manifest(self) -> dict[str, Any]:
         """The JSON manifest written next to the npz (without the checksum fields)."""
         return {
             "format": FORMAT,
@@ -261,14 +263,14 @@ class Dataset:
             "meta": self.meta,
         }
 
-    def save(self, path: str | os.PathLike) -> Path:
+    def save(self, path: str | os.PathLike[str]) -> Path:
         """Write ``path.npz`` + ``path.json`` (each to a temp name, then ``os.replace``); returns the npz path."""
         arrays = {name: getattr(self, name) for name in _COLUMNS}
         npz_path, _ = safe_npz.write_pair(path, arrays, self.manifest())
         return npz_path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> Dataset:
+    def load(cls, path: str | os.PathLike[str]) -> Dataset:
         """Read a pair written by :meth:`save`, checking checksum, entries, shapes, dtypes, labels, finiteness."""
         data, text = safe_npz.read_pair(path)
         return cls.from_bytes(data, text)
@@ -310,7 +312,7 @@ class Dataset:
         return dataset
 
     @classmethod
-    def concat(cls, datasets: Iterable[Dataset], *, meta: dict | None = None) -> Dataset:
+    def concat(cls, datasets: Iterable[Dataset], *, meta: dict[str, Any] | None = None) -> Dataset:
         """Rows of all ``datasets`` in order; ``meta`` defaults to ``{"concat_of": [each meta]}``."""
         parts = list(datasets)
         if not parts:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -42,8 +43,11 @@ def code_version() -> str:
         return "unknown"
 
 
-def _jsonable(value):
-    """numpy scalars/arrays -> Python, recursively; everything else must already be JSON-able."""
+def _jsonable(value: object) -> Any:
+    """numpy scalars/arrays -> Python, recursively; everything else must already be JSON-able.
+
+    Returns a JSON value (dict, list, str, number, bool or None), typed ``Any`` as ``json.loads`` is.
+    """
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -57,17 +61,22 @@ def _jsonable(value):
     return value
 
 
-def _parameters_for_file(model: LVQClassifier) -> dict:
+def _parameters_for_file(model: LVQClassifier) -> dict[str, Any]:
     params = model.get_params()
     if isinstance(params["random_state"], np.random.Generator):
         params["random_state"] = None  # a generator's state is not a reproducible seed; provenance keeps the seed
     if params["class_shares"] is not None:
         params["class_shares"] = np.asarray(params["class_shares"], dtype=np.float64).tolist()
-    return _jsonable(params)
+    jsonable: dict[str, Any] = _jsonable(params)
+    return jsonable
 
 
 def save_model(
-    model: LVQClassifier, path: str | os.PathLike, *, metrics: dict | None = None, provenance: dict | None = None
+    model: LVQClassifier,
+    path: str | os.PathLike[str],
+    *,
+    metrics: Mapping[str, Any] | None = None,
+    provenance: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write ``path.npz`` + ``path.json`` atomically; returns the npz path.
 
@@ -121,21 +130,24 @@ def save_model(
     return npz_path
 
 
-def load_model(path: str | os.PathLike, *, n_features: int | None = N_FEATURES) -> tuple[LVQClassifier, dict]:
+def load_model(
+    path: str | os.PathLike[str], *, n_features: int | None = N_FEATURES
+) -> tuple[LVQClassifier, dict[str, Any]]:
     """Read a pair written by :func:`save_model` (``base``, ``base.npz`` or ``base.json``): (model, manifest)."""
     data, text = safe_npz.read_pair(path)
     return load_model_bytes(data, text, n_features=n_features)
 
 
-def _require(manifest: dict, key: str, kind, allowed: str):
+def _require(manifest: Mapping[str, Any], key: str, kind: type, allowed: str) -> Any:
+    """``manifest[key]`` if it is a ``kind`` (never a bool), else :class:`InvalidInputError` naming the key."""
     value = manifest.get(key)
     if not isinstance(value, kind) or isinstance(value, bool):
         raise InvalidInputError(f"manifest.{key}", f"{value!r} is invalid", allowed=allowed)
     return value
 
 
-def _parameters(manifest: dict) -> dict:
-    params = _require(manifest, "parameters", dict, "object of LVQClassifier parameters")
+def _parameters(manifest: Mapping[str, Any]) -> dict[str, Any]:
+    params: dict[str, Any] = _require(manifest, "parameters", dict, "object of LVQClassifier parameters")
     unknown = sorted(set(params) - set(_PARAMETERS))
     if unknown:
         raise InvalidInputError(
@@ -236,7 +248,7 @@ def _prototypes(arrays: dict[str, np.ndarray], manifest: dict[str, Any], n_featu
 
 def load_model_bytes(
     npz_bytes: bytes, manifest_json: str | bytes, *, n_features: int | None = N_FEATURES
-) -> tuple[LVQClassifier, dict]:
+) -> tuple[LVQClassifier, dict[str, Any]]:
     """Validate uploaded npz bytes + manifest text and rebuild the model: (model, manifest).
 
     ``n_features`` is the width of the feature vectors the model will classify (the cell's
