@@ -16,7 +16,7 @@ from sim.line_type import LineType
 NO_STOP = CellConfig(force_limit_N=float("inf"), stall_time_s=float("inf"))
 
 
-@pytest.mark.parametrize("line", list(builtin_lines().values()), ids=lambda l: l.name)
+@pytest.mark.parametrize("line", list(builtin_lines().values()), ids=lambda line_type: line_type.name)
 def test_every_catalog_line_builds_and_settles(line):
     ep = Episode(line, InitialCondition(x_offset_mm=2.0, z_offset_mm=-1.0, sleeve_roll_deg=2.0))
     obs = ep.reset()

@@ -27,7 +27,7 @@ def test_type_a_and_b_moduli():
     assert young_modulus_pa(get_line("B")) == pytest.approx(1.33e9, rel=0.01)
 
 
-@pytest.mark.parametrize("line", list(builtin_lines().values()), ids=lambda l: l.name)
+@pytest.mark.parametrize("line", list(builtin_lines().values()), ids=lambda line_type: line_type.name)
 def test_every_catalog_line_discretises_with_spacing_above_diameter(line):
     disc = discretise(line, line.sleeve_length_m + 0.10, 10)
     assert disc.spacing_m > SPACING_MARGIN * line.outer_diameter_mm / 1000 * 0.999

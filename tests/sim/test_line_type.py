@@ -38,7 +38,8 @@ def test_builtins_have_paper_lines_and_sixteen_kinds():
 
 def test_catalog_stiffness_grows_roughly_with_d4():
     covered = sorted(
-        (l for l in builtin_lines().values() if l.name.startswith(("OC", "OE"))), key=lambda l: l.outer_diameter_mm
+        (lt for lt in builtin_lines().values() if lt.name.startswith(("OC", "OE"))),
+        key=lambda lt: lt.outer_diameter_mm,
     )
     slope = math.log(covered[-1].bending_stiffness_Nm2 / covered[0].bending_stiffness_Nm2) / math.log(
         covered[-1].outer_diameter_mm / covered[0].outer_diameter_mm
