@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from learning import safe_npz
 from learning.classes import CLASSES, N_CLASSES, validate_labels
@@ -63,7 +64,7 @@ def _json_copy(meta: object) -> dict[str, Any]:
         ) from None
 
 
-def _strings(name: str, value: object, n: int) -> np.ndarray:
+def _strings(name: str, value: object, n: int) -> npt.NDArray[np.str_]:
     arr = np.asarray(value)
     if arr.dtype.kind == "O" and all(isinstance(v, str) for v in arr.ravel()):
         arr = arr.astype(str)
@@ -182,7 +183,7 @@ class Dataset:
     @classmethod
     def from_arrays(
         cls,
-        X: np.ndarray,
+        X: npt.ArrayLike,
         y: np.ndarray,
         *,
         line: str | Sequence[str],
@@ -231,7 +232,7 @@ class Dataset:
         counts = np.bincount(self.y, minlength=N_CLASSES + 1)[1:]
         return {k: int(c) for k, c in zip(CLASSES, counts, strict=True)}
 
-    def take_groups(self) -> np.ndarray:
+    def take_groups(self) -> npt.NDArray[np.int64]:
         """(n,) int64 group id per sample, one id per (recording, take) pair, numbered from 0 in order of
         first appearance; samples with ``take`` = :data:`NO_TAKE` share one group per recording."""
         keys = np.char.add(np.char.add(self.recording, "\x00"), np.asarray(self.take).astype(str))
@@ -240,7 +241,7 @@ class Dataset:
         rank[np.argsort(first, kind="stable")] = np.arange(first.size)
         return rank[inverse.ravel()]
 
-    def subset(self, mask: np.ndarray, *, meta: dict[str, Any] | None = None) -> Dataset:
+    def subset(self, mask: npt.ArrayLike, *, meta: dict[str, Any] | None = None) -> Dataset:
         """Rows selected by a boolean mask or an index array, same ``meta`` unless given."""
         index = np.asarray(mask)
         return Dataset(

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
 from sim.cell import Cell, CellConfig, build_cell
 from sim.conditions import InitialCondition
@@ -107,12 +108,12 @@ class Observation:
     """
 
     time_s: float
-    wrench: np.ndarray
-    tip_pos_m: np.ndarray
+    wrench: npt.NDArray[np.float64]
+    tip_pos_m: npt.NDArray[np.float64]
     insertion_depth_m: float
     sleeve_length_m: float
     sleeve_roll_rad: float
-    line_offset_m: np.ndarray
+    line_offset_m: npt.NDArray[np.float64]
     in_contact: bool
     event: str | None = None
     entrance_distance_m: float = math.nan
@@ -136,7 +137,7 @@ class _Settled:
 
     data: mujoco.MjData
     controller: dict[str, np.ndarray]
-    sensor_inputs: np.ndarray  # (settle steps + 1, 6) true wrenches the sensor saw
+    sensor_inputs: npt.NDArray[np.float64]  # (settle steps + 1, 6) true wrenches the sensor saw
     tare_from: int
     steps: int
 
@@ -309,7 +310,7 @@ class Episode:
         sensor.apply_tare()
         self._steps = settled.steps
 
-    def _payload_wrench(self) -> np.ndarray:
+    def _payload_wrench(self) -> npt.NDArray[np.float64]:
         """Wrench (world, about the clamp) that carries the line's weight: the line arm's payload term."""
         m, d = self.model, self.data
         masses = m.body_mass[self._line_bodies]
@@ -325,7 +326,7 @@ class Episode:
         """The command that pushes straight on without correcting: no offset, the initial sleeve roll."""
         return Command(sleeve_roll_rad=math.radians(self._condition.sleeve_roll_deg))
 
-    def _read_true_wrench(self) -> np.ndarray:
+    def _read_true_wrench(self) -> npt.NDArray[np.float64]:
         """Wrench the line transmits to the clamp, sensor frame (6,) (see :mod:`sim.ft_sensor`)."""
         return clamp_wrench(
             self.data.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true
@@ -452,7 +453,7 @@ class Episode:
         """Distance of the line's end-cap centre (the tip vertex) from the sleeve axis, m, at the last step."""
         return self._cap_radial
 
-    def line_vertices_m(self) -> np.ndarray:
+    def line_vertices_m(self) -> npt.NDArray[np.float64]:
         """(N, 3) flex vertex positions of the line, world frame, m (a copy), from the tip (0) to the clamp."""
-        vertices: np.ndarray = self.data.flexvert_xpos[self._verts].copy()
+        vertices: npt.NDArray[np.float64] = self.data.flexvert_xpos[self._verts].copy()
         return vertices
