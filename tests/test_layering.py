@@ -134,6 +134,5 @@ def test_workflows_import_no_database_api_jobs_or_services():
     assert _arrows("server.workflows", forbidden) == []
 
 
-@pytest.mark.xfail(strict=False, reason="the server -> web arrows are being removed on another branch")
 def test_server_imports_no_web():
     assert _arrows("server", ("web",)) == []

@@ -200,9 +200,7 @@ def plot_sweep(report, path: str | os.PathLike) -> Path | None:
 def plot_study(report, path: str | os.PathLike) -> Path:
     """Heat map of a :class:`~server.workflows.study.StudyReport`: success (%) per target (rows, sorted by
     bending-stiffness ratio to the source) and per model × condition (columns)."""
-    from server.workflows.study import MODEL_KINDS
-
-    columns = [(m, c) for m in MODEL_KINDS for c in report.conditions]
+    columns = [(m, c) for m in report.models for c in report.conditions]
     grid = np.array(
         [[100 * report.cell(t["name"], m, c).summary.success_rate for m, c in columns] for t in report.targets],
         dtype=float,
@@ -216,7 +214,7 @@ def plot_study(report, path: str | os.PathLike) -> Path:
     for i in range(grid.shape[0]):
         for j in range(grid.shape[1]):
             ax.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=6)
-    for k in range(1, len(MODEL_KINDS)):
+    for k in range(1, len(report.models)):
         ax.axvline(k * len(report.conditions) - 0.5, color="black", lw=1)
     ax.set_ylabel("target (EI ratio to source)", fontsize=8)
     ax.set_title(f"Insertion success (%), source {report.source}, {report.seeds} seeds a cell", fontsize=9)

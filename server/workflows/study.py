@@ -94,6 +94,7 @@ class StudyReport:
     seeds: int
     cells: list[StudyCell]
     accuracy: dict[str, dict[str, dict[str, float]]]
+    models: list[str] = field(default_factory=lambda: list(MODEL_KINDS))
     settings: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, str] = field(default_factory=dict)
 
@@ -111,6 +112,7 @@ class StudyReport:
             "seeds": self.seeds,
             "cells": [c.to_dict() for c in self.cells],
             "accuracy": self.accuracy,
+            "models": self.models,
             "settings": self.settings,
             "figures": self.figures,
         }
@@ -118,8 +120,8 @@ class StudyReport:
     def markdown(self) -> str:
         """Targets sorted by stiffness ratio; per model the successes per condition and x/z/roll accuracy."""
         conds = "/".join(self.conditions)
-        head = ["target", "EI ratio"] + [f"{m} ({conds})" for m in MODEL_KINDS]
-        head += [f"{m} acc. x/z/roll %" for m in MODEL_KINDS]
+        head = ["target", "EI ratio"] + [f"{m} ({conds})" for m in self.models]
+        head += [f"{m} acc. x/z/roll %" for m in self.models]
         lines = [
             f"Source line {self.source}; success over {self.seeds} seeds per condition ({conds}).",
             "",
@@ -129,9 +131,9 @@ class StudyReport:
         for t in self.targets:
             name = t["name"]
             row = [name, f"{t['stiffness_ratio']:.2f}"]
-            for m in MODEL_KINDS:
+            for m in self.models:
                 row.append(" ".join(f"{self.cell(name, m, c).summary.successes}/{self.seeds}" for c in self.conditions))
-            for m in MODEL_KINDS:
+            for m in self.models:
                 acc = self.accuracy[name][m]
                 row.append("/".join(f"{100 * acc[a]:.0f}" for a in AXES))
             lines.append("| " + " | ".join(row) + " |")
@@ -140,7 +142,7 @@ class StudyReport:
                 sum(c.summary.successes for c in self.cells if c.model == m),
                 sum(c.summary.n for c in self.cells if c.model == m),
             )
-            for m in MODEL_KINDS
+            for m in self.models
         }
         lines += ["", "Totals: " + ", ".join(f"{m} {s}/{n}" for m, (s, n) in totals.items())]
         return "\n".join(lines)
