@@ -19,7 +19,7 @@ from server.api.deps import reject_unknown_query, require_token, require_writabl
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
 from server.api.limits import BodyLimitMiddleware, JsonTextMiddleware
-from server.api.routes import datasets, jobs, line_types, models, recordings, runs, system
+from server.api.routes import datasets, jobs, line_types, models, recordings, runs, studies, system
 from server.api.security import install_security
 from server.services import Services
 from server.settings import Settings
@@ -58,7 +58,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         dependencies=[Depends(require_token), Depends(reject_unknown_query), Depends(require_writable)],
         responses=ERROR_RESPONSES,
     )
-    for module in (system, line_types, recordings, datasets, jobs, models, runs):
+    for module in (system, line_types, recordings, datasets, jobs, models, runs, studies):
         api.include_router(module.router)
     api.include_router(recordings.probe_router)
     app.include_router(api)

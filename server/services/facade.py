@@ -20,6 +20,7 @@ from server.services.line_types import LineTypeService
 from server.services.models import ModelService
 from server.services.recordings import RecordingService
 from server.services.runs import RunService
+from server.services.studies import StudyService
 from server.services.sweeps import SweepService
 from server.settings import Settings
 from server.storage import ArtifactStore
@@ -33,7 +34,7 @@ class Services:
     Attributes:
         settings, db, store: configuration, database and artifact store.
         jobs: the durable :class:`server.jobs.JobManager` (status, progress, cancel).
-        line_types, recordings, datasets, models, runs, sweeps: the resource services.
+        line_types, recordings, datasets, models, runs, sweeps, studies: the resource services.
         training / generation / recording: job starters (see :meth:`start_training` and friends).
     """
 
@@ -51,6 +52,7 @@ class Services:
         self.models = ModelService(service_context)
         self.runs = RunService(service_context, self.line_types, self.models)
         self.sweeps = SweepService(service_context, self.line_types, self.models)
+        self.studies = StudyService(service_context, self.line_types)
         register_jobs(
             self.jobs,
             db=self.db,
@@ -59,6 +61,7 @@ class Services:
             recording_service=self.recordings,
             run_service=self.runs,
             sweep_service=self.sweeps,
+            study_service=self.studies,
         )
         self._started = False
 

@@ -2,13 +2,15 @@
 
 Each function is ``fn(job_context, **params) -> dict``; it loads inputs through the services, hands the heavy call
 to the task executor (``job_context.run_task``: a Dask worker process by default, so the API keeps its GIL) and
-stores the outcome through the services. Cancellation is checked between steps.
+stores the outcome through the services. Cancellation is checked between steps. One factory per kind builds its
+function over the services it needs; :func:`register_jobs` registers them all.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import threading
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import select
@@ -17,6 +19,7 @@ from learning.model_file import code_version
 from server.db.models import Run
 from server.jobs import JobCancelled, ServerShutdown
 from server.services import tasks
+from server.services.study_job import make_study_job
 from server.services.sweep_job import make_sweep_job
 from server.workflows.insertion import insertion_task
 from server.workflows.sweep_spec import SweepRun
@@ -28,27 +31,29 @@ if TYPE_CHECKING:
     from server.services.models import ModelService
     from server.services.recordings import RecordingService
     from server.services.runs import RunService
+    from server.services.studies import StudyService
     from server.services.sweeps import SweepService
+
+JobFunction = Callable[..., dict[str, Any]]
 
 #: Probe cases of one recording job recorded at once (the default LocalCluster has two workers). A small
 #: thread pool, not ``map_tasks``: each take brackets its task with database writes (open, store the trace),
 #: and ``map_tasks`` would persist every 1 kHz trace as a task result.
 RECORDING_PARALLELISM = 2
-#: Job kinds and whether re-running from scratch is safe (the reconciler requeues idempotent ones).
-JOB_KINDS = {"training": False, "generation": False, "recording": False, "run": False, "sweep": True}
+#: Job kinds and whether re-running from scratch is safe (the reconciler requeues idempotent ones). A study
+#: resumes from its cache folder, so a re-run redoes no finished probe or cell.
+JOB_KINDS = {
+    "training": False,
+    "generation": False,
+    "recording": False,
+    "run": False,
+    "sweep": True,
+    "study": True,
+}
 
 
-def register_jobs(
-    job_manager: JobManager,
-    *,
-    db: Database,
-    dataset_service: DatasetService,
-    model_service: ModelService,
-    recording_service: RecordingService,
-    run_service: RunService,
-    sweep_service: SweepService,
-) -> None:
-    """Register every job kind on ``job_manager`` (before it starts), working through the given services."""
+def training_job(dataset_service: DatasetService, model_service: ModelService) -> JobFunction:
+    """Kind ``"training"``: an LVQ fit on stored datasets; result ``{"model_id", "accuracy"}``."""
 
     def training(
         job_context: JobContext,
@@ -94,6 +99,12 @@ def register_jobs(
         )
         return {"model_id": row.id, "accuracy": row.accuracy}
 
+    return training
+
+
+def generation_job(dataset_service: DatasetService) -> JobFunction:
+    """Kind ``"generation"``: fuzzy virtual data for a target line; result ``{"dataset_id", "n_samples"}``."""
+
     def generation(
         job_context: JobContext,
         *,
@@ -124,6 +135,12 @@ def register_jobs(
             name=name or f"virtual {target_line['name']} from {source_dataset_id}",
         )
         return {"dataset_id": row.id, "n_samples": row.n_samples}
+
+    return generation
+
+
+def recording_job(dataset_service: DatasetService, recording_service: RecordingService) -> JobFunction:
+    """Kind ``"recording"``: scripted probe takes; result ``{"recording_ids"}`` (+ ``"dataset_id"``)."""
 
     def recording(
         job_context: JobContext,
@@ -174,6 +191,12 @@ def register_jobs(
             result["dataset_id"] = dataset_service.from_recordings(recording_ids).id
         return result
 
+    return recording
+
+
+def run_job(model_service: ModelService, run_service: RunService) -> JobFunction:
+    """Kind ``"run"``: one headless insertion stored on its run row; result ``{"run_id", "success", "event"}``."""
+
     def run(job_context: JobContext, *, run_id: str) -> dict[str, Any]:
         row = run_service.get(run_id)
         run_service.mark(run_id, "running")
@@ -193,6 +216,19 @@ def register_jobs(
             raise
         stored = run_service.store_result(run_id, result)
         return {"run_id": run_id, "success": stored.success, "event": stored.event}
+
+    return run
+
+
+def end_status(exc: BaseException) -> str:
+    """The row status of a job that raised ``exc``: a shutdown requeues an idempotent job ("queued")."""
+    if isinstance(exc, ServerShutdown):
+        return "queued"
+    return "cancelled" if isinstance(exc, JobCancelled) else "failed"
+
+
+def sweep_job(db: Database, model_service: ModelService, sweep_service: SweepService) -> JobFunction:
+    """Kind ``"sweep"``: a grid of insertions, each stored as a ``runs`` row; result ``{"n_runs", "table"}``."""
 
     def store_sweep_run(job_context: JobContext, sweep_run: SweepRun, summary: dict[str, Any]) -> None:
         key = f"{job_context.job_id}/{sweep_run.task_id}"[:200]
@@ -228,19 +264,33 @@ def register_jobs(
         try:
             result = inner_sweep(job_context, **params)
         except BaseException as exc:
-            # A shutdown requeues the (idempotent) sweep job, so its row goes back to queued, not cancelled.
-            status = (
-                "queued"
-                if isinstance(exc, ServerShutdown)
-                else "cancelled"
-                if isinstance(exc, JobCancelled)
-                else "failed"
-            )
-            sweep_service.finish(sweep_id, status=status)
+            sweep_service.finish(sweep_id, status=end_status(exc))
             raise
         sweep_service.finish(sweep_id, status="succeeded", result=result)
         return result
 
-    functions = {"training": training, "generation": generation, "recording": recording, "run": run, "sweep": sweep}
+    return sweep
+
+
+def register_jobs(
+    job_manager: JobManager,
+    *,
+    db: Database,
+    dataset_service: DatasetService,
+    model_service: ModelService,
+    recording_service: RecordingService,
+    run_service: RunService,
+    sweep_service: SweepService,
+    study_service: StudyService,
+) -> None:
+    """Register every job kind on ``job_manager`` (before it starts), working through the given services."""
+    functions = {
+        "training": training_job(dataset_service, model_service),
+        "generation": generation_job(dataset_service),
+        "recording": recording_job(dataset_service, recording_service),
+        "run": run_job(model_service, run_service),
+        "sweep": sweep_job(db, model_service, sweep_service),
+        "study": make_study_job(study_service.study_dir),
+    }
     for kind, idempotent in JOB_KINDS.items():
         job_manager.register(kind, functions[kind], idempotent=idempotent)

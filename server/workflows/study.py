@@ -191,7 +191,9 @@ class _Cache:
             os.fsync(f.fileno())
 
 
-def _check(seeds: int, targets: Sequence[LineType], conditions: Sequence[InitialCondition]) -> None:
+def check_study_grid(seeds: int, targets: Sequence[LineType], conditions: Sequence[InitialCondition]) -> None:
+    """Raise :class:`~sim.errors.InvalidParameterError` (field ``seeds``, ``targets`` or ``conditions``) unless
+    the grid is non-empty, its target names are distinct and it holds at most :data:`MAX_INSERTIONS`."""
     if not isinstance(seeds, int) or seeds < 1:
         raise InvalidParameterError("seeds", f"{seeds!r} is not a positive integer", allowed=">= 1")
     if not targets:
@@ -237,7 +239,7 @@ def run_study(
     names = [str(n) for n in condition_names] if condition_names else [str(i + 1) for i in range(len(conds))]
     if len(names) != len(conds):
         raise InvalidParameterError("condition_names", f"{len(names)} for {len(conds)} conditions", allowed="one each")
-    _check(seeds, targets, conds)
+    check_study_grid(seeds, targets, conds)
     protocol = protocol or ProbeProtocol()
     config = config or ControllerConfig()
     table = table or CorrectionTable.restoring()
