@@ -28,7 +28,7 @@ from pydantic import BaseModel
 
 from learning import safe_npz
 from server.api import create_app
-from server.api.schemas import data, jobs, line_types, runs
+from server.api.schemas import data, jobs, line_types, runs, studies
 from server.db.migrate import upgrade
 from server.services import Services
 from server.settings import Settings
@@ -71,7 +71,7 @@ HOSTILE_JSON = st.recursive(
 )
 _SCHEMAS: dict[str, type[BaseModel]] = {
     name: obj
-    for module in (data, jobs, line_types, runs)
+    for module in (data, jobs, line_types, runs, studies)
     for name, obj in vars(module).items()
     if isinstance(obj, type) and issubclass(obj, BaseModel)
 }
