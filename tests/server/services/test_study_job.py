@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from server.db.migrate import upgrade
 from server.errors import Conflict, Invalid, NotFound
 from server.jobs import JobState, ThreadExecutor
 from server.services import Services
@@ -158,3 +159,32 @@ def test_a_job_of_another_kind_is_no_study(services: Services):
     with pytest.raises(NotFound) as caught:
         services.studies.get(services.jobs.submit("run", {"run_id": "missing"}).id)
     assert caught.value.field == "study_id"
+
+
+def test_a_study_interrupted_by_a_server_shutdown_resumes_on_the_next_start(settings):
+    first = Services(settings)
+    upgrade(first.db.engine)
+    first.start()
+    try:
+        job = start_tiny(first, seeds=3)
+        wait_until(
+            lambda: first.jobs.get(job.id).message.startswith("insert") or first.jobs.get(job.id).terminal,
+            timeout_s=120,
+            what="the study to reach its insertions",
+        )
+    finally:
+        first.close()  # the server stops while the insertions run
+    assert first.jobs.get(job.id).state == JobState.QUEUED  # idempotent: requeued, not failed
+
+    executor = CountingExecutor()
+    second = Services(settings, executor=executor)
+    second.start()
+    try:
+        ended = wait_job(second, job.id, timeout_s=120)
+    finally:
+        second.close()
+    assert ended.state == JobState.SUCCEEDED, ended.error
+    assert ended.attempts == 2
+    assert executor.fanouts[0] == 0  # both probes came from the study's folder
+    assert executor.fanouts[1] <= 3 * len(MODEL_KINDS)
+    assert all(c["n"] == 3 for c in ended.result["report"]["cells"])
