@@ -41,9 +41,21 @@ class StudyService:
         """The folder of study ``study_id``: ``cache/``, ``study.json``, ``study.md``, ``study.png``."""
         return Path(self._context.settings.data_dir) / "studies" / study_id
 
-    def start(self, source: str | Mapping[str, Any], **options: Any) -> JobInfo:
+    def start(
+        self,
+        source: str | Mapping[str, Any],
+        *,
+        targets: Sequence[str | Mapping[str, Any]] | None = None,
+        conditions: Sequence[int | Mapping[str, Any]] | None = None,
+        seeds: int = 10,
+        probe_seed: int = 0,
+        protocol: Mapping[str, Any] | None = None,
+    ) -> JobInfo:
         """Queue a study (arguments as :meth:`job_params`); returns its JobInfo (the study id is its id)."""
-        job: JobInfo = self._context.jobs.submit(STUDY_KIND, self.job_params(source, **options))
+        params = self.job_params(
+            source, targets=targets, conditions=conditions, seeds=seeds, probe_seed=probe_seed, protocol=protocol
+        )
+        job: JobInfo = self._context.jobs.submit(STUDY_KIND, params)
         return job
 
     def job_params(
