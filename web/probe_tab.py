@@ -1,30 +1,39 @@
 """Probe tab: the guided 18-case human probe, recorded live in the cell and stored through Services.
 
-Pick a line type (the cell resets with the tip at the sleeve entrance), pick a case (its instruction
-is shown), "Record" counts down and records the case while the operator pushes with the hotkeys
-(D/A = push +x/−x, W/S = push +z/−z; pressing the same key again holds that axis) or the on-screen
-buttons. The sleeve roll is set by the case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz;
-after it a review plot of the 15 Hz feature samples, the label-audit warning and keep / discard /
-re-record. "Build dataset" becomes available when all 18 cases are kept.
+Pick a line type (the cell resets with the tip at the sleeve entrance; the kept takes of that line and
+protocol are resumed from storage), pick a case (its instruction is shown), "Record" counts down and
+records the case while the operator pushes with the hotkeys (L/J = push +x/−x, I/K = push +z/−z;
+pressing the same key again holds that axis; viser's own camera keys W/A/S/D/Q/E and the arrows are
+left alone), the on-screen buttons, or the x/z offset sliders (analog, mm). The sleeve roll is set by the
+case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz, and the commanded offset is shown beside the
+measured force; after it a review plot of the 15 Hz feature samples, the label-audit count and
+keep / discard / re-record (Y / N / R). The remaining cases can be recorded by the scripted operator in
+the live cell; every row shows who pushed. Replacing a kept take asks first. "Build dataset" becomes
+available when all 18 cases are kept; its id stays shown.
 """
 
 from __future__ import annotations
 
+import functools
 import threading
 from concurrent.futures import Future
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
 import viser.uplot
+from viser._messages import HotkeyKey
 
+from server.db.models import Recording
 from sim.catalog import builtin_lines
 from sim.contact_state import FEATURE_COLUMNS
 from sim.contact_state import N_CLASSES as N_CASES
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
+from web.camera import frame_contact
 from web.context import StudioContext
-from web.probe_take import OperatorInput, ProbeTake, TakeResult
+from web.probe_take import FLAGGED_SHARE, OperatorInput, ProbeTake, ScriptedFill, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
 from web.text import as_text
@@ -40,8 +49,20 @@ _SERIES = (
     ("Mx", "N·m", "#9467bd"),
     ("Mz", "N·m", "#ff7f0e"),
 )
-#: Hotkeys: (label, key, axis, sign).
-HOTKEYS = (("Push +x", "D", "x", 1), ("Push −x", "A", "x", -1), ("Push +z", "W", "z", 1), ("Push −z", "S", "z", -1))
+#: Push hotkeys: (label, key, axis, sign). Not W/A/S/D/Q/E or the arrows: viser's viewer flies the camera
+#: with those keys whatever else they are bound to.
+HOTKEYS: tuple[tuple[str, HotkeyKey, str, int], ...] = (
+    ("Push +x", "L", "x", 1),
+    ("Push −x", "J", "x", -1),
+    ("Push +z", "I", "z", 1),
+    ("Push −z", "K", "z", -1),
+)
+#: Review hotkeys: (choice, key).
+REVIEW_HOTKEYS: tuple[tuple[str, HotkeyKey], ...] = (("Keep", "Y"), ("Discard", "N"), ("Re-record", "R"))
+RESEAT_TEXT = (
+    "*Re-seat*: when the tip gets deep into the sleeve before the case has its samples, the cell puts the "
+    "line back at the entrance and the take goes on; samples never straddle a re-seat."
+)
 
 
 def force_plot_series() -> tuple[viser.uplot.Series, ...]:
@@ -96,6 +117,15 @@ class CaseSlot:
     status: str = "pending"  # pending | recorded | flagged
     recording_id: str | None = None
     flagged_share: float = 0.0
+    operator: str = ""  # who pushed: "human" | "scripted" ("" while pending)
+    n_flagged: int = 0
+
+    @classmethod
+    def from_recording(cls, row: Recording) -> CaseSlot:
+        """The slot of a stored complete take (how a probe resumes)."""
+        share = row.n_flagged / row.n_samples if row.n_samples else 0.0
+        status = "flagged" if share > FLAGGED_SHARE else "recorded"
+        return cls(status, row.id, share, row.operator, int(row.n_flagged))
 
 
 class ProbeTab:
@@ -118,6 +148,9 @@ class ProbeTab:
         self.line = line
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
         self.take: ProbeTake | None = None
+        self.fill: ScriptedFill | None = None
+        #: Completes when the last scripted fill has ended.
+        self.fill_done: Future[None] | None = None
         #: Completes when the last started take has ended (stored for review, or marked incomplete).
         self.take_done: Future[None] | None = None
         self.pending_review: tuple[int, str, TakeResult] | None = None
@@ -130,6 +163,7 @@ class ProbeTab:
             self.line_dropdown = gui.add_dropdown("Line type", self._line_names(), initial_value=self.line.name)
             self.load_button = gui.add_button("Load line (reset cell)")
             self.progress = gui.add_markdown("")
+            self.frame_button = gui.add_button("Frame the contact", hint="point your view at the sleeve entrance")
             self.case_dropdown = gui.add_dropdown("Case", [self._case_option(k) for k in self.slots])
             self.instruction = gui.add_markdown("")
             self.record_button = gui.add_button("Record case", color="green")
@@ -137,6 +171,9 @@ class ProbeTab:
             self.take_status = gui.add_markdown("")
             self.x_group = gui.add_button_group("Push x", ["−x", "hold x", "+x"])
             self.z_group = gui.add_button_group("Push z", ["−z", "hold z", "+z"])
+            limit_mm = self.protocol.push_amplitude_mm
+            self.x_slider = gui.add_slider("Offset x [mm]", min=-limit_mm, max=limit_mm, step=0.1, initial_value=0.0)
+            self.z_slider = gui.add_slider("Offset z [mm]", min=-limit_mm, max=limit_mm, step=0.1, initial_value=0.0)
             self.push_status = gui.add_markdown("")
             self.live_plot = LivePlot(
                 gui.add_uplot(
@@ -157,26 +194,43 @@ class ProbeTab:
                     scales={"x": viser.uplot.Scale(time=False)},
                 )
                 self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"], visible=False)
+                gui.add_markdown("Keys: **Y** keep, **N** discard, **R** re-record.  \n" + RESEAT_TEXT)
+            self.scripted_button = gui.add_button("Record the remaining cases with the scripted operator")
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
+            self.dataset_text = gui.add_markdown("No dataset built yet.")
             self.case_table = gui.add_markdown("")
+        self._wire(context)
+        self._resume()
+        self._refresh()
+
+    def _wire(self, context: StudioContext) -> None:
+        """Callbacks and hotkeys (every one holder-only: ``context.guarded`` and the GUI gate)."""
+        gui = context.server.gui
         context.operator_only(self.line_dropdown, self.case_dropdown)
         self.load_button.on_click(context.guarded(lambda e: self.load_line(self.line_dropdown.value)))
         self.case_dropdown.on_update(lambda _e: self._show_instruction())
+        self.frame_button.on_click(context.guarded(lambda e: frame_contact(e.client.camera)))
+        self.x_slider.on_update(context.guarded(lambda e: self.operator.set_offset_mm("x", float(e.target.value))))
+        self.z_slider.on_update(context.guarded(lambda e: self.operator.set_offset_mm("z", float(e.target.value))))
+        self.scripted_button.on_click(context.guarded(lambda _e: None if self.fill_scripted() else None))
         self.record_button.on_click(context.guarded(lambda _e: self.start_take(self.selected_case)))
         self.stop_button.on_click(context.guarded(lambda _e: self.stop_take()))
         self.x_group.on_click(context.guarded(lambda e: self._push_button("x", e.target.value)))
         self.z_group.on_click(context.guarded(lambda e: self._push_button("z", e.target.value)))
-        self.review_buttons.on_click(context.guarded(lambda e: self.review(e.target.value)))
+        self.review_buttons.on_click(context.guarded(lambda e: self.review(e.target.value, client=e.client)))
         self.build_button.on_click(context.guarded(lambda _e: self.build_dataset()))
         for label, key, axis, sign in HOTKEYS:
             command = gui.add_command(label, hotkey=key, description=f"toggle {label.lower()} during a take")
-            command.on_trigger(context.guarded(lambda _e, a=axis, s=sign: self._hotkey(a, s)))
+            command.on_trigger(context.guarded(functools.partial(self._hotkey_event, axis, sign)))
+        for choice, key in REVIEW_HOTKEYS:
+            command = gui.add_command(choice, hotkey=key, description=f"{choice.lower()} the take under review")
+            command.on_trigger(context.guarded(functools.partial(self._review_event, choice)))
         context.control.lock.on_change(self._on_control_change)
-        self._refresh()
 
     def set_take_duration(self, duration_s: float) -> None:
         """Recorded seconds per case for the next takes (the paper's 20 s by default)."""
         self.protocol = ProbeProtocol.from_dict({**self.protocol.to_dict(), "duration_s": float(duration_s)})
+        self._resume()
         self._refresh()
 
     # ---- state helpers --------------------------------------------------------------------------
@@ -203,32 +257,55 @@ class ProbeTab:
             f"**Case {spec.number}: {spec.text}**  \nsleeve roll {spec.sleeve_roll_deg:+.1f}° "
             f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
             f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
-            "mm/s in −y. Keys: D/A ±x, W/S ±z (again = hold)."
+            "mm/s in −y. Keys: L/J ±x, I/K ±z (again = hold), or the offset sliders."
         )
 
+    def _resume(self) -> None:
+        """Slots from the stored complete takes of this line under this protocol (nothing kept is lost)."""
+        stored = self.context.services.recordings.kept(self.line.name, protocol=self.protocol.to_dict())
+        self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
+        for case, row in stored.items():
+            self.slots[case] = CaseSlot.from_recording(row)
+
+    @property
+    def pending_cases(self) -> list[int]:
+        return [k for k, slot in self.slots.items() if slot.status == "pending"]
+
+    def time_left_s(self) -> float:
+        """Estimated recording time of the pending cases by hand, s (countdown + take each)."""
+        return len(self.pending_cases) * (self.context.countdown_s + self.protocol.duration_s)
+
     def _refresh(self) -> None:
-        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{as_text(self.line.name)}**"
+        left = self.time_left_s()
+        eta = f" — about {left / 60:.0f} min {left % 60:02.0f} s left by hand" if left else " — complete"
+        self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{as_text(self.line.name)}**{eta}"
         icon = {"pending": "pending", "recorded": "**recorded**", "flagged": "**flagged**"}
-        rows = ["| case | instruction | status |", "|---:|---|---|"]
+        rows = ["| case | instruction | status | by | audit |", "|---:|---|---|---|---:|"]
         for k, slot in self.slots.items():
-            extra = f" ({slot.flagged_share:.0%} audit)" if slot.status == "flagged" else ""
-            rows.append(f"| {k} | {self.protocol.case(k).text} | {icon[slot.status]}{extra} |")
+            audit = f"{slot.n_flagged} flagged" if slot.status != "pending" else ""
+            rows.append(f"| {k} | {self.protocol.case(k).text} | {icon[slot.status]} | {slot.operator} | {audit} |")
         self.case_table.content = "\n".join(rows)
         self.build_button.disabled = self.kept < N_CASES or self.take_running
+        self.scripted_button.disabled = not self.pending_cases or self.take_running
         self._show_instruction()
 
     @property
     def take_running(self) -> bool:
+        if self.fill is not None and self.fill_done is not None and not self.fill_done.done():
+            return True
         return self.take is not None and self.take.phase in ("waiting", "countdown", "recording")
 
     # ---- actions (operator only; callers are wrapped by context.guarded) -------------------------------
     def load_line(self, name: str) -> None:
-        """Reset the cell with ``name``'s line, tip at the sleeve entrance; clears the protocol panel."""
+        """Reset the cell with ``name``'s line, tip at the sleeve entrance; the panel shows that line's kept takes."""
         if self.take_running:
             raise RuntimeError("a take is recording; stop it first")
+        if self.pending_review is not None:
+            raise RuntimeError("keep or discard the last take first")
         self.line = self.context.services.line_types.resolve(name)
-        self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
+        self._resume()
         self.dataset_id = None
+        self.dataset_text.content = "No dataset built yet."
         self.context.reset_cell(self.line, self.protocol.take_condition(self.selected_case))
         self._refresh()
 
@@ -238,8 +315,7 @@ class ProbeTab:
             raise RuntimeError("a take is already running")
         if self.pending_review is not None:
             self.review("Discard")
-        self.operator.set_axis("x", 0)
-        self.operator.set_axis("z", 0)
+        self._zero_push()
         sink = ServicesTakeSink(
             self.context.services,
             line=self.line,
@@ -271,24 +347,97 @@ class ProbeTab:
         if self.take_running:
             self.context.back_to_idle()
 
+    def fill_scripted(self) -> ScriptedFill:
+        """Record every pending case in the live cell with the scripted operator; each take is kept."""
+        if self.take_running:
+            raise RuntimeError("a take is already running")
+        if self.pending_review is not None:
+            raise RuntimeError("keep or discard the last take first")
+        cases = self.pending_cases
+        if not cases:
+            raise RuntimeError("every case is kept already")
+
+        def sink_for(case: int) -> ServicesTakeSink:
+            return ServicesTakeSink(
+                self.context.services,
+                line=self.line,
+                case=case,
+                protocol=self.protocol,
+                seed=self.seed + case,
+                operator="scripted",
+                on_finish=self._scripted_finished,
+                on_abort=self._take_aborted,
+            )
+
+        fill = ScriptedFill(self.line, cases, protocol=self.protocol, sink_for=sink_for, seed=self.seed)
+        self.fill, self.take = fill, None
+        self._take_ended = False
+        self.live_plot.clear()
+        self.record_button.visible, self.stop_button.visible = False, True
+        self.review_buttons.visible = False
+        self.fill_done = self.context.runner.submit(fill)
+        self.fill_done.add_done_callback(
+            lambda _f: self._take_over(f"Scripted operator recorded {len(fill.done_cases)} case(s).")
+        )
+        self._refresh()
+        return fill
+
+    def _scripted_finished(self, recording_id: str, result: TakeResult) -> None:
+        self.slots[result.case] = CaseSlot(
+            result.status, recording_id, result.flagged_share, "scripted", int(result.flagged.sum())
+        )
+        self._refresh()
+
+    def _zero_push(self) -> None:
+        self.operator.set_axis("x", 0)
+        self.operator.set_axis("z", 0)
+        self._show_target()
+
+    def _show_target(self) -> None:
+        """Sliders follow the hand's target (a server-side set is not an operator input: guarded drops it)."""
+        x_mm, z_mm = self.operator.target_mm
+        # viser's typing marks input values read-only; assigning them is its documented way to set a control.
+        self.x_slider.value = round(x_mm, 1)  # type: ignore[misc]
+        self.z_slider.value = round(z_mm, 1)  # type: ignore[misc]
+
     def _push_button(self, axis: str, value: str) -> None:
         self.operator.set_axis(axis, {"−": -1, "+": 1}.get(value[0], 0))
+        self._show_target()
+
+    def _hotkey_event(self, axis: str, sign: int, _event: object) -> None:
+        self._hotkey(axis, sign)
+
+    def _review_event(self, choice: str, event: viser.GuiEvent[Any]) -> None:
+        self.review(choice, client=event.client)
 
     def _hotkey(self, axis: str, sign: int) -> None:
         self.operator.toggle_axis(axis, sign)
+        self._show_target()
 
-    def review(self, choice: str) -> None:
-        """Keep, discard or re-record the take awaiting review."""
+    def review(self, choice: str, *, client: viser.ClientHandle | None = None, replace_confirmed: bool = False) -> None:
+        """Keep, discard or re-record the take awaiting review.
+
+        Keeping a case that already has a kept take deletes the older one: that needs ``replace_confirmed``
+        (a browser gets a confirm dialog; without a browser it raises RuntimeError).
+        """
         if self.pending_review is None:
             return
         case, recording_id, result = self.pending_review
+        previous = self.slots[case].recording_id
+        replaces = choice == "Keep" and previous is not None and previous != recording_id
+        if replaces and not replace_confirmed:
+            if client is None:
+                raise RuntimeError(f"case {case} already has kept recording {previous}; confirm replacing it")
+            self._confirm_replace(client, case, str(previous))
+            return
         self.pending_review = None
         self.review_buttons.visible = False
         if choice == "Keep":
-            previous = self.slots[case].recording_id
-            if previous is not None and previous != recording_id:
-                self.context.services.recordings.discard(previous)
-            self.slots[case] = CaseSlot(result.status, recording_id, result.flagged_share)
+            if replaces:
+                self.context.services.recordings.discard(str(previous))
+            self.slots[case] = CaseSlot(
+                result.status, recording_id, result.flagged_share, "human", int(result.flagged.sum())
+            )
             self.review_text.content = f"Case {case} kept ({result.status})."
             nxt = next((k for k, s in self.slots.items() if s.status == "pending"), None)
             if nxt is not None:
@@ -300,12 +449,36 @@ class ProbeTab:
                 self.start_take(case)
         self._refresh()
 
+    def _confirm_replace(self, client: viser.ClientHandle, case: int, previous: str) -> None:
+        """Ask the operator's browser before a kept take is deleted."""
+        with client.gui.add_modal(f"Replace the kept take of case {case}?") as modal:
+            client.gui.add_markdown(
+                f"Case {case} already has kept recording `{as_text(previous)}`. Keeping the new take "
+                "**deletes** it from storage for good."
+            )
+            yes = client.gui.add_button("Delete the old take and keep the new one", color="red")
+            no = client.gui.add_button("Cancel (nothing is deleted)")
+
+        def confirmed(_event: object) -> None:
+            modal.close()
+            self.review("Keep", replace_confirmed=True)
+
+        yes.on_click(self.context.guarded(confirmed))
+        no.on_click(lambda _e: modal.close())
+
     def build_dataset(self) -> str:
         """Build the dataset from the 18 kept recordings (through Services); returns its id."""
         if self.kept < N_CASES:
             raise RuntimeError(f"only {self.kept}/{N_CASES} cases are recorded")
         ids = [slot.recording_id for slot in self.slots.values() if slot.recording_id is not None]
-        self.dataset_id = self.context.services.datasets.from_recordings(ids, name=f"probe-{self.line.name}").id
+        row = self.context.services.datasets.from_recordings(ids, name=f"probe-{self.line.name}")
+        self.dataset_id = row.id
+        flagged = sum(slot.n_flagged for slot in self.slots.values())
+        by = sorted({slot.operator for slot in self.slots.values()})
+        self.dataset_text.content = (
+            f"**Dataset `{self.dataset_id}`** from {len(ids)} recordings ({', '.join(by)}): {row.n_samples} "
+            f"samples; the label audit flags {flagged} (training leaves them out)."
+        )
         self.context.notify(None, "Dataset built", f"{self.dataset_id} from {len(ids)} recordings", color="green")
         return self.dataset_id
 
@@ -315,12 +488,12 @@ class ProbeTab:
         data = (result.time_s,) + tuple(result.features[:, i] for i in range(5))
         if len(result.time_s) >= 2:
             self.review_plot.data = tuple(np.ascontiguousarray(col) for col in data)
-        warn = ""
+        warn = "\n\nThe label audit flags none of the samples."
         if result.flagged.any():
             first = next(r for r in result.reasons if r)
             warn = (
-                f"\n\n**Label audit warning: {int(result.flagged.sum())}/{len(result.flagged)} samples contradict "
-                f"the case** — e.g. {first}"
+                f"\n\n**Label audit: {int(result.flagged.sum())}/{len(result.flagged)} samples contradict "
+                f"the case** (training leaves them out) — e.g. {as_text(first)}"
             )
         self.review_text.content = (
             f"**Case {result.case}** ({self.protocol.case(result.case).text}): "
@@ -339,8 +512,7 @@ class ProbeTab:
             self._take_ended = True
             self.take_status.content = status
         self.record_button.visible, self.stop_button.visible = True, False
-        self.operator.set_axis("x", 0)
-        self.operator.set_axis("z", 0)
+        self._zero_push()
         self._refresh()
 
     def _on_control_change(self, holder: int | None) -> None:
@@ -350,7 +522,7 @@ class ProbeTab:
 
     # ---- display thread ------------------------------------------------------------------------
     def on_frame(self, frame: CellFrame) -> None:
-        take = self.take
+        take = self.fill.take if self.fill is not None and self.take is None else self.take
         if take is None or not self.take_running:
             return
         self.live_plot.add(frame.time_s, frame.wrench[list(FEATURE_COLUMNS)])
@@ -363,6 +535,14 @@ class ProbeTab:
                 self.take_status.content = (
                     f"## ● Recording case {take.case}: {take.recorded_s:.1f} s (of ≥ {self.protocol.duration_s:g} s)"
                 )
+        if self.take is None:  # the scripted operator pushes
+            self.push_status.content = f"scripted operator: case {take.case}"
+            return
         dx, dz = self.operator.direction
         word = {-1: "−", 0: "hold", 1: "+"}
-        self.push_status.content = f"push x: **{word[dx]}**  z: **{word[dz]}**"
+        x_mm, z_mm = self.operator.offset_mm
+        fx, fz = float(frame.wrench[0]), float(frame.wrench[2])
+        self.push_status.content = (
+            f"push x: **{word[dx]}**  z: **{word[dz]}** — commanded x {x_mm:+.2f} mm, z {z_mm:+.2f} mm · "
+            f"measured Fx {fx:+.2f} N, Fz {fz:+.2f} N"
+        )

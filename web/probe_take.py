@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -22,7 +23,8 @@ import numpy as np
 from sim.episode import Command, Observation
 from sim.line_type import LineType
 from sim.protocol import ProbeCase, ProbeProtocol
-from sim.recorder import ProbeRecording, RecordingIncomplete, record_loop
+from sim.recorder import Operator, ProbeRecording, RecordingIncomplete, record_loop
+from sim.scripted_operator import ScriptedOperator
 from web.cell_runner import CellContext
 
 #: Time constant of the operator push approaching its target, s (a hand, not a step).
@@ -44,7 +46,7 @@ class OperatorInput:
         self.amplitude_m = float(amplitude_m)
         self.step_s = float(step_s)
         self._roll_rad = 0.0
-        self._direction = np.zeros(2)
+        self._target_m = np.zeros(2)
         self._offset_m = np.zeros(2)
         self._lock = threading.Lock()
         self.changed_at: float | None = None
@@ -52,17 +54,42 @@ class OperatorInput:
 
     @property
     def direction(self) -> tuple[int, int]:
+        """Sign of the commanded push per axis (x, z): −1, 0 or +1."""
         with self._lock:
-            return int(self._direction[0]), int(self._direction[1])
+            return int(np.sign(self._target_m[0])), int(np.sign(self._target_m[1]))
+
+    @property
+    def target_mm(self) -> tuple[float, float]:
+        """The offset the hand moves toward, (x, z) in mm."""
+        with self._lock:
+            return float(self._target_m[0] * 1000.0), float(self._target_m[1] * 1000.0)
+
+    @property
+    def offset_mm(self) -> tuple[float, float]:
+        """The commanded (smoothed) offset of the last step, (x, z) in mm."""
+        return float(self._offset_m[0] * 1000.0), float(self._offset_m[1] * 1000.0)
 
     def set_axis(self, axis: str, sign: int) -> None:
-        """Set the push on ``axis`` ("x" or "z") to ``sign`` (−1, 0, +1)."""
+        """Set the push on ``axis`` ("x" or "z") to ``sign`` (−1, 0, +1) times the amplitude."""
         if axis not in ("x", "z") or sign not in (-1, 0, 1):
             raise ValueError(f"axis must be 'x' or 'z' and sign -1, 0 or 1, got {axis!r}, {sign!r}")
+        self._set_target(0 if axis == "x" else 1, sign * self.amplitude_m)
+
+    def set_offset_mm(self, axis: str, offset_mm: float) -> None:
+        """Analog input (slider, gizmo): the hand moves ``axis`` toward ``offset_mm`` (within ± amplitude).
+
+        Raises:
+            ValueError: ``axis`` is not "x"/"z", or ``offset_mm`` is not finite or beyond the amplitude.
+        """
+        limit_mm = self.amplitude_m * 1000.0
+        if axis not in ("x", "z") or not math.isfinite(offset_mm) or abs(offset_mm) > limit_mm + 1e-9:
+            raise ValueError(f"axis must be 'x' or 'z' and offset_mm within ±{limit_mm:g}, got {axis!r}, {offset_mm!r}")
+        self._set_target(0 if axis == "x" else 1, float(offset_mm) / 1000.0)
+
+    def _set_target(self, index: int, target_m: float) -> None:
         with self._lock:
-            index = 0 if axis == "x" else 1
-            if self._direction[index] != sign:
-                self._direction[index] = sign
+            if self._target_m[index] != target_m:
+                self._target_m[index] = target_m
                 self.changed_at = time.perf_counter()
                 self.moved_at = None
 
@@ -78,7 +105,7 @@ class OperatorInput:
     def advance(self, dt_s: float) -> np.ndarray:
         """Move the offset one step ``dt_s`` toward the target; returns (x, z) offset in m."""
         with self._lock:
-            target = self._direction * self.amplitude_m
+            target = self._target_m.copy()
         if self.changed_at is not None and self.moved_at is None:
             # First physics step that applies the new direction: the end of keypress-to-motion latency.
             self.moved_at = time.perf_counter()
@@ -142,7 +169,8 @@ class ProbeTake:
 
     Args:
         line: line type of the cell; case: 1..18; protocol: durations, rates, φ0, push amplitude.
-        operator: the live push directions; sink: receives chunks of ``chunk_s`` seconds of rows.
+        operator: who pushes: the live :class:`OperatorInput`, or any :class:`sim.recorder.Operator` (the
+            scripted one); sink: receives chunks of ``chunk_s`` seconds of rows.
         countdown_s: time shown counting down, cell held at the entrance, before recording starts.
         seed: episode seed of the first take (take ``k`` uses ``seed + k``).
     """
@@ -156,7 +184,7 @@ class ProbeTake:
         case: int,
         *,
         protocol: ProbeProtocol,
-        operator: OperatorInput,
+        operator: Operator,
         sink: TakeSink,
         countdown_s: float = 3.0,
         chunk_s: float = 1.0,
@@ -195,7 +223,8 @@ class ProbeTake:
                 return self._abort(cell, obs, "stopped during the countdown")
         self.countdown_left_s = 0.0
         self.phase = "recording"
-        self.operator.step_s = dt
+        if isinstance(self.operator, OperatorInput):
+            self.operator.step_s = dt
         last = [obs]
 
         def tick(observation: Observation) -> bool:
@@ -226,3 +255,47 @@ class ProbeTake:
         self.phase = "incomplete"
         self.sink.abort(reason)
         cell.remember(obs)
+
+
+class ScriptedFill:
+    """A :class:`web.cell_runner.CellTask` recording ``cases`` one after another with the scripted operator.
+
+    Each case is a :class:`ProbeTake` (no countdown) driven by :class:`sim.scripted_operator.ScriptedOperator`
+    seeded ``seed + case``, unpaced so the fill runs as fast as the physics allows. ``sink_for(case)``
+    gives each take its sink. The fill stops at the first take that does not end ``done`` (stopped,
+    failed); :attr:`done_cases` lists the cases recorded so far.
+    """
+
+    name = "probe-scripted"
+    rate_factor = None
+
+    def __init__(
+        self,
+        line: LineType,
+        cases: list[int],
+        *,
+        protocol: ProbeProtocol,
+        sink_for: Callable[[int], TakeSink],
+        seed: int = 0,
+    ) -> None:
+        self.line, self.cases, self.protocol = line, [int(c) for c in cases], protocol
+        self.sink_for, self.seed = sink_for, int(seed)
+        self.take: ProbeTake | None = None
+        self.done_cases: list[int] = []
+
+    def run(self, cell: CellContext) -> None:
+        for case in self.cases:
+            operator = ScriptedOperator(self.protocol, rng=self.seed + case)
+            self.take = ProbeTake(
+                self.line,
+                case,
+                protocol=self.protocol,
+                operator=operator,
+                sink=self.sink_for(case),
+                countdown_s=0.0,
+                seed=self.seed + case,
+            )
+            self.take.run(cell)
+            if self.take.phase != "done":
+                return
+            self.done_cases.append(case)

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from web.services_port import STREAM_FIELDS
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
 from web.probe_take import TakeResult
+from web.services_port import STREAM_FIELDS
 
 _log = logging.getLogger(__name__)
 
@@ -27,6 +27,7 @@ class ServicesTakeSink:
     """:class:`web.probe_take.TakeSink` over ``services.recordings``.
 
     Args:
+        operator: who pushed, stored with the take ("human" at the keys or sliders, "scripted").
         on_finish: ``(recording_id, result)`` after the take is stored complete.
         on_abort: ``(recording_id or None, reason)`` after the take is marked incomplete.
     """
@@ -39,12 +40,14 @@ class ServicesTakeSink:
         case: int,
         protocol: ProbeProtocol,
         seed: int,
+        operator: str = "human",
         on_finish: Callable[[str, TakeResult], None],
         on_abort: Callable[[str | None, str], None],
     ) -> None:
         self._recordings = services.recordings
         self._line, self._case, self._protocol, self._seed = line, case, protocol, seed
         self._on_finish, self._on_abort = on_finish, on_abort
+        self.operator = operator
         self.recording_id: str | None = None
         self.error: str | None = None
         self.chunks = 0
@@ -57,7 +60,7 @@ class ServicesTakeSink:
                 row = self._recordings.start(
                     self._line.to_dict(),
                     self._case,
-                    operator="human",
+                    operator=self.operator,
                     seed=self._seed,
                     meta={"source": "studio", "protocol": self._protocol.to_dict()},
                 )

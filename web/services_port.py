@@ -74,6 +74,10 @@ class RecordingsPort(Protocol):
 
     def discard(self, recording_id: str) -> None: ...
 
+    def kept(self, line: str, *, protocol: Mapping[str, Any] | None = ...) -> dict[int, Recording]:
+        """The complete takes of ``line``, newest per case (under ``protocol`` when given)."""
+        ...
+
     def start(
         self,
         line: str | Mapping[str, Any],

@@ -140,6 +140,7 @@ class DatasetService:
             "recording_ids": ids,
             "lines": {r.line_name: r.line_params for r in recordings.values()},
             "seeds": {rid: recordings[rid].seed for rid in ids},
+            "operators": {rid: recordings[rid].operator for rid in ids},
             "include_flagged": include_flagged,
         }
         if len(lines) == 1:

@@ -317,6 +317,28 @@ class RecordingService:
         ]
         return newest_first_page(self._context.db, Recording, limit=limit, offset=offset, where=where)
 
+    def kept(self, line: str, *, protocol: Mapping[str, Any] | None = None) -> dict[int, Recording]:
+        """The complete takes of line type ``line`` (a name), newest per case: case (1..18) -> row.
+
+        With ``protocol`` (a :meth:`sim.protocol.ProbeProtocol.to_dict`) only takes recorded under that
+        protocol count; a take stored without one was recorded under the default protocol. This is what
+        the studio resumes a probe from.
+        """
+        wanted = dict(protocol) if protocol is not None else None
+        default = ProbeProtocol().to_dict()
+        with self._context.db.read() as session:
+            rows = session.scalars(
+                select(Recording)
+                .where(Recording.line_name == line, Recording.status == "complete")
+                .order_by(Recording.completed_at.desc(), Recording.id.desc())
+            ).all()
+        kept: dict[int, Recording] = {}
+        for row in rows:
+            if wanted is not None and (row.meta or {}).get("protocol", default) != wanted:
+                continue
+            kept.setdefault(row.case, row)
+        return dict(sorted(kept.items()))
+
     def get(self, recording_id: str) -> Recording:
         with self._context.db.read() as session:
             row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
