@@ -10,7 +10,7 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
   >= 30 Hz) and the CPU cores used by the studio process and by the browser. Baseline in the same run:
   the same take run unpaced with no server and no browser (the cell's own headroom on this machine now;
   pushing the line into the sleeve makes every MuJoCo step several times dearer than free motion).
-* Latency: ``--presses`` hotkey presses (``D``) in the page during a take; time from the Playwright
+* Latency: ``--presses`` hotkey presses (the push +x key, ``L``) in the page during a take; time from the Playwright
   key press to the first physics step applying the new push (same process, same clock), and the
   server-side part (command received → applied). The drawn motion follows within one frame period.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
@@ -158,6 +158,9 @@ def measure_take(studio, case: int) -> dict[str, float]:
 
 def measure_latency(studio, page, presses: int) -> dict[str, float]:
     """Hotkey press in the browser → first physics step applying it, during a take."""
+    from web.probe_tab import HOTKEYS
+
+    key = next(key for _label, key, axis, sign in HOTKEYS if (axis, sign) == ("x", 1)).lower()
     probe = studio.probe
     job = probe.start_take(9)
     _wait(lambda: job.phase == "recording", 60, "recording")
@@ -166,7 +169,7 @@ def measure_latency(studio, page, presses: int) -> dict[str, float]:
         op = probe.operator
         before = op.changed_at
         t0 = time.perf_counter()
-        page.keyboard.press("d")
+        page.keyboard.press(key)
         _wait(lambda: op.changed_at != before and op.moved_at is not None, 30, "the push to apply")
         total.append(op.moved_at - t0)
         server_side.append(op.moved_at - op.changed_at)

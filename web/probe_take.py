@@ -94,9 +94,11 @@ class OperatorInput:
                 self.moved_at = None
 
     def toggle_axis(self, axis: str, sign: int) -> None:
-        """Hotkey behaviour: a key pushes in its direction; pressing it again returns to hold."""
-        current = self.direction[0 if axis == "x" else 1]
-        self.set_axis(axis, 0 if current == sign else sign)
+        """Hotkey behaviour: a key pushes its full amplitude in its direction; pressing it again returns to
+        hold (after a slider set part of that push, the key gives the full push)."""
+        with self._lock:
+            current_m = float(self._target_m[0 if axis == "x" else 1])
+        self.set_axis(axis, 0 if current_m == sign * self.amplitude_m else sign)
 
     def restart(self) -> None:
         """The line was re-seated: the hand starts again from zero offset (directions kept)."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
@@ -11,7 +13,7 @@ from sim.episode import Episode
 from sim.protocol import ProbeProtocol
 from tests.wait import wait_until
 from web.cell_runner import CellRunner, IdleTask
-from web.probe_take import OperatorInput, ProbeTake
+from web.probe_take import OperatorInput, ProbeTake, ScriptedFill
 
 
 class ListSink:
@@ -117,3 +119,59 @@ def test_a_take_stopped_mid_recording_is_aborted_never_finished(runner):
     runner.submit(IdleTask(runner.last_observation))
     wait_until(lambda: job.phase == "incomplete", timeout_s=30, what="the abort")
     assert sink.finished is None and "stopped while recording" in sink.aborted
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x_mm=st.floats(-3.0, 3.0, allow_nan=False),
+    z_mm=st.floats(-3.0, 3.0, allow_nan=False),
+)
+def test_analog_offset_is_approached_and_sets_the_direction(x_mm, z_mm):
+    op = OperatorInput(0.003)
+    op.set_offset_mm("x", x_mm)
+    op.set_offset_mm("z", z_mm)
+    assert op.target_mm == pytest.approx((x_mm, z_mm))
+    assert op.direction == (int(np.sign(x_mm)), int(np.sign(z_mm)))
+    for _ in range(4000):  # 16 time constants: the hand is there
+        op.advance(0.001)
+    assert op.offset_mm == pytest.approx((x_mm, z_mm), abs=1e-4)
+
+
+@pytest.mark.parametrize(("axis", "offset_mm"), [("x", 3.2), ("z", -3.01), ("y", 0.0), ("x", float("nan"))])
+def test_analog_offset_outside_the_travel_is_refused(axis, offset_mm):
+    op = OperatorInput(0.003)
+    with pytest.raises(ValueError, match="offset_mm within ±3"):
+        op.set_offset_mm(axis, offset_mm)
+    assert op.target_mm == (0.0, 0.0)
+
+
+def test_keys_and_sliders_drive_the_same_target():
+    op = OperatorInput(0.003)
+    op.set_offset_mm("x", 1.5)
+    op.toggle_axis("x", 1)  # a key press after the slider: the key's full push
+    assert op.target_mm[0] == pytest.approx(3.0)
+    op.toggle_axis("x", 1)
+    assert op.target_mm[0] == 0.0
+
+
+def test_scripted_fill_records_each_case_with_the_scripted_operator(runner):
+    protocol = ProbeProtocol(duration_s=0.5)
+    sinks: dict[int, ListSink] = {}
+
+    def sink_for(case):
+        sinks[case] = ListSink()
+        return sinks[case]
+
+    fill = ScriptedFill(get_line("A"), [2, 9], protocol=protocol, sink_for=sink_for, seed=5)
+    runner.submit(fill).result(timeout=120)
+    assert fill.done_cases == [2, 9]
+    for case in (2, 9):
+        result = sinks[case].finished
+        assert result is not None and result.case == case and len(result.features) == protocol.samples_per_case
+        offsets = np.concatenate([c["line_offset_m"] for c in sinks[case].chunks])
+        spec = protocol.case(case)
+        # The script pushes in the case's directions (a held axis only jitters): the recorded command follows.
+        for column, wanted in ((0, spec.dx), (2, spec.dz)):
+            last_mm = 1000 * offsets[-1, column]
+            assert (np.sign(last_mm) == wanted and abs(last_mm) > 1.0) if wanted else abs(last_mm) < 0.5
+        assert sinks[case].aborted is None
