@@ -165,12 +165,12 @@ def measure_latency(studio, page, presses: int) -> dict[str, float]:
     job = probe.start_take(9)
     _wait(lambda: job.phase == "recording", 60, "recording")
     total, server_side = [], []
-    for i in range(presses):
+    for _press in range(presses):
         op = probe.operator
         before = op.changed_at
         t0 = time.perf_counter()
         page.keyboard.press(key)
-        _wait(lambda: op.changed_at != before and op.moved_at is not None, 30, "the push to apply")
+        _wait(lambda op=op, before=before: op.changed_at != before and op.moved_at is not None, 30, "the push")
         total.append(op.moved_at - t0)
         server_side.append(op.moved_at - op.changed_at)
         time.sleep(0.2)
@@ -194,10 +194,14 @@ def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
     cycles, rss_first, rss_max = 0, None, 0.0
     while cycles == 0 or time.monotonic() - start < soak_s:
         job = studio.probe.start_take(1 + cycles % 18)
-        _wait(lambda: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"), 600, "take")
+        _wait(
+            lambda job=job: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"),
+            600,
+            "take",
+        )
         studio.probe.review("Discard")
         run = tab.start_run(model_id=model_id, max_time_s=3.0)
-        _wait(lambda: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
+        _wait(lambda run=run: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
         _wait(lambda: studio.runner.current_task == "idle", 60, "idle")
         cycles += 1
         rss = process.memory_info().rss / 2**20
