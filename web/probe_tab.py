@@ -310,12 +310,15 @@ class ProbeTab:
         self._refresh()
 
     def start_take(self, case: int) -> ProbeTake:
-        """Countdown then record ``case``; rows stream to storage while recording."""
+        """Countdown then record ``case``; rows stream to storage while recording.
+
+        A push set before the take (sliders, keys) carries into it: the hand starts from zero offset at the
+        entrance and moves toward it once recording starts. Every take ends with the push back at zero.
+        """
         if self.take_running:
             raise RuntimeError("a take is already running")
         if self.pending_review is not None:
             self.review("Discard")
-        self._zero_push()
         sink = ServicesTakeSink(
             self.context.services,
             line=self.line,

@@ -30,9 +30,9 @@ def test_record_a_probe_case_with_hotkeys_and_see_it_through_the_api(open_studio
     page = open_studio()
     take_control(page)
     page.get_by_role("button", name="Record case").click()
-    # Case 1 = push −x, push −z: A and S, pressed during the countdown.
-    page.keyboard.press("a")
-    page.keyboard.press("s")
+    # Case 1 = push −x, push −z: J and K (not viser's camera keys), pressed during the countdown.
+    page.keyboard.press("j")
+    page.keyboard.press("k")
     page.get_by_text("push x: −").first.wait_for(timeout=30_000)
     page.get_by_text("Keep, discard or re-record?").wait_for(timeout=90_000)
     shot(page, "probe_review")
