@@ -291,7 +291,8 @@ class ProbeTab:
 
     @property
     def take_running(self) -> bool:
-        if self.fill is not None and self.fill_done is not None and not self.fill_done.done():
+        fill, done = self.fill, self.fill_done
+        if fill is not None and fill.running and done is not None and not done.done():
             return True
         return self.take is not None and self.take.phase in ("waiting", "countdown", "recording")
 
@@ -372,16 +373,22 @@ class ProbeTab:
                 on_abort=self._take_aborted,
             )
 
-        fill = ScriptedFill(self.line, cases, protocol=self.protocol, sink_for=sink_for, seed=self.seed)
+        fill = ScriptedFill(
+            self.line,
+            cases,
+            protocol=self.protocol,
+            sink_for=sink_for,
+            seed=self.seed,
+            on_end=lambda: self._take_over(f"Scripted operator recorded {len(fill.done_cases)} case(s)."),
+        )
         self.fill, self.take = fill, None
         self._take_ended = False
         self.live_plot.clear()
         self.record_button.visible, self.stop_button.visible = False, True
         self.review_buttons.visible = False
         self.fill_done = self.context.runner.submit(fill)
-        self.fill_done.add_done_callback(
-            lambda _f: self._take_over(f"Scripted operator recorded {len(fill.done_cases)} case(s).")
-        )
+        # The fill's on_end ends it in the panel; this covers a fill the runner never started.
+        self.fill_done.add_done_callback(lambda _f: self._take_over("Scripted fill stopped.") if fill.running else None)
         self._refresh()
         return fill
 

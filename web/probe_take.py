@@ -265,7 +265,8 @@ class ScriptedFill:
     Each case is a :class:`ProbeTake` (no countdown) driven by :class:`sim.scripted_operator.ScriptedOperator`
     seeded ``seed + case``, unpaced so the fill runs as fast as the physics allows. ``sink_for(case)``
     gives each take its sink. The fill stops at the first take that does not end ``done`` (stopped,
-    failed); :attr:`done_cases` lists the cases recorded so far.
+    failed); :attr:`done_cases` lists the cases recorded so far. ``on_end()`` is called in the physics
+    thread when the fill ends, after :attr:`running` turned False and before the runner's future completes.
     """
 
     name = "probe-scripted"
@@ -279,13 +280,24 @@ class ScriptedFill:
         protocol: ProbeProtocol,
         sink_for: Callable[[int], TakeSink],
         seed: int = 0,
+        on_end: Callable[[], None] | None = None,
     ) -> None:
         self.line, self.cases, self.protocol = line, [int(c) for c in cases], protocol
-        self.sink_for, self.seed = sink_for, int(seed)
+        self.sink_for, self.seed, self.on_end = sink_for, int(seed), on_end
         self.take: ProbeTake | None = None
         self.done_cases: list[int] = []
+        #: True until the fill has ended (False before ``on_end`` runs).
+        self.running = True
 
     def run(self, cell: CellContext) -> None:
+        try:
+            self._run(cell)
+        finally:
+            self.running = False
+            if self.on_end is not None:
+                self.on_end()
+
+    def _run(self, cell: CellContext) -> None:
         for case in self.cases:
             operator = ScriptedOperator(self.protocol, rng=self.seed + case)
             self.take = ProbeTake(
