@@ -343,6 +343,7 @@ class ProbeTab:
         self.live_plot.clear()
         self.record_button.visible, self.stop_button.visible = False, True
         self.review_buttons.visible = False
+        self.push_status.content = "The push starts from zero at the entrance."
         self.take_done = self.context.runner.submit(take)
         self._refresh()
         return take

@@ -108,7 +108,9 @@ def test_operator_probe_keeps_its_work_and_never_flies_the_camera(open_studio, s
     wait_until(lambda: probe.operator.target_mm == (2.5 * spec.dx, 2.5 * spec.dz), timeout_s=30, what="the sliders")
     page.get_by_role("button", name="Record case").click()
     wait_until(lambda: probe.take.phase != "countdown", timeout_s=30, what="the recording to start")
-    page.get_by_text("commanded x").first.wait_for(timeout=30_000)
+    # The page shows the recording (or, on a loaded machine, already its review): the picture is taken then.
+    recording = page.get_by_text("Recording case 3").or_(page.get_by_text("Keep, discard or re-record?"))
+    recording.first.wait_for(timeout=30_000)
     path = shot(page, "probe_mid_take")
     if os.environ.get("LIVELINE_UPDATE_DOCS") == "1":  # refresh the docs picture only when asked
         shutil.copyfile(path, DOCS_SCREENSHOT)
