@@ -277,7 +277,8 @@ class ProbeTab:
 
     def _refresh(self) -> None:
         left = self.time_left_s()
-        eta = f" — about {left / 60:.0f} min {left % 60:02.0f} s left by hand" if left else " — complete"
+        minutes, seconds = divmod(round(left), 60)
+        eta = f" — about {minutes} min {seconds:02d} s left by hand" if left else " — complete"
         self.progress.content = f"### Progress {self.kept}/{N_CASES} — line **{as_text(self.line.name)}**{eta}"
         icon = {"pending": "pending", "recorded": "**recorded**", "flagged": "**flagged**"}
         rows = ["| case | instruction | status | by | audit |", "|---:|---|---|---|---:|"]

@@ -84,6 +84,8 @@ def test_scripted_fill_completes_the_probe_and_the_dataset_names_who_pushed(stud
     human = record_and_keep(probe, 15)
     eta_before = probe.time_left_s()
     assert eta_before == pytest.approx((N_CASES - 1) * (studio.context.countdown_s + probe.protocol.duration_s))
+    minutes, seconds = divmod(round(eta_before), 60)
+    assert f"about {minutes} min {seconds:02d} s left" in probe.progress.content
     fill = probe.fill_scripted()
     assert probe.take_running and probe.scripted_button.disabled
     probe.fill_done.result(timeout=600)
