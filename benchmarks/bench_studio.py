@@ -10,7 +10,7 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
   >= 30 Hz) and the CPU cores used by the studio process and by the browser. Baseline in the same run:
   the same take run unpaced with no server and no browser (the cell's own headroom on this machine now;
   pushing the line into the sleeve makes every MuJoCo step several times dearer than free motion).
-* Latency: ``--presses`` hotkey presses (``D``) in the page during a take; time from the Playwright
+* Latency: ``--presses`` hotkey presses (the push +x key, ``L``) in the page during a take; time from the Playwright
   key press to the first physics step applying the new push (same process, same clock), and the
   server-side part (command received → applied). The drawn motion follows within one frame period.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
@@ -158,16 +158,19 @@ def measure_take(studio, case: int) -> dict[str, float]:
 
 def measure_latency(studio, page, presses: int) -> dict[str, float]:
     """Hotkey press in the browser → first physics step applying it, during a take."""
+    from web.probe_tab import HOTKEYS
+
+    key = next(key for _label, key, axis, sign in HOTKEYS if (axis, sign) == ("x", 1)).lower()
     probe = studio.probe
     job = probe.start_take(9)
     _wait(lambda: job.phase == "recording", 60, "recording")
     total, server_side = [], []
-    for i in range(presses):
+    for _press in range(presses):
         op = probe.operator
         before = op.changed_at
         t0 = time.perf_counter()
-        page.keyboard.press("d")
-        _wait(lambda: op.changed_at != before and op.moved_at is not None, 30, "the push to apply")
+        page.keyboard.press(key)
+        _wait(lambda op=op, before=before: op.changed_at != before and op.moved_at is not None, 30, "the push")
         total.append(op.moved_at - t0)
         server_side.append(op.moved_at - op.changed_at)
         time.sleep(0.2)
@@ -191,10 +194,14 @@ def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
     cycles, rss_first, rss_max = 0, None, 0.0
     while cycles == 0 or time.monotonic() - start < soak_s:
         job = studio.probe.start_take(1 + cycles % 18)
-        _wait(lambda: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"), 600, "take")
+        _wait(
+            lambda job=job: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"),
+            600,
+            "take",
+        )
         studio.probe.review("Discard")
         run = tab.start_run(model_id=model_id, max_time_s=3.0)
-        _wait(lambda: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
+        _wait(lambda run=run: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
         _wait(lambda: studio.runner.current_task == "idle", 60, "idle")
         cycles += 1
         rss = process.memory_info().rss / 2**20
