@@ -1,4 +1,4 @@
-"""Benchmark of the fuzzy virtual-data generator (issue 3, section 5).
+"""Benchmark of the fuzzy virtual-data generator (paper, Section 5).
 
 Measures, in one run on the same data and rule base:
 
@@ -24,7 +24,9 @@ import statistics
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from skfuzzy import control as ctrl
@@ -47,8 +49,8 @@ def _load(path: Path | None, seed: int) -> tuple[np.ndarray, np.ndarray, str]:
         return np.asarray(data["X"], dtype=np.float64), np.asarray(data["y"], dtype=np.int64), str(path)
 
 
-def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
-    times = []
+def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, list[float]]:
+    times: list[float] = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
@@ -56,7 +58,7 @@ def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
     return statistics.median(times), times
 
 
-def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> dict:
+def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> dict[str, Any]:
     X, y, source = _load(dataset, seed)
     scale = force_scale(TYPE_A, TYPE_B)
     rule_base = FuzzyRuleBase.from_measurements(X, y)
@@ -84,7 +86,8 @@ def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> di
     build_s = time.perf_counter() - start
     # Default settings: the inputs are all distinct, so its result cache never answers for it.
     simulation = ctrl.ControlSystemSimulation(system)
-    per_sample, theirs = [], []
+    per_sample: list[float] = []
+    labels: list[int] = []
     with warnings.catch_warnings():
         # skfuzzy 0.5 passes `out` positionally to NumPy (DeprecationWarning on NumPy >= 2.4).
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -95,9 +98,9 @@ def run(*, repeats: int, cs_samples: int, dataset: Path | None, seed: int) -> di
             except (ValueError, AssertionError):  # no rule fired for an output: skfuzzy has no centroid
                 label = 0
             per_sample.append(time.perf_counter() - start)
-            theirs.append(label)
+            labels.append(label)
     cs_per_sample = statistics.median(per_sample)
-    theirs = np.array(theirs)
+    theirs = np.array(labels)
     return {
         "benchmark": "fuzzy",
         "data": source,

@@ -35,7 +35,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, ParamSpec, TypedDict, TypeVar
 
 import numpy as np
 from scipy.optimize import minimize
@@ -45,19 +45,35 @@ from learning.classes import MOTIONS, N_CLASSES
 from learning.lvq import LVQClassifier, allocate_neurons
 
 T = TypeVar("T")
+P = ParamSpec("P")
 SAMPLES_PER_CLASS = 300
+
+
 #: Gaussian noise sd of every feature (N or N·m) and log-normal sd of the per-sample magnitude factor.
 #: "compact" classes suit one or two prototypes each; in "stretched" ones the magnitude spread elongates each
 #: class along its direction, where a couple of LVQ1 prototypes fall a few points short of 1-NN.
-SCENARIOS = {"compact": {"noise_N": 0.9, "magnitude_sd": 0.1}, "stretched": {"noise_N": 0.7, "magnitude_sd": 0.2}}
+class Scenario(TypedDict):
+    noise_N: float
+    magnitude_sd: float
+
+
+class LearnerChoice(TypedDict):
+    algorithm: str
+    lr_schedule: str
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "compact": {"noise_N": 0.9, "magnitude_sd": 0.1},
+    "stretched": {"noise_N": 0.7, "magnitude_sd": 0.2},
+}
 LVQ2_EPOCHS = 10  # optional textbook LVQ2.1 fine-tuning after the 100 LVQ1 epochs, accuracy only
-MATLAB = {"algorithm": "lvq1", "lr_schedule": "constant"}
+MATLAB: LearnerChoice = {"algorithm": "lvq1", "lr_schedule": "constant"}
 TARGETS = {"fit_median_s": 0.5, "speedup_vs_glvq": 3.0, "accuracy_gap_points": 1.0, "predict_one_us": 10.0}
 
 
 def synthetic_data(
     rng: np.random.Generator, *, noise_N: float, magnitude_sd: float, samples_per_class: int = SAMPLES_PER_CLASS
-):
+) -> tuple[np.ndarray, np.ndarray]:
     """(n, 5) features and (n,) labels 1..18 with class-dependent wrench directions (module docstring)."""
     m = MOTIONS.astype(np.float64)
     dx, dz, dphi = m[:, 0], m[:, 1], m[:, 2]
@@ -71,18 +87,21 @@ def synthetic_data(
     return X, y
 
 
-def _load_glvq():
+def _load_glvq() -> type[Any]:
     """sklearn-lvq's GlvqModel with the two NumPy-2 / SciPy-1.11 shims of the module docstring."""
     from sklearn_lvq import GlvqModel
 
-    class _PatchedGlvq(GlvqModel):
-        def phi(self, x):
+    class _PatchedGlvq(GlvqModel):  # type: ignore[misc]  # sklearn-lvq ships no type information
+        w_: np.ndarray
+        beta: float
+
+        def phi(self, x: float) -> float:
             return 1 / (1 + math.exp(-self.beta * x))
 
-        def phi_prime(self, x):
+        def phi_prime(self, x: float) -> float:
             return self.beta * math.exp(-self.beta * x) / (1 + math.exp(-self.beta * x)) ** 2
 
-        def _optimize(self, x, y, random_state):
+        def _optimize(self, x: np.ndarray, y: np.ndarray, random_state: Any) -> None:
             label_equals_prototype = self.c_w_ == y[np.newaxis].T
             res = minimize(
                 fun=lambda vs: self._optfun(
@@ -104,10 +123,15 @@ def _load_glvq():
     return _PatchedGlvq
 
 
-def _timed(fn: Callable[[], T]) -> tuple[float, T]:
+def _timed(fn: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> tuple[float, T]:
     start = time.perf_counter()
-    out = fn()
+    out = fn(*args, **kwargs)
     return time.perf_counter() - start, out
+
+
+def _fit_lvq(X: np.ndarray, y: np.ndarray, **params: Any) -> LVQClassifier:
+    """A new :class:`LVQClassifier` with ``params``, fitted (construction and fit are timed together)."""
+    return LVQClassifier(**params).fit(X, y)
 
 
 _COLD_FIT = """
@@ -139,7 +163,7 @@ def _compile_seconds() -> float:
 
 def _predict_one_us(model: LVQClassifier, X: np.ndarray) -> float:
     rows = [np.ascontiguousarray(x) for x in X]
-    predict_one = model.predict_one
+    predict_one: Callable[[np.ndarray], object] = model.predict_one
     predict_one(rows[0])  # numba dispatch/cache load of the recall kernel stays out of the timing
     start = time.perf_counter()
     for x in rows:
@@ -147,19 +171,22 @@ def _predict_one_us(model: LVQClassifier, X: np.ndarray) -> float:
     return (time.perf_counter() - start) / len(rows) * 1e6
 
 
-def _scenario(name: str, repeats: int, seed: int) -> dict:
+def _scenario(name: str, repeats: int, seed: int) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     X_train, y_train = synthetic_data(rng, **SCENARIOS[name])
     X_test, y_test = synthetic_data(rng, **SCENARIOS[name])
     counts = allocate_neurons(np.full(N_CLASSES, 1.0 / N_CLASSES), 30)
 
-    ours_s, ours_acc, one_us, batch_us = [], [], [], []
+    ours_s: list[float] = []
+    ours_acc: list[float] = []
+    one_us: list[float] = []
+    batch_us: list[float] = []
     for r in range(repeats):
-        seconds, model = _timed(lambda r=r: LVQClassifier(random_state=seed + r, **MATLAB).fit(X_train, y_train))
+        seconds, model = _timed(_fit_lvq, X_train, y_train, random_state=seed + r, **MATLAB)
         ours_s.append(seconds)
         ours_acc.append(model.score(X_test, y_test))
         one_us.append(_predict_one_us(model, X_test))
-        batch_s, _ = _timed(lambda model=model: model.predict(X_test))
+        batch_s, _ = _timed(model.predict, X_test)
         batch_us.append(batch_s / len(X_test) * 1e6)
 
     tuned_acc = [
@@ -169,17 +196,19 @@ def _scenario(name: str, repeats: int, seed: int) -> dict:
         for r in range(repeats)
     ]
 
-    glvq_ours_s, glvq_ours_acc = [], []
+    glvq_ours_s: list[float] = []
+    glvq_ours_acc: list[float] = []
     for r in range(repeats):
-        seconds, model = _timed(lambda r=r: LVQClassifier(random_state=seed + r).fit(X_train, y_train))
+        seconds, model = _timed(_fit_lvq, X_train, y_train, random_state=seed + r)
         glvq_ours_s.append(seconds)
         glvq_ours_acc.append(model.score(X_test, y_test))
 
     glvq_cls = _load_glvq()
-    glvq_s, glvq_acc = [], []
+    glvq_s: list[float] = []
+    glvq_acc: list[float] = []
     for r in range(repeats):
         glvq = glvq_cls(prototypes_per_class=counts, random_state=seed + r)
-        seconds, _ = _timed(lambda glvq=glvq: glvq.fit(X_train, y_train))
+        seconds, _ = _timed(glvq.fit, X_train, y_train)
         glvq_s.append(seconds)
         glvq_acc.append(float(np.mean(glvq.predict(X_test) == y_test)))
 
@@ -235,7 +264,7 @@ def _scenario(name: str, repeats: int, seed: int) -> dict:
     }
 
 
-def run(repeats: int, seed: int) -> dict:
+def run(repeats: int, seed: int) -> dict[str, Any]:
     """All scenarios; ``accuracy_gap_points`` is GLVQ minus ours (positive: ours is worse)."""
     compile_s = _compile_seconds()
     X, y = synthetic_data(np.random.default_rng(seed), **SCENARIOS["compact"])

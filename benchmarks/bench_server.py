@@ -121,12 +121,13 @@ class ServerProcess:
         response = self.client.post(path, json=body)
         if response.status_code != expect:
             raise RuntimeError(f"POST {path} -> {response.status_code}: {response.text[:500]}")
-        return response.json()
+        created: dict[str, Any] = response.json()
+        return created
 
     def wait_job(self, job_id: str, timeout_s: float = 600) -> dict[str, Any]:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            job = self.client.get(f"/api/jobs/{job_id}").json()
+            job: dict[str, Any] = self.client.get(f"/api/jobs/{job_id}").json()
             if job["state"] in ("succeeded", "failed", "cancelled"):
                 return job
             time.sleep(0.05)
@@ -152,7 +153,7 @@ def synthetic_dataset(path: Path, *, per_class: int, seed: int) -> dict[str, Any
     rng = np.random.default_rng(seed)
     y = np.repeat(np.arange(1, 19), per_class)
     X = rng.normal(size=(y.size, 5)) + y[:, None] * 0.2
-    Dataset.from_arrays(X, y, line="A", recording="bench", case=y, meta={"name": "bench"}).save(path)
+    Dataset.from_arrays(X, y, line="A", recording="bench", case=y.tolist(), meta={"name": "bench"}).save(path)
     return {
         "npz_base64": base64.b64encode(path.with_suffix(".npz").read_bytes()).decode(),
         "manifest": json.loads(path.with_suffix(".json").read_text()),
@@ -222,7 +223,7 @@ def bench_api_latency(
         response = server.client.get(path)
         if response.status_code != 200:
             raise RuntimeError(f"GET {path} -> {response.status_code}: {response.text[:300]}")
-    training: dict[str, Any] = {}
+    training: dict[str, str] = {}
 
     def ensure_training() -> str:
         job = training.get("job")

@@ -54,15 +54,17 @@ STAGES = ("reference", "controller", "physics", "ft_sensor", "observation")
 def _record(ep: Episode) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """Initial physics state, valve commands of every step, step count and final qpos of one episode."""
     ep.reset()
+    model, data = ep.model, ep.data
+    assert model is not None and data is not None, "Episode.reset builds the model and its data"
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.zeros(mujoco.mj_stateSize(ep.model, spec))
-    mujoco.mj_getState(ep.model, ep.data, state, spec)
+    state = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
     ctrls = []
     command = Command()
     while not ep.done:
         ep.step(command)
-        ctrls.append(ep.data.ctrl.copy())
-    return state, np.array(ctrls), len(ctrls), ep.data.qpos.copy()
+        ctrls.append(data.ctrl.copy())
+    return state, np.array(ctrls), len(ctrls), data.qpos.copy()
 
 
 #: Steps per slice: the episode and the bare replay alternate slice by slice within each repeat, so that a
@@ -240,6 +242,7 @@ def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict[s
     sim_time_s = n_steps * ep.timestep_s
     ep_med, bare_med = statistics.median(episode_s), statistics.median(bare_s)
     ep_cpu_med, bare_cpu_med = statistics.median(episode_cpu), statistics.median(bare_cpu)
+    assert ep.cell is not None and ep.model is not None, "Episode.reset builds the cell and its model"
     result: dict[str, Any] = {
         "benchmark": "sim.episode",
         "line": line.name,
