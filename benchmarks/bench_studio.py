@@ -16,7 +16,7 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
   (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
 
-Medians over repeats; one JSON document on stdout. ``--soak-s 1800`` is the issue's 30-minute session.
+Medians over repeats; one JSON document on stdout. ``--soak-s 1800`` is the 30-minute studio session.
 """
 
 from __future__ import annotations
@@ -29,10 +29,22 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import psutil
+
+if TYPE_CHECKING:
+    from playwright.sync_api import Page
+
+    from server.services import Services
+    from web.autonomous_tab import AutonomousTab, InsertionTask
+    from web.probe_tab import ProbeTab
+    from web.probe_take import OperatorInput, ProbeTake
+    from web.studio import Studio
 
 #: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
 VIEWPORT = (1024, 640)
@@ -50,7 +62,7 @@ CHROMIUM_FLAGS = [
 ]
 
 
-def _wait(predicate, timeout_s: float, what: str) -> None:
+def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
@@ -58,18 +70,20 @@ def _wait(predicate, timeout_s: float, what: str) -> None:
         time.sleep(0.01)
 
 
-def _services(data_dir: Path):
+def _services(data_dir: Path) -> Services:
     from server.db.migrate import upgrade
     from server.services import Services
     from server.settings import Settings
 
-    services = Services(Settings(_env_file=None, data_dir=data_dir, dask_scheduler="threads"))
+    # pydantic-settings' private ``_env_file`` is invisible to mypy without the pydantic plugin.
+    settings = Settings(_env_file=None, data_dir=data_dir, dask_scheduler="threads")  # type: ignore[call-arg]
+    services = Services(settings)
     upgrade(services.db.engine)
     services.start()
     return services
 
 
-def _model_id(services, seed: int) -> str:
+def _model_id(services: Services, seed: int) -> str:
     """A small LVQ fitted on separable synthetic features (the soak needs any model, not a good one)."""
     from learning.lvq import LVQClassifier
 
@@ -77,16 +91,17 @@ def _model_id(services, seed: int) -> str:
     y = np.repeat(np.arange(1, 19), 20)
     X = rng.normal(0.0, 5.0, size=(18, 5))[y - 1] + rng.normal(0.0, 0.3, size=(len(y), 5))
     model = LVQClassifier(n_prototypes=18, max_epochs=5, random_state=seed).fit(X, y)
-    return services.models.store(model, name="bench lvq", origin="training").id
+    model_id: str = services.models.store(model, name="bench lvq", origin="training").id
+    return model_id
 
 
 class _NullSink:
     """Discards rows: the baseline measures the cell and the take loop, not storage."""
 
-    def append(self, chunk) -> None:
+    def append(self, chunk: object) -> None:
         pass
 
-    def finish(self, result) -> None:
+    def finish(self, result: object) -> None:
         pass
 
     def abort(self, reason: str) -> None:
@@ -110,7 +125,7 @@ def headless_rtf(take_s: float, case: int = 1) -> float:
         operator.set_axis("x", -1)
         operator.set_axis("z", -1)
         job = ProbeTake(get_line("A"), case, protocol=protocol, operator=operator, sink=_NullSink(), countdown_s=0.0)
-        job.rate_factor = None
+        job.rate_factor = None  # type: ignore[assignment]  # None: unpaced (CellRunner), ProbeTake declares float
         runner.submit(job)
         _wait(lambda: job.phase == "recording", 60, "recording")
         sim0, wall0 = runner.stats.sim_time_s, time.perf_counter()
@@ -134,9 +149,28 @@ def _cpu_s() -> tuple[float, float]:
     return times.user + times.system, children
 
 
-def measure_take(studio, case: int) -> dict[str, float]:
+def _started(studio: Studio) -> tuple[ProbeTab, AutonomousTab]:
+    """The probe and autonomous tabs of a started studio."""
+    assert studio.probe is not None and studio.autonomous is not None, "Studio.start builds the tabs"
+    return studio.probe, studio.autonomous
+
+
+def _push_applied(op: OperatorInput, changed_before: float | None) -> bool:
+    return op.changed_at != changed_before and op.moved_at is not None
+
+
+def _take_settled(probe: ProbeTab, job: ProbeTake) -> bool:
+    return probe.pending_review is not None or job.phase in ("incomplete", "failed")
+
+
+def _run_finished(tab: AutonomousTab, run: InsertionTask) -> bool:
+    return tab.task is run and (run.result is not None or run.error is not None)
+
+
+def measure_take(studio: Studio, case: int) -> dict[str, float]:
     """Real-time factor, scene rate and CPU shares over the recording phase of one take."""
-    probe = studio.probe
+    probe, _ = _started(studio)
+    assert studio.runner is not None, "Studio.start builds the runner"
     job = probe.start_take(case)
     _wait(lambda: job.phase == "recording", 60, "recording")
     stats = studio.runner.stats
@@ -156,20 +190,24 @@ def measure_take(studio, case: int) -> dict[str, float]:
     return result
 
 
-def measure_latency(studio, page, presses: int) -> dict[str, float]:
+def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float]:
     """Hotkey press in the browser → first physics step applying it, during a take."""
-    probe = studio.probe
+    probe, _ = _started(studio)
+    assert studio.runner is not None and studio.context is not None, "Studio.start builds runner and context"
     job = probe.start_take(9)
     _wait(lambda: job.phase == "recording", 60, "recording")
-    total, server_side = [], []
-    for i in range(presses):
+    total: list[float] = []
+    server_side: list[float] = []
+    for _ in range(presses):
         op = probe.operator
         before = op.changed_at
         t0 = time.perf_counter()
         page.keyboard.press("d")
-        _wait(lambda: op.changed_at != before and op.moved_at is not None, 30, "the push to apply")
-        total.append(op.moved_at - t0)
-        server_side.append(op.moved_at - op.changed_at)
+        _wait(partial(_push_applied, op, before), 30, "the push to apply")
+        moved_at, changed_at = op.moved_at, op.changed_at
+        assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
+        total.append(moved_at - t0)
+        server_side.append(moved_at - changed_at)
         time.sleep(0.2)
     studio.context.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
@@ -181,27 +219,31 @@ def measure_latency(studio, page, presses: int) -> dict[str, float]:
     }
 
 
-def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
+def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> dict[str, float]:
     """Alternate a discarded take and a short autonomous run; RSS after the first cycle and at the end."""
     process = psutil.Process()
-    tab = studio.autonomous
+    probe, tab = _started(studio)
+    assert studio.runner is not None, "Studio.start builds the runner"
+    runner = studio.runner
     tab.refresh()
-    tab.speed_dropdown.value = "as fast as possible"
+    tab.speed_dropdown.value = "as fast as possible"  # type: ignore[misc]  # viser: setter defined apart from the getter
     start = time.monotonic()
-    cycles, rss_first, rss_max = 0, None, 0.0
+    cycles, rss_max = 0, 0.0
+    rss_first: float | None = None
     while cycles == 0 or time.monotonic() - start < soak_s:
-        job = studio.probe.start_take(1 + cycles % 18)
-        _wait(lambda: studio.probe.pending_review is not None or job.phase in ("incomplete", "failed"), 600, "take")
-        studio.probe.review("Discard")
+        job = probe.start_take(1 + cycles % 18)
+        _wait(partial(_take_settled, probe, job), 600, "take")
+        probe.review("Discard")
         run = tab.start_run(model_id=model_id, max_time_s=3.0)
-        _wait(lambda: tab.task is run and (run.result is not None or run.error is not None), 600, "run")
-        _wait(lambda: studio.runner.current_task == "idle", 60, "idle")
+        _wait(partial(_run_finished, tab, run), 600, "run")
+        _wait(lambda: runner.current_task == "idle", 60, "idle")
         cycles += 1
         rss = process.memory_info().rss / 2**20
         rss_max = max(rss_max, rss)
         if rss_first is None:
             rss_first = rss
     rss_end = process.memory_info().rss / 2**20
+    assert rss_first is not None, "the loop runs at least one cycle"
     return {
         "cycles": cycles,
         "soak_s": time.monotonic() - start,
@@ -213,7 +255,7 @@ def soak(studio, services, model_id: str, soak_s: float) -> dict[str, float]:
     }
 
 
-def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict:
+def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict[str, Any]:
     from playwright.sync_api import sync_playwright
 
     from web.studio import Studio
@@ -233,7 +275,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
                 page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
                 takes = [measure_take(studio, case) for case in range(1, repeats + 1)]
                 latency = measure_latency(studio, page, presses)
-                studio.probe.set_take_duration(soak_take_s)
+                _started(studio)[0].set_take_duration(soak_take_s)
                 memory = soak(studio, services, model_id, soak_s)
                 browser.close()
         finally:
