@@ -6,7 +6,8 @@
   client waits 1 s between requests, like a browser polling job progress; clients staggered over the
   period), ``polling_fast`` (0.1 s think time) and ``saturated`` (each client sends its
   next request as soon as the previous answer arrives). Each repeat sends a bounded number of requests;
-  the figures are medians over repeats.
+  the figures are medians over repeats. A non-200 answer or a dropped connection counts in ``errors``
+  (a dropped request has no latency).
 * ``sweep_throughput``: runs/s of a sweep of real headless insertions (server.workflows.insertion.insertion_task)
   through JobManager + DaskExecutor with a 2-worker LocalCluster against a 1-worker one, interleaved in
   the same run, same seeds (target ratio >= 1.7), workers at default priority. Worker start-up and
@@ -178,10 +179,14 @@ async def _client_loop(
     for i in range(n):
         path = paths[(offset + i) % len(paths)]
         start = time.perf_counter()
-        response = await client.get(path)
-        out.append(time.perf_counter() - start)
-        if response.status_code != 200:
-            errors.append(f"{path}: {response.status_code}")
+        try:
+            response = await client.get(path)
+        except httpx.TransportError as exc:  # a dropped connection is one failed request, counted in ``errors``
+            errors.append(f"{path}: {type(exc).__name__}")
+        else:
+            out.append(time.perf_counter() - start)
+            if response.status_code != 200:
+                errors.append(f"{path}: {response.status_code}")
         if think_s:
             await asyncio.sleep(think_s)
 
