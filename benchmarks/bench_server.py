@@ -6,7 +6,8 @@
   client waits 1 s between requests, like a browser polling job progress; clients staggered over the
   period), ``polling_fast`` (0.1 s think time) and ``saturated`` (each client sends its
   next request as soon as the previous answer arrives). Each repeat sends a bounded number of requests;
-  the figures are medians over repeats.
+  the figures are medians over repeats. A non-200 answer or a dropped connection counts in ``errors``
+  (a dropped request has no latency).
 * ``sweep_throughput``: runs/s of a sweep of real headless insertions (server.workflows.insertion.insertion_task)
   through JobManager + DaskExecutor with a 2-worker LocalCluster against a 1-worker one, interleaved in
   the same run, same seeds (target ratio >= 1.7), workers at default priority. Worker start-up and
@@ -121,12 +122,13 @@ class ServerProcess:
         response = self.client.post(path, json=body)
         if response.status_code != expect:
             raise RuntimeError(f"POST {path} -> {response.status_code}: {response.text[:500]}")
-        return response.json()
+        created: dict[str, Any] = response.json()
+        return created
 
     def wait_job(self, job_id: str, timeout_s: float = 600) -> dict[str, Any]:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            job = self.client.get(f"/api/jobs/{job_id}").json()
+            job: dict[str, Any] = self.client.get(f"/api/jobs/{job_id}").json()
             if job["state"] in ("succeeded", "failed", "cancelled"):
                 return job
             time.sleep(0.05)
@@ -152,7 +154,7 @@ def synthetic_dataset(path: Path, *, per_class: int, seed: int) -> dict[str, Any
     rng = np.random.default_rng(seed)
     y = np.repeat(np.arange(1, 19), per_class)
     X = rng.normal(size=(y.size, 5)) + y[:, None] * 0.2
-    Dataset.from_arrays(X, y, line="A", recording="bench", case=y, meta={"name": "bench"}).save(path)
+    Dataset.from_arrays(X, y, line="A", recording="bench", case=y.tolist(), meta={"name": "bench"}).save(path)
     return {
         "npz_base64": base64.b64encode(path.with_suffix(".npz").read_bytes()).decode(),
         "manifest": json.loads(path.with_suffix(".json").read_text()),
@@ -177,10 +179,14 @@ async def _client_loop(
     for i in range(n):
         path = paths[(offset + i) % len(paths)]
         start = time.perf_counter()
-        response = await client.get(path)
-        out.append(time.perf_counter() - start)
-        if response.status_code != 200:
-            errors.append(f"{path}: {response.status_code}")
+        try:
+            response = await client.get(path)
+        except httpx.TransportError as exc:  # a dropped connection is one failed request, counted in ``errors``
+            errors.append(f"{path}: {type(exc).__name__}")
+        else:
+            out.append(time.perf_counter() - start)
+            if response.status_code != 200:
+                errors.append(f"{path}: {response.status_code}")
         if think_s:
             await asyncio.sleep(think_s)
 
@@ -222,7 +228,7 @@ def bench_api_latency(
         response = server.client.get(path)
         if response.status_code != 200:
             raise RuntimeError(f"GET {path} -> {response.status_code}: {response.text[:300]}")
-    training: dict[str, Any] = {}
+    training: dict[str, str] = {}
 
     def ensure_training() -> str:
         job = training.get("job")
