@@ -279,7 +279,7 @@ class CellRunner:
             with self._frame_cv:
                 while self._frame is None and not self._closing:
                     self._frame_cv.wait(timeout=0.5)
-                if self._closing:
+                if self._closing or self._frame is None:
                     return
                 frame, model = self._frame
                 self._frame = None
@@ -293,8 +293,9 @@ class CellRunner:
 
 def hold_command(observation: Observation) -> Command:
     """A command that keeps what ``observation`` shows applied, without advancing."""
+    x, y, z = (float(v) for v in np.asarray(observation.line_offset_m))
     return Command(
-        line_offset_m=tuple(float(v) for v in np.asarray(observation.line_offset_m)),
+        line_offset_m=(x, y, z),
         sleeve_roll_rad=float(observation.sleeve_roll_rad),
         advance=False,
     )

@@ -64,7 +64,7 @@ class StudioContext:
 
             handle.on_update(on_update)
 
-    def guarded(self, action: Callable[[Any], None]) -> Callable[[Any], None]:
+    def guarded(self, action: Callable[[Any], object]) -> Callable[[Any], None]:
         """Wrap a GUI callback so it runs only for the operator and shows failures as notifications."""
 
         def callback(event: Any) -> None:
