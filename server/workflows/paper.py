@@ -29,14 +29,15 @@ from typing import Any
 
 import numpy as np
 
+from learning.lvq import LVQClassifier
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
 from server.workflows.insertion import NO_CORRECTION, STEP_DEFAULTS, insertion_task, straight_push_config
 from server.workflows.parallel import run_tasks
-from server.workflows.probe import record_probes
+from server.workflows.probe import ProbeResult, record_probes
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import summarize
-from server.workflows.training import evaluate, train_model
+from server.workflows.training import TrainResult, evaluate, train_model
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.controller_config import ControllerConfig
@@ -159,7 +160,7 @@ class PaperReport:
         return "\n".join(lines)
 
 
-def _model_payload(model, directory: Path, name: str, metrics: dict) -> tuple[bytes, str]:
+def _model_payload(model: LVQClassifier, directory: Path, name: str, metrics: dict[str, Any]) -> tuple[bytes, str]:
     path = save_model(model, directory / name, metrics={"accuracy": metrics.get("accuracy")})
     npz = Path(path)
     return npz.read_bytes(), npz.with_suffix(".json").read_text(encoding="utf-8")
@@ -178,10 +179,231 @@ def _agrees(experiment: str, rate: float) -> bool | None:
     return None
 
 
+@dataclass(frozen=True)
+class _Experiment:
+    """One row group of the table: which model inserts which line, and what the paper reports."""
+
+    key: str
+    label: str
+    model_name: str
+    line: LineType
+    paper_outcome: str
+
+
+#: ``(experiment, condition index, seed)`` → the insertion result of that cell and seed.
+_InsertionResults = dict[tuple[str, int, int], dict[str, Any]]
+
+
+def _experiments(a: LineType, b: LineType) -> list[_Experiment]:
+    return [
+        _Experiment("none-A", "no corrections (straight push) → insert A", "LVQ(A)", a, "— (premise: fails)"),
+        _Experiment("none-B", "no corrections (straight push) → insert B", "LVQ(A)", b, "— (premise: fails)"),
+        _Experiment("i", "A probe → LVQ → insert A", "LVQ(A)", a, "succeeds (Fig. 11)"),
+        _Experiment("ii", "same LVQ → insert B", "LVQ(A)", b, "fails (Fig. 12)"),
+        _Experiment("iii", "A + fuzzy virtual B → LVQ → insert B", "LVQ(A+fuzzy B)", b, "succeeds (Fig. 15)"),
+        _Experiment("abl", "A + A rescaled to B (no fuzzy) → insert B", "LVQ(A+rescaled A)", b, "— (not in paper)"),
+        _Experiment("oracle", "B's own probe → LVQ → insert B", "LVQ(B oracle)", b, "— (not in paper)"),
+    ]
+
+
+def _resolve_conditions(
+    conditions: Sequence[InitialCondition] | None, condition_names: Sequence[str] | None
+) -> tuple[list[InitialCondition], list[str]]:
+    """The conditions (default: the paper's, in key order) and one name each; raises InvalidParameterError."""
+    conds = list(conditions) if conditions is not None else [PAPER_CONDITIONS[k] for k in sorted(PAPER_CONDITIONS)]
+    if condition_names is not None:
+        cond_names = [str(n) for n in condition_names]
+    elif conditions is None:
+        cond_names = [str(k) for k in sorted(PAPER_CONDITIONS)]
+    else:
+        cond_names = [f"c{i + 1}" for i in range(len(conds))]
+    if len(cond_names) != len(conds):
+        raise InvalidParameterError(
+            "condition_names", f"{len(cond_names)} names for {len(conds)} conditions", allowed="one name per condition"
+        )
+    return conds, cond_names
+
+
+@dataclass(frozen=True)
+class _Learned:
+    """The learning step's output: the fitted models (by table name) and their reported metrics."""
+
+    trained: dict[str, TrainResult]
+    models_info: dict[str, dict[str, Any]]
+
+
+def _learn(
+    probe_a: ProbeResult, probe_b: ProbeResult, b: LineType, data_dir: Path, *, n_virtual: int, seed: int
+) -> _Learned:
+    """Generate B's virtual and rescaled data, train the four models, and save datasets and models in ``data_dir``."""
+    # A class the short or weak probe cannot express is left to A's measured samples (and reported).
+    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=seed, require_all_classes=False)
+    rescaled_b = rescale_for_line(probe_a.dataset, b)
+    trained = {
+        "LVQ(A)": train_model([probe_a.dataset], seed=seed),
+        "LVQ(A+fuzzy B)": train_model([probe_a.dataset, virtual_b], seed=seed),
+        "LVQ(A+rescaled A)": train_model([probe_a.dataset, rescaled_b], seed=seed),
+        "LVQ(B oracle)": train_model([probe_b.dataset], seed=seed),
+    }
+    data_dir.mkdir(exist_ok=True)
+    for name, dataset in (
+        ("probe_A", probe_a.dataset),
+        ("probe_B", probe_b.dataset),
+        ("virtual_B", virtual_b),
+        ("rescaled_B", rescaled_b),
+    ):
+        dataset.save(data_dir / name)
+    for i, (name, r) in enumerate(trained.items()):
+        save_model(
+            r.model,
+            data_dir / f"model_{i}",
+            metrics={k: r.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
+            provenance={"name": name, "seed": seed},
+        )
+    models_info = {
+        name: {
+            "validation_accuracy": r.metrics["accuracy"],
+            "train_accuracy": r.metrics["train_accuracy"],
+            "n_samples": r.metrics["n_samples"],
+            "n_excluded_flagged": r.metrics["n_excluded_flagged"],
+            "accuracy_on_A_probe": evaluate(r.model, probe_a.dataset)["accuracy"],
+            "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"],
+        }
+        for name, r in trained.items()
+    }
+    models_info["LVQ(A+fuzzy B)"]["fuzzy_scale"] = virtual_b.meta["scale"]
+    models_info["LVQ(A+fuzzy B)"]["fuzzy_classes_missing"] = virtual_b.meta["classes_missing"]
+    return _Learned(trained=trained, models_info=models_info)
+
+
+def _correction_tables(
+    trained: dict[str, TrainResult], table: CorrectionTable | None, table_mode: str, steps: dict[str, float]
+) -> dict[str, CorrectionTable]:
+    """Each model's correction table: ``table`` if given, else built by ``table_mode`` from ``steps``."""
+
+    def table_for(model_name: str) -> CorrectionTable:
+        if table is not None:
+            return table
+        if table_mode == "posterior":
+            return CorrectionTable.from_confusion(np.asarray(trained[model_name].metrics["confusion"]), **steps)
+        return CorrectionTable.restoring(**steps)
+
+    return {name: table_for(name) for name in trained}
+
+
+def _insert(
+    experiments: Sequence[_Experiment],
+    trained: dict[str, TrainResult],
+    tables: dict[str, CorrectionTable],
+    starts: Sequence[Sequence[InitialCondition]],
+    *,
+    seeds: int,
+    config: ControllerConfig,
+    figures: bool,
+    workers: int,
+    progress: bool,
+) -> _InsertionResults:
+    """Run every (experiment, condition, seed) insertion on ``workers`` processes; seed 0 keeps a trace for figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        payloads = {
+            name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics) for i, (name, r) in enumerate(trained.items())
+        }
+        tasks: list[dict[str, Any]] = []
+        keys: list[tuple[str, int, int]] = []
+        straight_config = straight_push_config(config)
+        for exp in experiments:
+            straight = exp.key.startswith("none")
+            for ci in range(len(starts)):
+                for s in range(seeds):
+                    npz, manifest = payloads[exp.model_name]
+                    tasks.append(
+                        {
+                            "model_npz": npz,
+                            "model_manifest": manifest,
+                            "line": exp.line.to_dict(),
+                            "condition": starts[ci][s].to_dict(),
+                            "seed": EPISODE_SEED_BASE + s,
+                            "config": (straight_config if straight else config).to_dict(),
+                            "table": (NO_CORRECTION if straight else tables[exp.model_name]).to_dict(),
+                            "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0,
+                        }
+                    )
+                    keys.append((exp.key, ci, s))
+        results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="insertions")
+    return dict(zip(keys, results, strict=True))
+
+
+def _table_rows(
+    experiments: Sequence[_Experiment], by_key: _InsertionResults, cond_names: Sequence[str], seeds: int
+) -> list[PaperRow]:
+    """One row per (experiment, condition), summarising its ``seeds`` insertions."""
+    rows: list[PaperRow] = []
+    for exp in experiments:
+        for ci, name in enumerate(cond_names):
+            cell = summarize([by_key[(exp.key, ci, s)] for s in range(seeds)])
+            rows.append(
+                PaperRow(
+                    experiment=exp.key,
+                    label=exp.label,
+                    model=_shown_model(exp.key, exp.model_name),
+                    line=exp.line.name,
+                    condition=name,
+                    n=cell.n,
+                    successes=cell.successes,
+                    success_rate=cell.success_rate,
+                    mean_insertion_time_s=cell.mean_insertion_time_s,
+                    max_force_N=cell.max_force_N,
+                    events=cell.events,
+                    paper_outcome=exp.paper_outcome,
+                    agrees=_agrees(exp.key, cell.success_rate),
+                )
+            )
+    return rows
+
+
+def _plot_figures(
+    out: Path,
+    probe_a: ProbeResult,
+    experiments: Sequence[_Experiment],
+    trained: dict[str, TrainResult],
+    by_key: _InsertionResults,
+    cond_names: Sequence[str],
+) -> dict[str, str]:
+    """Write the paper's figures (probe case, seed-0 insertions per row, membership, confusions); name → path."""
+    from server.workflows import figures as figs
+
+    paths: dict[str, str] = {}
+    example = next(r for r in probe_a.recordings if r.case == EXAMPLE_CASE)
+    paths["fig8_probe_case"] = str(figs.plot_probe_case(example, out / "fig8_probe_case7.png"))
+    for key, fig_name in (
+        ("i", "fig11_A_on_A"),
+        ("ii", "fig12_A_model_on_B"),
+        ("iii", "fig15_fuzzy_on_B"),
+        ("abl", "ablation_rescaled_on_B"),
+        ("oracle", "oracle_B_on_B"),
+    ):
+        runs = [by_key[(key, ci, 0)] for ci in range(len(cond_names))]
+        title = next(e.label for e in experiments if e.key == key)
+        paths[fig_name] = str(figs.plot_insertions(runs, cond_names, out / f"{fig_name}.png", title=title))
+    paths["fig14_membership"] = str(
+        figs.plot_membership(probe_a.dataset, out / "fig14_membership_case7.png", label=EXAMPLE_CASE)
+    )
+    for name, r in trained.items():
+        slug = name.replace("(", "_").replace(")", "").replace("+", "_").replace(" ", "_")
+        paths[f"confusion_{slug}"] = str(
+            figs.plot_confusion(
+                r.metrics["confusion"],
+                out / f"confusion_{slug}.png",
+                title=f"{name}: validation accuracy {100 * r.metrics['accuracy']:.1f} %",
+            )
+        )
+    return paths
+
+
 def run_paper(
     *,
     seeds: int = 10,
-    out_dir: str | os.PathLike = "paper-out",
+    out_dir: str | os.PathLike[str] = "paper-out",
     workers: int = 2,
     progress: bool = True,
     line_a: str | LineType = "A",
@@ -200,24 +422,16 @@ def run_paper(
     jitter_roll_deg: float = 0.5,
 ) -> PaperReport:
     """Run the whole reproduction; writes ``paper.json``, ``table.md``, PNG figures and (in ``data/``) the
-    datasets and models into ``out_dir``."""
-    from server.workflows import figures as figs
+    datasets and models into ``out_dir``.
 
+    Steps: probe A and B, learn (virtual data and four models), insert (every row × condition × seed),
+    figures. Raises InvalidParameterError for ``condition_names`` of the wrong length or an unknown ``table_mode``.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     a = line_a if isinstance(line_a, LineType) else get_line(line_a)
     b = line_b if isinstance(line_b, LineType) else get_line(line_b)
-    conds = list(conditions) if conditions is not None else [PAPER_CONDITIONS[k] for k in sorted(PAPER_CONDITIONS)]
-    if condition_names is not None:
-        cond_names = [str(n) for n in condition_names]
-    elif conditions is None:
-        cond_names = [str(k) for k in sorted(PAPER_CONDITIONS)]
-    else:
-        cond_names = [f"c{i + 1}" for i in range(len(conds))]
-    if len(cond_names) != len(conds):
-        raise InvalidParameterError(
-            "condition_names", f"{len(cond_names)} names for {len(conds)} conditions", allowed="one name per condition"
-        )
+    conds, cond_names = _resolve_conditions(conditions, condition_names)
     protocol = protocol or ProbeProtocol()
     config = config or ControllerConfig()
     if table_mode not in TABLE_MODES:
@@ -235,118 +449,30 @@ def run_paper(
     timings["probe"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    # A class the short or weak probe cannot express is left to A's measured samples (and reported).
-    virtual_b = generate_for_line(probe_a.dataset, b, n_samples=n_virtual, seed=probe_seed, require_all_classes=False)
-    rescaled_b = rescale_for_line(probe_a.dataset, b)
-    trained = {
-        "LVQ(A)": train_model([probe_a.dataset], seed=probe_seed),
-        "LVQ(A+fuzzy B)": train_model([probe_a.dataset, virtual_b], seed=probe_seed),
-        "LVQ(A+rescaled A)": train_model([probe_a.dataset, rescaled_b], seed=probe_seed),
-        "LVQ(B oracle)": train_model([probe_b.dataset], seed=probe_seed),
-    }
-    data_dir = out / "data"
-    data_dir.mkdir(exist_ok=True)
-    for name, dataset in (
-        ("probe_A", probe_a.dataset),
-        ("probe_B", probe_b.dataset),
-        ("virtual_B", virtual_b),
-        ("rescaled_B", rescaled_b),
-    ):
-        dataset.save(data_dir / name)
-    for i, (name, r) in enumerate(trained.items()):
-        save_model(
-            r.model,
-            data_dir / f"model_{i}",
-            metrics={k: r.metrics[k] for k in ("accuracy", "train_accuracy", "n_samples", "confusion")},
-            provenance={"name": name, "seed": probe_seed},
-        )
-    models_info = {
-        name: {
-            "validation_accuracy": r.metrics["accuracy"],
-            "train_accuracy": r.metrics["train_accuracy"],
-            "n_samples": r.metrics["n_samples"],
-            "n_excluded_flagged": r.metrics["n_excluded_flagged"],
-            "accuracy_on_A_probe": evaluate(r.model, probe_a.dataset)["accuracy"],
-            "accuracy_on_B_probe": evaluate(r.model, probe_b.dataset)["accuracy"],
-        }
-        for name, r in trained.items()
-    }
-    models_info["LVQ(A+fuzzy B)"]["fuzzy_scale"] = virtual_b.meta["scale"]
-    models_info["LVQ(A+fuzzy B)"]["fuzzy_classes_missing"] = virtual_b.meta["classes_missing"]
+    learned = _learn(probe_a, probe_b, b, out / "data", n_virtual=n_virtual, seed=probe_seed)
     timings["learning"] = time.perf_counter() - t1
 
-    def table_for(model_name: str) -> CorrectionTable:
-        if table is not None:
-            return table
-        if table_mode == "posterior":
-            return CorrectionTable.from_confusion(np.asarray(trained[model_name].metrics["confusion"]), **steps)
-        return CorrectionTable.restoring(**steps)
-
-    tables = {name: table_for(name) for name in trained}
-    experiments = [
-        ("none-A", "no corrections (straight push) → insert A", "LVQ(A)", a, "— (premise: fails)"),
-        ("none-B", "no corrections (straight push) → insert B", "LVQ(A)", b, "— (premise: fails)"),
-        ("i", "A probe → LVQ → insert A", "LVQ(A)", a, "succeeds (Fig. 11)"),
-        ("ii", "same LVQ → insert B", "LVQ(A)", b, "fails (Fig. 12)"),
-        ("iii", "A + fuzzy virtual B → LVQ → insert B", "LVQ(A+fuzzy B)", b, "succeeds (Fig. 15)"),
-        ("abl", "A + A rescaled to B (no fuzzy) → insert B", "LVQ(A+rescaled A)", b, "— (not in paper)"),
-        ("oracle", "B's own probe → LVQ → insert B", "LVQ(B oracle)", b, "— (not in paper)"),
-    ]
+    tables = _correction_tables(learned.trained, table, table_mode, steps)
+    experiments = _experiments(a, b)
     t2 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        payloads = {
-            name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics) for i, (name, r) in enumerate(trained.items())
-        }
-        tasks, keys = [], []
-        # Seed s starts every row from the same jittered pose (paired comparison); seed 0 is the exact condition.
-        starts = start_poses(conds, range(seeds), key=probe_seed, offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
-        straight_config = straight_push_config(config)
-        for exp, _, model_name, line, _ in experiments:
-            for ci in range(len(conds)):
-                for s in range(seeds):
-                    npz, manifest = payloads[model_name]
-                    tasks.append(
-                        {
-                            "model_npz": npz,
-                            "model_manifest": manifest,
-                            "line": line.to_dict(),
-                            "condition": starts[ci][s].to_dict(),
-                            "seed": EPISODE_SEED_BASE + s,
-                            "config": (straight_config if exp.startswith("none") else config).to_dict(),
-                            "table": (NO_CORRECTION if exp.startswith("none") else tables[model_name]).to_dict(),
-                            "trace_every": FIGURE_TRACE_EVERY if (figures and s == 0) else 0,
-                        }
-                    )
-                    keys.append((exp, ci, s))
-        results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="insertions")
+    # Seed s starts every row from the same jittered pose (paired comparison); seed 0 is the exact condition.
+    starts = start_poses(conds, range(seeds), key=probe_seed, offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
+    by_key = _insert(
+        experiments,
+        learned.trained,
+        tables,
+        starts,
+        seeds=seeds,
+        config=config,
+        figures=figures,
+        workers=workers,
+        progress=progress,
+    )
     timings["insertions"] = time.perf_counter() - t2
 
-    rows: list[PaperRow] = []
-    by_key = dict(zip(keys, results, strict=True))
-    for exp, label, model_name, line, paper in experiments:
-        for ci, name in enumerate(cond_names):
-            cell = summarize([by_key[(exp, ci, s)] for s in range(seeds)])
-            rows.append(
-                PaperRow(
-                    experiment=exp,
-                    label=label,
-                    model=_shown_model(exp, model_name),
-                    line=line.name,
-                    condition=name,
-                    n=cell.n,
-                    successes=cell.successes,
-                    success_rate=cell.success_rate,
-                    mean_insertion_time_s=cell.mean_insertion_time_s,
-                    max_force_N=cell.max_force_N,
-                    events=cell.events,
-                    paper_outcome=paper,
-                    agrees=_agrees(exp, cell.success_rate),
-                )
-            )
-
     report = PaperReport(
-        rows=rows,
-        models=models_info,
+        rows=_table_rows(experiments, by_key, cond_names, seeds),
+        models=learned.models_info,
         audit={"A": probe_a.audit, "B": probe_b.audit},
         timings_s=timings,
         settings={
@@ -367,30 +493,7 @@ def run_paper(
     )
     if figures:
         t3 = time.perf_counter()
-        example = next(r for r in probe_a.recordings if r.case == EXAMPLE_CASE)
-        report.figures["fig8_probe_case"] = str(figs.plot_probe_case(example, out / "fig8_probe_case7.png"))
-        for exp, fig_name in (
-            ("i", "fig11_A_on_A"),
-            ("ii", "fig12_A_model_on_B"),
-            ("iii", "fig15_fuzzy_on_B"),
-            ("abl", "ablation_rescaled_on_B"),
-            ("oracle", "oracle_B_on_B"),
-        ):
-            runs = [by_key[(exp, ci, 0)] for ci in range(len(conds))]
-            title = next(e[1] for e in experiments if e[0] == exp)
-            report.figures[fig_name] = str(figs.plot_insertions(runs, cond_names, out / f"{fig_name}.png", title=title))
-        report.figures["fig14_membership"] = str(
-            figs.plot_membership(probe_a.dataset, out / "fig14_membership_case7.png", label=EXAMPLE_CASE)
-        )
-        for name, r in trained.items():
-            slug = name.replace("(", "_").replace(")", "").replace("+", "_").replace(" ", "_")
-            report.figures[f"confusion_{slug}"] = str(
-                figs.plot_confusion(
-                    r.metrics["confusion"],
-                    out / f"confusion_{slug}.png",
-                    title=f"{name}: validation accuracy {100 * r.metrics['accuracy']:.1f} %",
-                )
-            )
+        report.figures.update(_plot_figures(out, probe_a, experiments, learned.trained, by_key, cond_names))
         timings["figures"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
     (out / "table.md").write_text(report.table_text() + "\n", encoding="utf-8")
@@ -399,7 +502,7 @@ def run_paper(
     return report
 
 
-def _write_json(path: Path, data: dict) -> None:
+def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=2, default=_jsonable), encoding="utf-8")
     os.replace(tmp, path)
