@@ -136,10 +136,12 @@ class JobContext:
         low, high = progress_span
         self.progress(low + (high - low) * len(results) / total, f"{len(results)}/{len(tasks)} tasks done", force=True)
         try:
-            for task_id, result in self.executor.map(
+            for task_id, computed in self.executor.map(
                 fn, todo, key_prefix=self._key_prefix, shared=shared, cancelled=lambda: self.cancelled
             ):
-                if not self._store.record_task_result(self.job_id, task_id, result):
+                result = computed
+                if not self._store.record_task_result(self.job_id, task_id, computed):
+                    # Another run wrote this task first: its result is the one that counts.
                     self.duplicate_results += 1
                     result = self._store.task_results(self.job_id)[task_id]
                 results[task_id] = result

@@ -183,9 +183,10 @@ class DaskExecutor:
                         memory_limit=self.memory_limit,
                         silence_logs=logging.ERROR,
                     )
-                    self._client = Client(self._cluster, set_as_default=False)
+                    # distributed's Client.__init__ carries no annotations.
+                    self._client = Client(self._cluster, set_as_default=False)  # type: ignore[no-untyped-call]
                 else:
-                    self._client = Client(self.address, set_as_default=False, timeout="30s")
+                    self._client = Client(self.address, set_as_default=False, timeout="30s")  # type: ignore[no-untyped-call]
             return self._client
 
     def map(
@@ -214,14 +215,14 @@ class DaskExecutor:
                     future = finished.get(timeout=POLL_S)
                 except queue.Empty:
                     continue
-                task_id = pending.pop(future, None)
-                if task_id is None:
+                done_id = pending.pop(future, None)
+                if done_id is None:
                     continue
                 if future.status == "error":
-                    raise TaskFailed(task_id, future.exception())
+                    raise TaskFailed(done_id, future.exception())
                 if future.status == "cancelled":
-                    raise TaskFailed(task_id, ServerError("the task was cancelled on the cluster"))
-                yield task_id, future.result()
+                    raise TaskFailed(done_id, ServerError("the task was cancelled on the cluster"))
+                yield done_id, future.result()
                 future.release()
         finally:
             if pending:
@@ -247,13 +248,13 @@ def _start_local_cluster(*, niceness: int, **kwargs: Any) -> Any:
     from distributed import LocalCluster
 
     if niceness <= 0 or not sys.platform.startswith("linux"):
-        return LocalCluster(**kwargs)
+        return LocalCluster(**kwargs)  # type: ignore[no-untyped-call]  # distributed's __init__ is unannotated
     box: dict[str, Any] = {}
 
     def build() -> None:
         try:
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), niceness)
-            box["cluster"] = LocalCluster(**kwargs)
+            box["cluster"] = LocalCluster(**kwargs)  # type: ignore[no-untyped-call]  # unannotated in distributed
         except BaseException as exc:  # re-raised in the caller's thread below
             box["error"] = exc
 

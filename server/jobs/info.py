@@ -88,19 +88,19 @@ def jsonable(value: Any, *, field: str) -> Any:
     Raises :class:`server.errors.Invalid` naming ``field`` for anything that has no JSON form (PostgreSQL
     rejects NaN in JSON, so non-finite floats are mapped rather than passed through).
     """
+    if isinstance(value, (np.bool_, np.integer)):
+        value = value.item()  # the Python bool / int of the same value
     if value is None or isinstance(value, (bool, str)):
         return value
-    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
+    if isinstance(value, int):
         return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
     if isinstance(value, (float, np.floating)):
         number = float(value)
         return number if math.isfinite(number) else None
     if isinstance(value, np.ndarray):
         return jsonable(value.tolist(), field=field)
     if isinstance(value, Mapping):
-        out = {}
+        out: dict[str, Any] = {}
         for key, item in value.items():
             if not isinstance(key, str):
                 raise Invalid(f"JSON object keys must be strings, got {key!r}", field=field)
@@ -121,6 +121,6 @@ def json_object(value: Mapping[str, Any] | None, *, field: str) -> dict[str, Any
         return {}
     if not isinstance(value, Mapping):
         raise Invalid(f"must be a JSON object, got {type(value).__name__}", field=field)
-    out = jsonable(value, field=field)
+    out: dict[str, Any] = jsonable(value, field=field)
     json.dumps(out, allow_nan=False)
     return out

@@ -17,6 +17,7 @@ other processes sharing the database.
 
 from __future__ import annotations
 
+import builtins
 import concurrent.futures as cf
 import logging
 import threading
@@ -297,7 +298,7 @@ class JobManager:
             elif held[job_id]:
                 job_context._request_cancel()
 
-    def running_ids(self) -> list[str]:
+    def running_ids(self) -> builtins.list[str]:
         """Ids of the jobs this manager is running now."""
         with self._lock:
             return list(self._contexts)

@@ -17,12 +17,12 @@ want to validate a request before touching the database.
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 from server.errors import Conflict, Invalid
 
 
-class JobState(str, Enum):
+class JobState(StrEnum):
     """State of a durable job (the string value is what the database and the API hold)."""
 
     QUEUED = "queued"

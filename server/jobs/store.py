@@ -10,13 +10,15 @@ Times are UTC; every method that depends on the clock takes an optional ``now`` 
 
 from __future__ import annotations
 
+import builtins
 import math
 from collections.abc import Mapping
 from datetime import datetime, timedelta
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import func, insert, select, update
 from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.engine import CursorResult
 from sqlalchemy.exc import IntegrityError
 
 from server.db.base import utcnow
@@ -107,13 +109,13 @@ class JobStore:
             query = query.where(Job.state == parse_state(state).value)
         return query
 
-    def queued(self) -> list[JobInfo]:
+    def queued(self) -> builtins.list[JobInfo]:
         """Every queued job, oldest first (what a starting manager must run)."""
         query = select(Job).where(Job.state == JobState.QUEUED.value).order_by(Job.created_at, Job.id)
         with self.db.read() as session:
             return [JobInfo.from_row(row) for row in session.scalars(query)]
 
-    def running(self) -> list[JobInfo]:
+    def running(self) -> builtins.list[JobInfo]:
         """Every running job (what the reconciler inspects)."""
         query = select(Job).where(Job.state == JobState.RUNNING.value).order_by(Job.created_at)
         with self.db.read() as session:
@@ -126,7 +128,11 @@ class JobStore:
         if owner is not None:
             query = query.where(Job.lease_owner == owner)
         with self.db.write() as session:
-            result = session.execute(query.values(**values).execution_options(synchronize_session=False))
+            # An UPDATE answers with a cursor result, which carries the matched row count.
+            result = cast(
+                CursorResult[Any],
+                session.execute(query.values(**values).execution_options(synchronize_session=False)),
+            )
             return result.rowcount == 1
 
     def claim(self, job_id: str, owner: str, *, lease_s: float, now: datetime | None = None) -> bool:
@@ -148,7 +154,7 @@ class JobStore:
         )
 
     def heartbeat(
-        self, job_ids: list[str], owner: str, *, lease_s: float, now: datetime | None = None
+        self, job_ids: builtins.list[str], owner: str, *, lease_s: float, now: datetime | None = None
     ) -> dict[str, bool]:
         """Renew ``owner``'s leases on ``job_ids``; returns {job id: cancel requested} of the leases still held.
 

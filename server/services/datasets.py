@@ -192,7 +192,7 @@ class DatasetService:
         npz, manifest = self.files(dataset_id)
         return Dataset.from_bytes(npz, manifest)
 
-    def load_many(self, dataset_ids: list[str], *, field: str = "dataset_ids") -> list[Dataset]:
+    def load_many(self, dataset_ids: builtins.list[str], *, field: str = "dataset_ids") -> builtins.list[Dataset]:
         ids = check_ids(field, dataset_ids)
         for dataset_id in ids:
             try:
