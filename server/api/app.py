@@ -27,9 +27,10 @@ from server.settings import Settings
 
 def create_app(settings: Settings | None = None, *, services: Services | None = None) -> FastAPI:
     """The REST API (+ landing page) over ``services`` or over new services built from ``settings``."""
-    if services is None and settings is None:
-        raise TypeError("create_app needs settings or services")
-    settings = settings or services.settings
+    if settings is None:
+        if services is None:
+            raise TypeError("create_app needs settings or services")
+        settings = services.settings
     owned = services is None
 
     @asynccontextmanager

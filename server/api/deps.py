@@ -26,7 +26,8 @@ class Unauthorized(ServerError):
 
 def get_services(request: Request) -> Services:
     """The app's :class:`Services` (tests override this dependency or pass their own instance)."""
-    return request.app.state.services
+    services: Services = request.app.state.services
+    return services
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]

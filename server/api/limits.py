@@ -33,10 +33,8 @@ class BodyLimitMiddleware:
         )
         await send({"type": "http.response.body", "body": body})
 
-    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
+    def _declared_too_big(self, scope: dict[str, Any]) -> bool:
+        """True when a Content-Length header is over the limit or not a number."""
         for name, value in scope.get("headers", []):
             if name == b"content-length":
                 try:
@@ -44,15 +42,23 @@ class BodyLimitMiddleware:
                 except ValueError:
                     too_big = True
                 if too_big:
-                    await self._reject(send)
-                    return
+                    return True
+        return False
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        if self._declared_too_big(scope):
+            await self._reject(send)
+            return
         seen = 0
         exceeded = False
         replaced = False
 
         async def limited_receive() -> dict[str, Any]:
             nonlocal seen, exceeded
-            message = await receive()
+            message: dict[str, Any] = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.max_bytes:

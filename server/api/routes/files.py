@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from typing import Any
 
 from fastapi import Response
 
@@ -18,4 +19,6 @@ def download(content: bytes, *, filename: str, media_type: str) -> Response:
 
 
 #: OpenAPI description of a binary download response.
-BINARY_RESPONSE = {200: {"content": {"application/octet-stream": {}}, "description": "the file"}}
+BINARY_RESPONSE: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"application/octet-stream": {}}, "description": "the file"}
+}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
@@ -57,7 +58,7 @@ def get_confusion(model_id: IdPath, services: ServicesDep) -> ConfusionPublic:
             "the model has no confusion matrix (uploaded without metrics)", field="model_id", allowed="trained models"
         )
     recall = metrics.get("per_class_recall") or [None] * len(CLASSES)
-    recall = [None if (r is None or r != r) else float(r) for r in recall]
+    recall = [None if (r is None or math.isnan(r)) else float(r) for r in recall]
     return ConfusionPublic(
         classes=list(CLASSES),
         matrix=[[int(v) for v in row] for row in matrix],

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from fastapi import APIRouter, Path, Query, Response
 
@@ -11,11 +11,14 @@ from server.api.routes.files import BINARY_RESPONSE, download
 from server.api.schemas.common import PagePublic
 from server.api.schemas.runs import RunCreate, RunDetail, RunPublic, SweepCreate, SweepPublic, spec_value
 
+if TYPE_CHECKING:
+    from server.db.models.run import Run
+
 router = APIRouter(tags=["runs"])
 IdPath = Annotated[str, Path(min_length=1, max_length=64)]
 
 
-def _detail(row) -> RunDetail:
+def _detail(row: Run) -> RunDetail:
     return RunDetail(
         **RunPublic.model_validate(row).model_dump(), timeline=row.timeline, has_trace=row.trace_artifact_id is not None
     )

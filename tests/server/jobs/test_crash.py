@@ -9,6 +9,7 @@ process group is killed, so nothing survives the test.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import signal
@@ -79,10 +80,8 @@ class Server:
 
     def kill(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
             self.proc.wait(10)
 
 

@@ -6,6 +6,7 @@ result still arrives, and is stored, exactly once. Also checks the embedded Loca
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -42,21 +43,19 @@ class Processes:
 
     def start(self, name: str, *args: str) -> subprocess.Popen:
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
-        log = open(self.log_dir / f"{name}.log", "w")
-        proc = subprocess.Popen(
-            [str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT, start_new_session=True
-        )
-        log.close()
+        # The child keeps its own copy of the descriptor; ours closes when the block ends.
+        with open(self.log_dir / f"{name}.log", "w") as log:
+            proc = subprocess.Popen(
+                [str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT, start_new_session=True
+            )
         self.procs.append(proc)
         return proc
 
     @staticmethod
     def kill(proc: subprocess.Popen) -> None:
         if proc.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
         proc.wait(10)
 
     def kill_all(self) -> None:
