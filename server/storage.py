@@ -123,7 +123,8 @@ class ArtifactStore:
             if np.asarray(value).dtype.hasobject:
                 raise Invalid(f"array {name!r} has dtype object", field=name, allowed="numeric or string arrays")
         buffer = io.BytesIO()
-        np.savez(buffer, **{name: np.asarray(value) for name, value in arrays.items()})
+        # numpy's stub lets any keyword be ``allow_pickle``; these keywords are array names.
+        np.savez(buffer, **{name: np.asarray(value) for name, value in arrays.items()})  # type: ignore[arg-type]
         return self.put_bytes(session, kind, ".npz", buffer.getvalue())
 
     def adopt(self, session: Session, kind: str, source: Path) -> Artifact:

@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from sqlalchemy import func, select
+from sqlalchemy import func, inspect, select
 
 from learning.errors import LearningError
 from server.db.session import Database
@@ -44,7 +44,7 @@ class Page(Generic[T]):
 
 def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, field: str, lock: bool = False) -> T:
     """The ``model`` row with primary key ``row_id``, or :class:`NotFound` naming ``field`` (``lock``: FOR UPDATE)."""
-    row = session.get(model, row_id, with_for_update=lock)
+    row: T | None = session.get(model, row_id, with_for_update=lock)
     if row is None:
         raise NotFound(f"no {what} {row_id!r}", field=field)
     return row
@@ -53,12 +53,15 @@ def fetch_or_not_found(session: Any, model: type[T], row_id: str, what: str, *, 
 def newest_first_page(db: Database, entity: type[T], *, limit: int, offset: int, where: Sequence[Any] = ()) -> Page[T]:
     """One page of ``entity`` rows matching every clause in ``where``, newest first (ties broken by id)."""
     check_page(limit, offset)
+    columns = inspect(entity).columns
     query = select(entity)
     if where:
         query = query.where(*where)
     with db.read() as session:
         total = session.scalar(select(func.count()).select_from(query.subquery()))
-        items = session.scalars(query.order_by(entity.created_at.desc(), entity.id).limit(limit).offset(offset)).all()
+        items = session.scalars(
+            query.order_by(columns["created_at"].desc(), columns["id"]).limit(limit).offset(offset)
+        ).all()
     return Page(list(items), int(total or 0), limit, offset)
 
 

@@ -134,7 +134,7 @@ class DatasetService:
                 allowed="recordings with feature samples",
             )
         lines = {r.line_name for r in recordings.values()}
-        meta = {
+        meta: dict[str, Any] = {
             "name": name or f"probe {'+'.join(sorted(lines))}",
             "origin": "recordings",
             "recording_ids": ids,
@@ -183,8 +183,8 @@ class DatasetService:
         """The stored ``(npz bytes, manifest bytes)``, checksums verified."""
         row = self.get(dataset_id)
         with self._context.db.read() as session:
-            npz = session.get(Artifact, row.npz_artifact_id)
-            manifest = session.get(Artifact, row.manifest_artifact_id)
+            npz = session.get_one(Artifact, row.npz_artifact_id)
+            manifest = session.get_one(Artifact, row.manifest_artifact_id)
         return self._context.store.read_bytes(npz), self._context.store.read_bytes(manifest)
 
     def load(self, dataset_id: str) -> Dataset:

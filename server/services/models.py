@@ -24,7 +24,10 @@ def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
     """Metrics as plain JSON (numpy arrays to lists)."""
     if not metrics:
         return {}
-    return json.loads(json.dumps(metrics, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
+    plain: dict[str, Any] = json.loads(
+        json.dumps(metrics, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v))
+    )
+    return plain
 
 
 def _trained_on(dataset_id: str) -> Any:
@@ -151,7 +154,7 @@ class ModelService:
         """``(npz bytes, manifest JSON)`` of a stored model, checksum verified (download, sweeps)."""
         row = self.get(model_id)
         with self._context.db.read() as session:
-            artifact = session.get(Artifact, row.npz_artifact_id)
+            artifact = session.get_one(Artifact, row.npz_artifact_id)
         return self._context.store.read_bytes(artifact), json.dumps(row.manifest)
 
     def load(self, model_id: str) -> Any:

@@ -11,7 +11,7 @@ half-written file because every file is complete before its row commits.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -137,7 +137,7 @@ class RecordingService:
                     RecordingChunk.recording_id == recording_id
                 )
             )
-            if int(steps) + len(stream["time_s"]) > MAX_TAKE_STEPS:
+            if int(steps or 0) + len(stream["time_s"]) > MAX_TAKE_STEPS:
                 raise Invalid("the take is too long", field="time_s", allowed=f"<= {MAX_TAKE_STEPS} steps per take")
             artifact = self._context.store.put_arrays(session, "chunk", stream)
             index = row.n_chunks
@@ -186,7 +186,7 @@ class RecordingService:
         *,
         case: int | None = None,
         samples: Mapping[str, np.ndarray] | None = None,
-        drop_chunks: list[Artifact] | None = None,
+        drop_chunks: Sequence[Artifact] | None = None,
         audit_reasons: list[str] | None = None,
     ) -> Recording:
         """Write the trace and feature samples of a take and mark it complete.
@@ -356,7 +356,7 @@ class RecordingService:
                 allowed="complete recordings",
             )
         with self._context.db.read() as session:
-            return session.get(Artifact, row.trace_artifact_id)
+            return session.get_one(Artifact, row.trace_artifact_id)
 
     def trace(self, recording_id: str) -> dict[str, np.ndarray]:
         """The 1 kHz trace of a complete take (for replay)."""

@@ -96,7 +96,7 @@ class RunService:
             session.flush()
         job = self._context.jobs.submit("run", {"run_id": row.id})
         with self._context.db.write() as session:
-            stored = session.get(Run, row.id)
+            stored = session.get_one(Run, row.id)
             stored.job_id = job.id
             return stored, job
 
@@ -193,7 +193,7 @@ class RunService:
         if row.trace_artifact_id is None:
             raise Conflict(f"run {run_id} has no trace ({row.status})", field="run_id", allowed="finished runs")
         with self._context.db.read() as session:
-            return session.get(Artifact, row.trace_artifact_id)
+            return session.get_one(Artifact, row.trace_artifact_id)
 
     def trace(self, run_id: str) -> dict[str, np.ndarray]:
         """The run's trace arrays (time_s, tip_pos_m, insertion_depth_m, wrench, ...) for replay."""

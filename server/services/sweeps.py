@@ -61,7 +61,7 @@ class SweepService:
             session.flush()
         job = self._context.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
         with self._context.db.write() as session:
-            stored = session.get(Sweep, row.id)
+            stored = session.get_one(Sweep, row.id)
             stored.job_id = job.id
             return stored, job
 
