@@ -78,7 +78,7 @@ class SweepReport:
             + " | mean time s |"
         )
         lines = [head, "|" + "---|" * (4 + len(rows))]
-        by_point: dict[tuple, dict[str, SweepCell]] = {}
+        by_point: dict[tuple[float, ...], dict[str, SweepCell]] = {}
         for cell in self.cells:
             point = tuple(cell.condition[name] for name, _ in AXES)
             by_point.setdefault(point, {})[cell.row] = cell

@@ -14,19 +14,28 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import numpy.typing as npt
 
 from learning.dataset import Dataset
 from learning.features import FEATURE_NAMES
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
-def _save(fig, path: str | os.PathLike) -> Path:
+    from server.workflows.condition_sweep import SweepReport
+    from server.workflows.probe import CaseRecording
+    from server.workflows.study import StudyReport
+
+
+def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -35,7 +44,7 @@ def _save(fig, path: str | os.PathLike) -> Path:
     return path
 
 
-def plot_probe_case(recording, path: str | os.PathLike) -> Path:
+def plot_probe_case(recording: CaseRecording, path: str | os.PathLike[str]) -> Path:
     """Fig. 8 analogue: Fx, Fy, Fz [N] and Mx, Mz [N·m] samples of one case; flagged samples marked."""
     fig, (ax_f, ax_m) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     t = recording.time_s
@@ -61,7 +70,7 @@ def plot_probe_case(recording, path: str | os.PathLike) -> Path:
 
 
 def plot_insertions(
-    runs: Sequence[dict[str, Any]], names: Sequence[str], path: str | os.PathLike, *, title: str
+    runs: Sequence[dict[str, Any]], names: Sequence[str], path: str | os.PathLike[str], *, title: str
 ) -> Path:
     """Fig. 11/12/15 analogue: one column per condition (run dicts with a ``trace``)."""
     fig, axes = plt.subplots(5, len(runs), figsize=(4.2 * len(runs), 11), sharex="col", squeeze=False)
@@ -100,8 +109,8 @@ def plot_insertions(
             axes[2, col].plot(t, moments[-1], lw=0.8, color="k", label="M_e (about the entrance)")
         _robust_ylim(axes[2, col], np.concatenate(moments))
         axes[2, col].set_ylabel("moment [N·m]")
-        lab = np.asarray(tr["label"])
-        axes[3, col].step(t, np.where(lab > 0, lab, np.nan), where="post")
+        classes = np.asarray(tr["label"])
+        axes[3, col].step(t, np.where(classes > 0, classes, np.nan), where="post")
         axes[3, col].set_ylim(0, 19)
         axes[3, col].set_ylabel("LVQ class")
         off = 1000 * np.asarray(tr["line_offset_m"])
@@ -118,7 +127,7 @@ def plot_insertions(
     return _save(fig, path)
 
 
-def _robust_ylim(ax, values: np.ndarray) -> None:
+def _robust_ylim(ax: Axes, values: np.ndarray) -> None:
     """Zoom on the bulk of ``values`` when a few-millisecond impact spike would flatten everything else
     (the spike then runs off the axis, which the title says)."""
     values = values[np.isfinite(values)]
@@ -131,7 +140,7 @@ def _robust_ylim(ax, values: np.ndarray) -> None:
         ax.set_title("(impact spikes clipped)", fontsize=7, loc="right")
 
 
-def plot_membership(dataset: Dataset, path: str | os.PathLike, *, label: int = 7) -> Path:
+def plot_membership(dataset: Dataset, path: str | os.PathLike[str], *, label: int = 7) -> Path:
     """Fig. 14 analogue: the membership functions of rule ``label`` designed from ``dataset``."""
     from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
 
@@ -140,14 +149,14 @@ def plot_membership(dataset: Dataset, path: str | os.PathLike, *, label: int = 7
     return Path(plot_membership_functions(rules, path, label=label))
 
 
-def plot_confusion(matrix, path: str | os.PathLike, *, title: str) -> Path:
+def plot_confusion(matrix: npt.ArrayLike, path: str | os.PathLike[str], *, title: str) -> Path:
     """Confusion matrix (rows = true class) through the learning package's plot helper."""
     from learning.metrics import plot_confusion as _plot
 
     return Path(_plot(np.asarray(matrix), path, title=title))
 
 
-def plot_sweep(report, path: str | os.PathLike) -> Path | None:
+def plot_sweep(report: SweepReport, path: str | os.PathLike[str]) -> Path | None:
     """Success of a :class:`~server.workflows.condition_sweep.SweepReport` against its varied axis: one axis
     gives a line per row (model, straight push), two give a heatmap of the model's row.
 
@@ -197,7 +206,7 @@ def plot_sweep(report, path: str | os.PathLike) -> Path | None:
     return _save(fig, path)
 
 
-def plot_study(report, path: str | os.PathLike) -> Path:
+def plot_study(report: StudyReport, path: str | os.PathLike[str]) -> Path:
     """Heat map of a :class:`~server.workflows.study.StudyReport`: success (%) per target (rows, sorted by
     bending-stiffness ratio to the source) and per model × condition (columns)."""
     from server.workflows.study import MODEL_KINDS

@@ -69,8 +69,9 @@ def generate_for_line(
         require_all_classes=require_all_classes,
     )
     missing = sorted(set(CLASSES) - set(np.unique(y).tolist()))
+    name = f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}"
     meta = {
-        "name": f"virtual-{target.name}-from-{source.meta.get('name', 'source')}-s{seed}",
+        "name": name,
         "kind": "fuzzy",
         "seed": int(seed),
         "line": target.to_dict(),
@@ -83,9 +84,9 @@ def generate_for_line(
         X,
         y,
         line=target.name,
-        recording=meta["name"],
+        recording=name,
         case=0,
-        time_s=np.zeros(len(y)),
+        time_s=0.0,
         source="virtual",
         flagged=False,
         meta=meta,
@@ -96,8 +97,9 @@ def rescale_for_line(source: Dataset, target: LineType, *, calibration: Dataset 
     """Ablation: the unflagged measured samples of ``source`` times the target scale, labels unchanged."""
     keep = (source.source == "measured") & ~source.flagged
     scale = target_scale(source, target, calibration=calibration)
+    name = f"rescaled-{target.name}-from-{source.meta.get('name', 'source')}"
     meta = {
-        "name": f"rescaled-{target.name}-from-{source.meta.get('name', 'source')}",
+        "name": name,
         "kind": "rescaled",
         "line": target.to_dict(),
         "scale": scale,
@@ -107,7 +109,7 @@ def rescale_for_line(source: Dataset, target: LineType, *, calibration: Dataset 
         source.X[keep] * scale,
         source.y[keep],
         line=target.name,
-        recording=meta["name"],
+        recording=name,
         case=0,
         time_s=source.time_s[keep],
         source="virtual",

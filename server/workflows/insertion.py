@@ -17,7 +17,7 @@ import numpy as np
 from sim.conditions import InitialCondition
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
-from sim.discrete_event import Decision, DiscreteEventController, timeline_dicts
+from sim.discrete_event import Classifier, Decision, DiscreteEventController, timeline_dicts
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
 
@@ -118,7 +118,7 @@ def default_max_time_s(line: LineType) -> float:
 
 
 def run_insertion(
-    model,
+    model: Classifier,
     line: LineType,
     condition: InitialCondition,
     *,
@@ -145,7 +145,7 @@ def run_insertion(
     controller = DiscreteEventController(model, table=table, config=config)
     command = controller.reset(obs)
     budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
-    trace: dict[str, list] = {k: [] for k in TRACE_COLUMNS} if trace_every > 0 else {}
+    trace: dict[str, list[Any]] = {k: [] for k in TRACE_COLUMNS} if trace_every > 0 else {}
     max_force = 0.0
     label = 0
     step = 0

@@ -40,11 +40,11 @@ def run_tasks(
     bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, leave=False)
     try:
         if workers <= 1 or len(tasks) <= 1:
-            results = []
+            in_order: list[Any] = []
             for task in tasks:
-                results.append(fn(**task))
+                in_order.append(fn(**task))
                 bar.update(1)
-            return results
+            return in_order
         results: list[Any] = [None] * len(tasks)
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:

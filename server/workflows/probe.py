@@ -85,7 +85,9 @@ def record_case(
     return CaseRecording(**vars(recorded), line=line.name, seed=int(seed))
 
 
-def _record_case_task(line: dict, case: int, seed: int, protocol: dict, keep_trace: bool) -> CaseRecording:
+def _record_case_task(
+    line: dict[str, Any], case: int, seed: int, protocol: dict[str, Any], keep_trace: bool
+) -> CaseRecording:
     return record_case(
         LineType.from_dict(line), case, seed=seed, protocol=ProbeProtocol.from_dict(protocol), keep_trace=keep_trace
     )
@@ -129,16 +131,17 @@ def recordings_to_dataset(
         "code_version": code_version(),
         "audit": audit_summary(recordings),
     }
+    # from_arrays takes per-row arrays (it np.asarray's each column); its annotation names only sequences.
     return Dataset.from_arrays(
         X,
         np.concatenate([np.full(len(r.X), r.label, dtype=np.int64) for r in recordings]),
         line=line.name,
-        case=np.concatenate([np.full(len(r.X), r.label, dtype=np.int64) for r in recordings]),
-        recording=np.concatenate([np.full(len(r.X), r.recording_id) for r in recordings]),
-        time_s=np.concatenate([r.time_s for r in recordings]),
-        take=np.concatenate([r.take for r in recordings]),
+        case=np.concatenate([np.full(len(r.X), r.label, dtype=np.int64) for r in recordings]),  # type: ignore[arg-type]
+        recording=np.concatenate([np.full(len(r.X), r.recording_id) for r in recordings]),  # type: ignore[arg-type]
+        time_s=np.concatenate([r.time_s for r in recordings]),  # type: ignore[arg-type]
+        take=np.concatenate([r.take for r in recordings]),  # type: ignore[arg-type]
         source="measured",
-        flagged=np.concatenate([r.flagged for r in recordings]),
+        flagged=np.concatenate([r.flagged for r in recordings]),  # type: ignore[arg-type]
         meta=meta,
     )
 

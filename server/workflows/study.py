@@ -214,7 +214,7 @@ def run_study(
     source: LineType,
     targets: Sequence[LineType],
     *,
-    out_dir: str | os.PathLike,
+    out_dir: str | os.PathLike[str],
     seeds: int = 10,
     conditions: Sequence[InitialCondition] | None = None,
     condition_names: Sequence[str] | None = None,
@@ -370,7 +370,8 @@ def _insert_all(
         for i, (key, model) in enumerate(models.items()):
             path = Path(save_model(model, Path(tmp) / f"m{i}"))
             payloads[key] = (path.read_bytes(), path.with_suffix(".json").read_text(encoding="utf-8"))
-        tasks, cell_of = {}, {}
+        tasks: dict[str, dict[str, Any]] = {}
+        cell_of: dict[str, tuple[str, str, str, int]] = {}
         for ti, t in enumerate(targets):
             for mi, m in enumerate(MODEL_KINDS):
                 for ci, c in enumerate(names):
@@ -402,7 +403,7 @@ def _insert_all(
             progress("insert", finished, total)
             if len(per_seed) == seeds:
                 runs = [per_seed[s] for s in range(seeds)]
-                entry = {"key": cell_keys[(target, model_kind, cond)], "runs": runs}
+                entry: dict[str, Any] = {"key": cell_keys[(target, model_kind, cond)], "runs": runs}
                 cache.add_cell(entry)
                 done[entry["key"]] = entry
     return [StudyCell(t, m, c, summarize(done[key]["runs"])) for (t, m, c), key in cell_keys.items()]

@@ -26,6 +26,7 @@ from learning.dataset import NO_TAKE, Dataset
 from learning.errors import InvalidInputError
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, axis_accuracy, confusion_matrix, per_class_recall
+from sim.discrete_event import Classifier
 
 #: Epoch counts tried on the hold-out when ``select_epochs`` is on.
 EPOCH_CANDIDATES = (1, 2, 5, 10, 20, 50, 100)
@@ -198,7 +199,7 @@ def train_model(
     return TrainResult(model=model, metrics=metrics, epochs_asked=epochs, epochs_chosen=chosen)
 
 
-def evaluate(model, dataset: Dataset, *, exclude_flagged: bool = True) -> dict[str, Any]:
+def evaluate(model: Classifier, dataset: Dataset, *, exclude_flagged: bool = True) -> dict[str, Any]:
     """Accuracy, per-axis accuracy and confusion of ``model`` on ``dataset`` (e.g. the A model on B's probe)."""
     keep = ~dataset.flagged if exclude_flagged else np.ones(len(dataset), dtype=bool)
     pred = model.predict(dataset.X[keep])
