@@ -48,9 +48,9 @@ class Settings(BaseSettings):
     dask_scheduler: str = ""
     api_token: str = ""
     host: str = "127.0.0.1"
-    port: int = Field(8000, ge=1, le=65535)
-    studio_port: int = Field(8080, ge=1, le=65535)
-    max_body_bytes: int = Field(32 * 1024 * 1024, ge=1024)
+    port: int = Field(default=8000, ge=1, le=65535)
+    studio_port: int = Field(default=8080, ge=1, le=65535)
+    max_body_bytes: int = Field(default=32 * 1024 * 1024, ge=1024)
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     allowed_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
     studio_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)

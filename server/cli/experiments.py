@@ -11,8 +11,15 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from server.workflows.parallel import default_workers
+
+if TYPE_CHECKING:
+    from sim.controller_config import ControllerConfig
+    from sim.correction_table import CorrectionTable
+    from sim.discrete_event import Decision
+    from sim.episode import Observation
 
 
 def _positive_int(text: str) -> int:
@@ -82,7 +89,7 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _controller(args: argparse.Namespace):
+def _controller(args: argparse.Namespace) -> ControllerConfig:
     from sim.controller_config import ControllerConfig
 
     return ControllerConfig(
@@ -190,7 +197,7 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _table(args: argparse.Namespace, manifest: dict):
+def _table(args: argparse.Namespace, manifest: dict[str, Any]) -> CorrectionTable:
     from sim.correction_table import CorrectionTable
     from sim.errors import InvalidParameterError
 
@@ -222,7 +229,7 @@ def _insert(args: argparse.Namespace) -> int:
         desc="insert", unit=" sim s", file=sys.stderr, leave=False, bar_format="{desc}: {n:.1f}{unit} [{elapsed}]"
     )
 
-    def tick(obs, decision) -> None:
+    def tick(obs: Observation, decision: Decision | None) -> None:
         if decision is not None:
             bar.n = obs.time_s
             bar.refresh()
@@ -342,9 +349,7 @@ def _add_train_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    workers = default_workers()
-
+def _register_probe(sub: argparse._SubParsersAction[argparse.ArgumentParser], workers: int) -> None:
     p = sub.add_parser(
         "probe",
         help="run the scripted operator: the 18-case probe of a line type, recorded as a dataset",
@@ -358,6 +363,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_probe)
 
+
+def _register_generate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "generate",
         help="fuzzy virtual training data for another line type",
@@ -372,6 +379,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.set_defaults(func=_generate)
 
+
+def _register_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "train",
         help="train the LVQ contact-state classifier",
@@ -381,6 +390,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_train_options(p)
     p.set_defaults(func=_train)
 
+
+def _register_insert(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "insert",
         help="run one autonomous insertion with a trained model",
@@ -395,6 +406,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_controller_options(p)
     p.set_defaults(func=_insert)
 
+
+def _register_paper(sub: argparse._SubParsersAction[argparse.ArgumentParser], workers: int) -> None:
     p = sub.add_parser(
         "paper",
         help="reproduce the paper end to end (table + figures)",
@@ -414,6 +427,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_controller_options(p)
     p.set_defaults(func=_paper)
 
+
+def _register_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser], workers: int) -> None:
     p = sub.add_parser(
         "sweep",
         help="success rate of a model over a grid of initial conditions",
@@ -440,3 +455,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
     p.set_defaults(func=_sweep)
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the experiment commands (probe, generate, train, insert, paper, sweep) to ``sub``."""
+    workers = default_workers()
+    _register_probe(sub, workers)
+    _register_generate(sub)
+    _register_train(sub)
+    _register_insert(sub)
+    _register_paper(sub, workers)
+    _register_sweep(sub, workers)

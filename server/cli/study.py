@@ -73,7 +73,7 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from server.cli.experiments import _add_controller_options, _positive_int
 
     p = sub.add_parser(
