@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import matplotlib
 
@@ -25,6 +25,7 @@ import numpy.typing as npt
 
 from learning.dataset import Dataset
 from learning.features import FEATURE_NAMES
+from server.workflows.success import SuccessSummary
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -32,7 +33,6 @@ if TYPE_CHECKING:
 
     from server.workflows.condition_sweep import SweepReport
     from server.workflows.probe import CaseRecording
-    from server.workflows.study import StudyReport
 
 
 def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
@@ -206,7 +206,26 @@ def plot_sweep(report: SweepReport, path: str | os.PathLike[str]) -> Path | None
     return _save(fig, path)
 
 
-def plot_study(report: StudyReport, path: str | os.PathLike[str]) -> Path:
+class _StudyCellView(Protocol):
+    @property
+    def summary(self) -> SuccessSummary: ...
+
+
+class _StudyView(Protocol):
+    """What :func:`plot_study` reads of a study report (typed here: the study module imports this one)."""
+
+    @property
+    def source(self) -> str: ...
+    @property
+    def targets(self) -> list[dict[str, Any]]: ...
+    @property
+    def conditions(self) -> list[str]: ...
+    @property
+    def seeds(self) -> int: ...
+    def cell(self, target: str, model: str, condition: str) -> _StudyCellView: ...
+
+
+def plot_study(report: _StudyView, path: str | os.PathLike[str]) -> Path:
     """Heat map of a :class:`~server.workflows.study.StudyReport`: success (%) per target (rows, sorted by
     bending-stiffness ratio to the source) and per model × condition (columns)."""
     from server.workflows.study import MODEL_KINDS
