@@ -134,7 +134,7 @@ class DatasetService:
                 allowed="recordings with feature samples",
             )
         lines = {r.line_name for r in recordings.values()}
-        meta = {
+        meta: dict[str, Any] = {
             "name": name or f"probe {'+'.join(sorted(lines))}",
             "origin": "recordings",
             "recording_ids": ids,
@@ -184,8 +184,8 @@ class DatasetService:
         """The stored ``(npz bytes, manifest bytes)``, checksums verified."""
         row = self.get(dataset_id)
         with self._context.db.read() as session:
-            npz = session.get(Artifact, row.npz_artifact_id)
-            manifest = session.get(Artifact, row.manifest_artifact_id)
+            npz = session.get_one(Artifact, row.npz_artifact_id)
+            manifest = session.get_one(Artifact, row.manifest_artifact_id)
         return self._context.store.read_bytes(npz), self._context.store.read_bytes(manifest)
 
     def load(self, dataset_id: str) -> Dataset:
@@ -193,7 +193,7 @@ class DatasetService:
         npz, manifest = self.files(dataset_id)
         return Dataset.from_bytes(npz, manifest)
 
-    def load_many(self, dataset_ids: list[str], *, field: str = "dataset_ids") -> list[Dataset]:
+    def load_many(self, dataset_ids: builtins.list[str], *, field: str = "dataset_ids") -> builtins.list[Dataset]:
         ids = check_ids(field, dataset_ids)
         for dataset_id in ids:
             try:
