@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from sim.conditions import InitialCondition
+from sim.discrete_event import Decision
 from sim.episode import Command, Episode, Observation
 from sim.line_type import LineType
 from sim.pacing import RealtimePacer
@@ -75,6 +76,9 @@ class CellContext:
         self._next_frame_wall = 0.0
         self._unpaced_steps = 0
         self.contact_label = "—"
+        #: The task's last discrete-event decision (shown with the frame that carries it).
+        self.decision: Decision | None = None
+        self._start_tip_m: np.ndarray | None = None
 
     @property
     def episode(self) -> Episode:
@@ -111,6 +115,12 @@ class CellContext:
 
     def _capture(self, observation: Observation) -> CellFrame:
         episode = self._runner.episode
+        if self._start_tip_m is None:
+            self._start_tip_m = np.array(observation.tip_pos_m, dtype=float)
+        offset = np.asarray(observation.line_offset_m, dtype=float)
+        commanded = np.array(
+            [self._start_tip_m[0] + offset[0], observation.tip_pos_m[1], self._start_tip_m[2] + offset[2]]
+        )
         return CellFrame.capture(
             episode.data,
             episode.line_vertices_m(),
@@ -118,7 +128,12 @@ class CellContext:
             insertion_depth_m=observation.insertion_depth_m,
             sleeve_length_m=observation.sleeve_length_m,
             contact_label=self.contact_label,
-            time_s=self._task_time_s,
+            time_s=float(observation.time_s),  # the episode's clock: the one every view and result shows
+            tip_pos_m=observation.tip_pos_m,
+            line_offset_m=offset,
+            commanded_tip_m=commanded,
+            sleeve_roll_rad=float(observation.sleeve_roll_rad),
+            decision=self.decision,
         )
 
 

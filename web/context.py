@@ -27,6 +27,8 @@ class StudioContext:
             through it.
         take_duration_s: recorded time per probe case, s (20 in the paper; tests shorten it).
         countdown_s: countdown before a take records, s.
+        show_live_cell: ``show_live_cell(False)`` hides the live cell (a replayed one is shown instead),
+            ``True`` shows it again.
     """
 
     server: viser.ViserServer
@@ -35,6 +37,7 @@ class StudioContext:
     services: StudioServices
     take_duration_s: float = 20.0
     countdown_s: float = 3.0
+    show_live_cell: Callable[[bool], None] = lambda _visible: None
 
     def reset_cell(self, line: LineType | None = None, condition: InitialCondition | None = None) -> None:
         """Reset the live cell (tip at the sleeve entrance) and hold it there."""

@@ -1,10 +1,11 @@
-"""The 3D cell in viser: arms, grippers, sleeve, the bending line, the F/T arrow and two labels.
+"""The 3D cell in viser: arms, grippers, sleeve, the bending line, the F/T arrow, the tips and two labels.
 
 :class:`CellScene` builds one scene frame per moving MuJoCo body with that body's geoms as static
 children (so a frame update moves a whole link), draws static world geoms once, and each
 :meth:`CellScene.update` moves the frames, the line spline (a world-space tube as thick as the line),
-the force arrow at the line tip and the labels. Every pose is the MuJoCo world frame (metres);
-:class:`CellFrame` is the copy of the state it draws, taken by the physics thread.
+the force arrow at the line tip, a marker at the commanded tip and the labels. Every pose is the MuJoCo
+world frame (metres); :class:`CellFrame` is the copy of the state it draws, taken by the physics thread,
+and the one clock of the studio: the overlay label and the panels show its ``time_s`` and class.
 """
 
 from __future__ import annotations
@@ -15,12 +16,16 @@ import mujoco
 import numpy as np
 import viser
 
+from sim.discrete_event import Decision
 from web.geometry import geom_mesh, geom_rgba
 
-#: Length of the drawn force arrow per newton, m/N (a 10 N contact is drawn 4 cm long).
-ARROW_M_PER_N = 0.004
-#: Longest drawn force arrow, m.
-ARROW_MAX_M = 0.15
+#: The force arrow is logarithmic so that 1 N and 60 N both read: its length is
+#: ``ARROW_M_PER_DECADE * log10(1 + |F| / 1 N)`` (1 N → 0.9 cm, 10 N → 3.1 cm, 100 N → 6.0 cm).
+ARROW_M_PER_DECADE = 0.03
+#: Longest drawn force arrow, m (|F| ≈ 1 kN).
+ARROW_MAX_M = 0.09
+#: What the arrow's length means, for the panels.
+ARROW_SCALE_TEXT = "force arrow: 3 cm per decade of |F| (1 N → 0.9 cm, 10 N → 3.1 cm, 100 N → 6 cm)"
 #: Opacity of sleeve geoms so that the tip stays visible inside.
 SLEEVE_OPACITY = 0.35
 #: A body pose change below this (m, and quaternion components ≈ rad/2) is not sent: the servo jitter
@@ -42,7 +47,13 @@ class CellFrame:
         insertion_depth_m: tip depth inside the sleeve along its axis (< 0 outside).
         sleeve_length_m: sleeve length, so the tip-to-end distance is ``sleeve_length_m - depth``.
         contact_label: text of the current contact class (case label while probing, LVQ class while inserting).
-        time_s: simulated time of this frame.
+        time_s: simulated time of this frame, s (``Observation.time_s``: since the end of settling).
+        tip_pos_m: (3,) line tip in the sleeve-entrance frame (y the sleeve axis out of the mouth), m.
+        line_offset_m: (3,) x_d applied to the line reference, m (zeros when nothing commands it).
+        commanded_tip_m: (3,) where the reference puts an undeflected tip, sleeve-entrance frame, m: the tip
+            where the task started plus x_d in x and z, at the actual tip's depth.
+        sleeve_roll_rad: measured sleeve roll about x, rad.
+        decision: the last discrete-event decision of a run (None outside runs and before the first).
     """
 
     body_pos_m: np.ndarray
@@ -53,6 +64,11 @@ class CellFrame:
     sleeve_length_m: float
     contact_label: str
     time_s: float
+    tip_pos_m: np.ndarray
+    line_offset_m: np.ndarray
+    commanded_tip_m: np.ndarray
+    sleeve_roll_rad: float = 0.0
+    decision: Decision | None = None
 
     @classmethod
     def capture(
@@ -65,6 +81,11 @@ class CellFrame:
         sleeve_length_m: float,
         contact_label: str,
         time_s: float,
+        tip_pos_m: np.ndarray,
+        line_offset_m: np.ndarray,
+        commanded_tip_m: np.ndarray,
+        sleeve_roll_rad: float = 0.0,
+        decision: Decision | None = None,
     ) -> CellFrame:
         """Copy what is drawn out of ``data`` (the physics thread keeps mutating it)."""
         return cls(
@@ -76,7 +97,38 @@ class CellFrame:
             float(sleeve_length_m),
             contact_label,
             float(time_s),
+            np.array(tip_pos_m, dtype=float),
+            np.array(line_offset_m, dtype=float),
+            np.array(commanded_tip_m, dtype=float),
+            float(sleeve_roll_rad),
+            decision,
         )
+
+
+def arrow_vector_m(force_N: np.ndarray) -> np.ndarray:
+    """(3,) drawn arrow for force ``force_N`` (N): along the force, :data:`ARROW_M_PER_DECADE` per decade."""
+    force = np.asarray(force_N, dtype=float)[:3]
+    magnitude = float(np.linalg.norm(force))
+    if not np.isfinite(magnitude) or magnitude <= 0.0:
+        return np.zeros(3)
+    length = min(ARROW_M_PER_DECADE * float(np.log10(1.0 + magnitude)), ARROW_MAX_M)
+    return force / magnitude * length
+
+
+def overlay_text(frame: CellFrame) -> str:
+    """The overlay label at the tip: distance to the sleeve end, |F|, time and class, from ``frame`` only."""
+    remaining_mm = (frame.sleeve_length_m - frame.insertion_depth_m) * 1e3
+    return (
+        f"tip → sleeve end: {remaining_mm:.1f} mm   |F| = {np.linalg.norm(frame.wrench[:3]):.1f} N   "
+        f"t = {frame.time_s:.2f} s"
+    )
+
+
+def entrance_to_world(point_m: np.ndarray, sleeve_roll_rad: float) -> np.ndarray:
+    """A point of the rolled sleeve-entrance frame in world coordinates (roll about x at the origin), m."""
+    c, s = np.cos(sleeve_roll_rad), np.sin(sleeve_roll_rad)
+    x, y, z = np.asarray(point_m, dtype=float)
+    return np.array([x, c * y - s * z, s * y + c * z])
 
 
 def _is_sleeve(model: mujoco.MjModel, geom_id: int) -> bool:
@@ -130,6 +182,9 @@ class CellScene:
             f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0), anchor="bottom-left"
         )
         self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0), anchor="top-left")
+        self._commanded = scene.add_icosphere(
+            f"{root}/commanded_tip", radius=0.6 * line_radius_m, color=(40, 160, 60), opacity=0.6
+        )
 
     def _build_geoms(self, model: mujoco.MjModel) -> None:
         for geom_id in range(model.ngeom):
@@ -176,6 +231,14 @@ class CellScene:
             self._frames[body] = self._scene.add_frame(name, show_axes=False)
         return name
 
+    @property
+    def visible(self) -> bool:
+        return bool(self._root_handle.visible)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._root_handle.visible = bool(value)
+
     def remove(self) -> None:
         """Delete every node of this cell (before drawing a cell of another model)."""
         self._root_handle.remove()
@@ -197,16 +260,9 @@ class CellScene:
             tip = vertices[_line_end_near(vertices, sleeve_pos)]
         else:
             tip = np.zeros(3)
-        force = frame.wrench[:3] * ARROW_M_PER_N
-        length = float(np.linalg.norm(force))
-        if length > ARROW_MAX_M:
-            force *= ARROW_MAX_M / length
-        self._arrow.points = np.stack([tip, tip + force])[None].astype(np.float32)
-        remaining_mm = (frame.sleeve_length_m - frame.insertion_depth_m) * 1e3
-        self._distance.text = (
-            f"tip → sleeve end: {remaining_mm:.1f} mm   |F| = "
-            f"{np.linalg.norm(frame.wrench[:3]):.1f} N   t = {frame.time_s:.2f} s"
-        )
+        self._arrow.points = np.stack([tip, tip + arrow_vector_m(frame.wrench)])[None].astype(np.float32)
+        self._commanded.position = entrance_to_world(frame.commanded_tip_m, frame.sleeve_roll_rad)
+        self._distance.text = overlay_text(frame)
         self._distance.position = tip + np.array([0.0, 0.0, 0.03])
         self._contact.text = f"contact: {frame.contact_label}"
         self._contact.position = tip + np.array([0.0, 0.0, -0.03])

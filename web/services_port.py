@@ -102,6 +102,8 @@ class RecordingsPort(Protocol):
 class RunsPort(Protocol):
     def list(self, *, limit: int = ...) -> Page[Run]: ...
 
+    def get(self, run_id: str) -> Run: ...
+
     def trace(self, run_id: str) -> dict[str, np.ndarray]: ...
 
     def insert_live(
@@ -163,8 +165,9 @@ class StudioServices(Protocol):
         learning_rate: float = ...,
         epochs: int = ...,
         seed: int = ...,
+        name: str | None = ...,
     ) -> JobInfo:
-        """Queue an LVQ training job (result ``model_id``)."""
+        """Queue an LVQ training job (result ``model_id``); ``name`` names the model (default from the datasets)."""
         ...
 
     def start_generation(

@@ -21,12 +21,13 @@ from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Episode
 from web.autonomous_tab import AutonomousTab
-from web.camera import frame_cell
+from web.camera import frame_contact
 from web.cell_runner import CellRunner
 from web.context import StudioContext
 from web.control import ControlLock, ControlPanel
 from web.guard import StudioAccess, open_guarded_server, studio_url
 from web.gui_gate import GuiGate
+from web.list_watch import ListWatcher
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
 from web.services_port import StudioServices
@@ -77,6 +78,8 @@ class Studio:
         self.train: TrainTab | None = None
         self._scene: CellScene | None = None
         self._scene_lock = threading.Lock()
+        self._live_visible = True
+        self.lists: ListWatcher | None = None
 
     @property
     def url(self) -> str:
@@ -100,7 +103,7 @@ class Studio:
         server.gui.configure_theme(
             control_width="large", dark_mode=False, show_share_button=False, titlebar_content=None
         )
-        frame_cell(server.initial_camera)
+        frame_contact(server.initial_camera)
         server.scene.set_up_direction("+z")
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
@@ -112,6 +115,7 @@ class Studio:
             services=self.services,
             take_duration_s=self._take_duration_s,
             countdown_s=self._countdown_s,
+            show_live_cell=self._show_live_cell,
         )
         tabs = server.gui.add_tab_group(order=1)
         self.probe = ProbeTab(self.context, tabs.add_tab("Probe"), line=line)
@@ -122,16 +126,24 @@ class Studio:
             self.autonomous.refresh_button,
             self.autonomous.replay_dropdown,
             self.autonomous.replay_load,
+            self.autonomous.replay_close,
             self.autonomous.scrubber,
             self.train.selection_buttons,
             self.train.mf_label,
         )
+        self.lists = ListWatcher(self.services)
+        self.lists.on_change(self.autonomous.refresh)
+        self.lists.on_change(self.train.refresh)
         self.runner.on_frame(self._draw)
         self.runner.start()
+        self.lists.start()
         return self
 
     def stop(self) -> None:
         """Stop the cell threads, the tabs' background work and the server."""
+        if self.lists is not None:
+            self.lists.stop()
+            self.lists = None
         if self.train is not None:
             self.train.stop()
         if self.runner is not None:
@@ -147,6 +159,12 @@ class Studio:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def _show_live_cell(self, visible: bool) -> None:
+        with self._scene_lock:
+            self._live_visible = bool(visible)
+            if self._scene is not None:
+                self._scene.visible = self._live_visible
+
     def _draw(self, frame: CellFrame, model: mujoco.MjModel) -> None:
         """Display thread: rebuild the scene when the model changed (new line type), then move it."""
         with self._scene_lock:
@@ -154,6 +172,7 @@ class Studio:
                 if self._scene is not None:
                     self._scene.remove()
                 self._scene = CellScene(self.server.scene, model)
+                self._scene.visible = self._live_visible
             self._scene.update(frame)
         for tab in (self.probe, self.autonomous):
             tab.on_frame(frame)

@@ -1,8 +1,9 @@
 """Train tab: LVQ training jobs and fuzzy virtual-data generation, through Services' durable jobs.
 
-Pick datasets (add them one by one to the selection) and the LVQ parameters, start a training job and
-follow its progress bar; when it succeeds the model's accuracy and 18×18 confusion matrix (rows = true
-class) are shown. Generation turns a measured dataset into virtual data for a target line type and
+Pick datasets (add them one by one to the selection), name the model and set the LVQ parameters, start a
+training job and follow its progress bar; when it succeeds the model's validation accuracy (on held-out
+takes), the epochs asked and the epochs training chose, and the 18×18 confusion matrix (rows = true class)
+are shown. Generation turns a measured dataset into virtual data for a target line type and
 shows the fuzzy membership functions of the source (paper Fig. 14 analogue). A single poller thread
 follows the jobs this tab started; :meth:`TrainTab.stop` ends it. :attr:`TrainTab.training_done` and
 :attr:`TrainTab.generation_done` complete with the new model / dataset id once the panel shows it (or
@@ -14,18 +15,47 @@ from __future__ import annotations
 import base64
 import threading
 from concurrent.futures import Future
+from typing import Any
 
 import numpy as np
 import viser
 
 from sim.catalog import builtin_lines
 from web.context import StudioContext
+from web.list_names import dataset_label
 from web.services_port import JobInfo
 from web.text import as_text
 
 #: Seconds between job status polls.
 POLL_S = 0.5
 _TERMINAL = ("succeeded", "failed", "cancelled")
+#: Longest model name the store keeps, characters.
+MAX_MODEL_NAME = 128
+
+
+class ModelNameError(ValueError):
+    """A model name the store cannot keep; ``field`` and ``allowed`` say which and what fits."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.field = "model_name"
+        self.allowed = f"1..{MAX_MODEL_NAME} characters, or empty for the default name"
+
+
+def model_name(text: str) -> str | None:
+    """The name typed in the tab, stripped; None (the service's default name) when empty."""
+    name = text.strip()
+    if len(name) > MAX_MODEL_NAME:
+        raise ModelNameError(f"model_name has {len(name)} characters, at most {MAX_MODEL_NAME} fit")
+    return name or None
+
+
+def epochs_text(metrics: dict[str, Any]) -> str:
+    """``"epochs 100 asked, 60 chosen"`` from a model's metrics (either key set the training workflow writes)."""
+    params = metrics.get("params") or {}
+    asked = metrics.get("epochs_asked", params.get("epochs"))
+    chosen = metrics.get("epochs_chosen", params.get("epochs_selected", asked))
+    return f"epochs {asked if asked is not None else '?'} asked, {chosen if chosen is not None else '?'} chosen"
 
 
 def confusion_html(matrix: np.ndarray) -> str:
@@ -70,6 +100,11 @@ class TrainTab:
                 self.dataset_dropdown = gui.add_dropdown("Dataset", ["(no dataset yet)"])
                 self.selection_buttons = gui.add_button_group("Selection", ["Add", "Clear", "Refresh"])
                 self.selection_text = gui.add_markdown("Selected: none")
+                self.model_name = gui.add_text(
+                    "Model name",
+                    "",
+                    hint=f"shown in the model lists; empty: named after the datasets (≤ {MAX_MODEL_NAME})",
+                )
                 self.n_prototypes = gui.add_number("Prototypes (S1)", 30, min=18, max=1000, step=1)
                 self.learning_rate = gui.add_number("Learning rate", 0.01, min=1e-6, max=1.0, step=0.001)
                 self.epochs = gui.add_number("Epochs", 100, min=1, max=2000, step=1)
@@ -91,6 +126,7 @@ class TrainTab:
                 self.membership = gui.add_html("")
         context.operator_only(
             self.dataset_dropdown,
+            self.model_name,
             self.n_prototypes,
             self.learning_rate,
             self.epochs,
@@ -121,7 +157,7 @@ class TrainTab:
     # ---- lists -----------------------------------------------------------------------------------
     def refresh(self) -> None:
         rows = self.context.services.datasets.list(limit=100).items
-        self._datasets = {f"{r.name} ({r.id}, {r.n_samples} samples)": r.id for r in rows}
+        self._datasets = {dataset_label(r): r.id for r in rows}
         options = list(self._datasets) or ["(no dataset yet)"]
         self.dataset_dropdown.options = options
         measured = [k for k, r in zip(self._datasets, rows, strict=True) if r.n_measured > 0]
@@ -138,11 +174,15 @@ class TrainTab:
             self.selected.clear()
         elif action == "Refresh":
             self.refresh()
-        self.selection_text.content = "Selected: " + (", ".join(f"`{i}`" for i in self.selected) or "none")
+        names = {dataset_id: label for label, dataset_id in self._datasets.items()}
+        self.selection_text.content = "Selected: " + (
+            ", ".join(as_text(names.get(i, i)) for i in self.selected) or "none"
+        )
 
     # ---- jobs ------------------------------------------------------------------------------------
     def start_training(self, dataset_ids: list[str] | None = None) -> str:
-        """Queue a training job on the selected (or given) datasets; returns the job id."""
+        """Queue a training job on the selected (or given) datasets, named as the "Model name" field says;
+        returns the job id. Raises :class:`ModelNameError` for a name too long to store."""
         ids = list(dataset_ids or self.selected)
         if not ids:
             raise RuntimeError("add at least one dataset to the selection")
@@ -152,6 +192,7 @@ class TrainTab:
             learning_rate=float(self.learning_rate.value),
             epochs=int(self.epochs.value),
             seed=int(self.seed.value),
+            name=model_name(self.model_name.value),
         )
         self.training_job_id, self.model_id = job.id, None
         self.training_done = Future()
@@ -235,8 +276,12 @@ class TrainTab:
         if kind == "training":
             model_id = result["model_id"]
             model = self.context.services.models.get(model_id)
-            accuracy = float(model.metrics.get("accuracy", model.accuracy or float("nan")))
-            status.content = f"Model `{model_id}`: training accuracy **{accuracy:.1%}**"
+            metrics = model.metrics or {}
+            accuracy = float(metrics.get("accuracy", model.accuracy or float("nan")))
+            status.content = (
+                f"Model **{as_text(model.name)}** (`{model_id}`): validation accuracy **{accuracy:.1%}** "
+                f"on held-out takes · {epochs_text(metrics)}"
+            )
             if "confusion" in model.metrics:
                 self.confusion.content = confusion_html(np.asarray(model.metrics["confusion"]))
             self.model_id = new_id = model_id
