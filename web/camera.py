@@ -10,9 +10,10 @@ from typing import Protocol
 #: Whole cell: both arms in view, from the +x side, slightly above.
 CELL_POSITION_M = (1.6, 0.4, 0.35)
 CELL_LOOK_AT_M = (0.0, 0.4, -0.15)
-#: The contact zone: the sleeve mouth and the last ~0.15 m of line, from +x and a little above.
-CONTACT_POSITION_M = (0.32, 0.12, 0.12)
-CONTACT_LOOK_AT_M = (0.0, 0.03, 0.0)
+#: The contact zone: the sleeve and the last ~0.1 m of line, from +x and a little above; the look-at point is
+#: 2 cm up the line from the mouth so that the sleeve sits in the middle of the canvas left of the panel.
+CONTACT_POSITION_M = (0.17, 0.068, 0.07)
+CONTACT_LOOK_AT_M = (0.0, 0.02, -0.005)
 
 
 class CameraLike(Protocol):

@@ -179,9 +179,9 @@ class CellScene:
             head_length=0.012,
         )
         self._distance = scene.add_label(
-            f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0), anchor="bottom-left"
+            f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0), anchor="bottom-right"
         )
-        self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0), anchor="top-left")
+        self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0), anchor="top-right")
         self._commanded = scene.add_icosphere(
             f"{root}/commanded_tip", radius=0.6 * line_radius_m, color=(40, 160, 60), opacity=0.6
         )
@@ -263,6 +263,7 @@ class CellScene:
         self._arrow.points = np.stack([tip, tip + arrow_vector_m(frame.wrench)])[None].astype(np.float32)
         self._commanded.position = entrance_to_world(frame.commanded_tip_m, frame.sleeve_roll_rad)
         self._distance.text = overlay_text(frame)
-        self._distance.position = tip + np.array([0.0, 0.0, 0.03])
+        # Right-anchored above and below the tip: the text runs over the sleeve, not under the panel.
+        self._distance.position = tip + np.array([0.0, 0.0, 0.02])
         self._contact.text = f"contact: {frame.contact_label}"
-        self._contact.position = tip + np.array([0.0, 0.0, -0.03])
+        self._contact.position = tip + np.array([0.0, 0.0, -0.02])
