@@ -353,6 +353,10 @@ class AutonomousTab:
             f"{peak_force_text(result)}, {len(result.decisions)} decisions — run {stored}"
         )
         if run_id is not None:
+            try:
+                self.refresh()  # the stored run joins the replay list at once (the list watcher would in ≤ 2 s)
+            except Exception as exc:  # a busy database must not hide the result
+                self.context.notify(None, "Lists", f"refresh failed: {type(exc).__name__}: {exc}", color="red")
             self.last_run_id = run_id  # published once the banner shows the result (other threads watch it)
 
     def on_frame(self, frame: CellFrame) -> None:
