@@ -121,7 +121,10 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     tab = studio.autonomous
     page.get_by_role("tab", name="Autonomous").click(timeout=WAIT_MS)
     wait_until(lambda: stack["model_id"] in tab.model_dropdown.value, timeout_s=90, what="the model in the list")
+    # Long enough to read both clocks a few times while it runs, whatever the load (ends at insertion anyway).
+    tab.max_time_s = 20.0
     page.get_by_role("button", name="Run insertion").click(timeout=WAIT_MS)
+    wait_until(lambda: tab.task is not None, timeout_s=90, what="the run to start")
     page.get_by_text("Running").first.wait_for(timeout=WAIT_MS)
     readings = []
     for _ in range(6):
@@ -137,7 +140,7 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     assert sum(o == p for o, p in pairs) > len(pairs) / 2, pairs
     assert pairs[-1][0] > pairs[0][0] and pairs[-1][1] > pairs[0][1], f"the clock does not advance: {pairs}"
 
-    page.get_by_text("run stored as").wait_for(timeout=90_000)
+    page.get_by_text("run stored as").wait_for(timeout=WAIT_MS)
     tab.run_done.result(timeout=30)
     result = tab.task.result
     final = f"{result.insertion_time_s:.2f}"
