@@ -121,19 +121,23 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     tab = studio.autonomous
     page.get_by_role("tab", name="Autonomous").click(timeout=WAIT_MS)
     wait_until(lambda: stack["model_id"] in tab.model_dropdown.value, timeout_s=90, what="the model in the list")
-    # Long enough to read both clocks a few times while it runs, whatever the load (ends at insertion anyway).
-    tab.max_time_s = 20.0
+    # Condition 2 runs longest with the test model (it jams after ~2.4 s at real time): read both clocks
+    # as often as the page answers while the run goes on.
+    tab.condition_dropdown.value = "2"
     page.get_by_role("button", name="Run insertion").click(timeout=WAIT_MS)
-    wait_until(lambda: tab.task is not None, timeout_s=90, what="the run to start")
-    page.get_by_text("Running").first.wait_for(timeout=WAIT_MS)
+    wait_until(lambda: tab.run_done is not None, timeout_s=90, what="the run to start")
     readings = []
-    for _ in range(6):
-        page.wait_for_timeout(400)
+    while not tab.run_done.done():
         readings.append(clock_readings(page))
     if os.environ.get("LIVELINE_UPDATE_DOCS") == "1":  # refresh the docs picture only when asked
         shutil.copyfile(shot(page, "operator_run"), DOCS_SCREENSHOT)
+    print(f"clock readings during the run (overlay, panel): {readings}")
     pairs = [(o, p) for o, p in readings if o is not None and p is not None]
-    assert len(pairs) >= 4, readings
+    pairs = [pair for i, pair in enumerate(pairs) if i == 0 or pair != pairs[i - 1]]
+    # The page may still show the idle cell's clock at first; the run resets the episode clock to 0.
+    resets = [i for i in range(1, len(pairs)) if pairs[i][0] < pairs[i - 1][0]]
+    pairs = pairs[resets[-1] :] if resets else pairs
+    assert len(pairs) >= 2, readings
     frame_s = 1.0 / studio.runner.frame_rate_hz
     # Both views come from one frame; a page read can fall between the two updates of one frame at most.
     assert all(abs(o - p) <= frame_s + 1e-9 for o, p in pairs), pairs
