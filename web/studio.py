@@ -2,7 +2,9 @@
 
 ``Studio(services, host="127.0.0.1", port=8080).start()`` opens a viser server with the live 3D cell
 (stepped at 1 kHz in a background thread, drawn at >= 30 Hz), the control panel (one operator, everyone
-else watches) and three tabs: Probe, Autonomous (with replay) and Train. ``stop()`` ends the cell threads
+else watches) and three tabs: Probe, Autonomous (with replay) and Train. The default view frames the
+contact zone (``web.camera.frame_contact``); the lists follow the stored rows by themselves
+(``web.list_watch``). ``stop()`` ends the cell threads
 and the server. Nothing is built at import time.
 
 Access follows the services' settings (``web.guard``): only configured ``Host`` names, only the studio's

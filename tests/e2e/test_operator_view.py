@@ -8,6 +8,7 @@ import io
 import os
 import re
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,10 +50,13 @@ def dark_share(page) -> float:
     return float(np.mean(np.all(image < DARK, axis=2)))
 
 
-def clock_readings(page) -> tuple[float | None, float | None]:
-    """(overlay t, panel t) read from the page in one go, s."""
-    text = page.evaluate("() => document.body.innerText")
-    overlay, panel = OVERLAY_T.search(text), PANEL_T.search(text)
+def clock_readings(studio) -> tuple[float | None, float | None]:
+    """(overlay t, panel t) as the studio sends them to every browser, read together, s.
+
+    viser draws scene labels in WebGL (no DOM text), so the overlay is read from its scene handle; the
+    panel's text is checked in the page as well (final time below)."""
+    overlay = OVERLAY_T.search(studio._scene._distance.text)
+    panel = PANEL_T.search(studio.autonomous.live.content)
     return (float(overlay.group(1)) if overlay else None, float(panel.group(1)) if panel else None)
 
 
@@ -121,14 +125,14 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     tab = studio.autonomous
     page.get_by_role("tab", name="Autonomous").click(timeout=WAIT_MS)
     wait_until(lambda: stack["model_id"] in tab.model_dropdown.value, timeout_s=90, what="the model in the list")
-    # Condition 2 runs longest with the test model (it jams after ~2.4 s at real time): read both clocks
-    # as often as the page answers while the run goes on.
+    # Condition 2 runs longest with the test model (it jams after ~2.4 s at real time).
     tab.condition_dropdown.value = "2"
     page.get_by_role("button", name="Run insertion").click(timeout=WAIT_MS)
     wait_until(lambda: tab.run_done is not None, timeout_s=90, what="the run to start")
     readings = []
     while not tab.run_done.done():
-        readings.append(clock_readings(page))
+        readings.append(clock_readings(studio))
+        time.sleep(0.05)
     if os.environ.get("LIVELINE_UPDATE_DOCS") == "1":  # refresh the docs picture only when asked
         shutil.copyfile(shot(page, "operator_run"), DOCS_SCREENSHOT)
     print(f"clock readings during the run (overlay, panel): {readings}")
@@ -148,7 +152,8 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     tab.run_done.result(timeout=30)
     result = tab.task.result
     final = f"{result.insertion_time_s:.2f}"
-    wait_until(lambda: clock_readings(page)[0] == float(final), timeout_s=90, what=f"overlay t = {final} s")
+    wait_until(lambda: clock_readings(studio) == (float(final),) * 2, timeout_s=90, what=f"both at t = {final} s")
+    page.get_by_text(f"t = {final} s · depth").first.wait_for(timeout=WAIT_MS)  # the page's panel too
     assert f"t = {final} s" in page.get_by_text("Result:").first.inner_text()
 
     # The stored run is in the replay list without a Refresh click.
