@@ -154,7 +154,7 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     final = f"{result.insertion_time_s:.2f}"
     wait_until(lambda: clock_readings(studio) == (float(final),) * 2, timeout_s=90, what=f"both at t = {final} s")
     page.get_by_text(f"t = {final} s · depth").first.wait_for(timeout=WAIT_MS)  # the page's panel too
-    assert f"t = {final} s" in page.get_by_text("Result:").first.inner_text()
+    page.get_by_text(f"t = {final} s, final depth").first.wait_for(timeout=WAIT_MS)  # the result banner
 
     # The stored run is in the replay list without a Refresh click.
     run_id = tab.last_run_id
