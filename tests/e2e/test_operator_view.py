@@ -142,9 +142,9 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     resets = [i for i in range(1, len(pairs)) if pairs[i][0] < pairs[i - 1][0]]
     pairs = pairs[resets[-1] :] if resets else pairs
     assert len(pairs) >= 2, readings
-    frame_s = 1.0 / studio.runner.frame_rate_hz
-    # Both views come from one frame; a page read can fall between the two updates of one frame at most.
-    assert all(abs(o - p) <= frame_s + 1e-9 for o, p in pairs), pairs
+    # Both views come from one frame: a read can fall between the two updates of one frame, so the panel
+    # may be one frame behind, but it never shows a time the overlay did not show.
+    assert {p for _, p in pairs} <= {o for o, _ in pairs}, pairs
     assert sum(o == p for o, p in pairs) > len(pairs) / 2, pairs
     assert pairs[-1][0] > pairs[0][0] and pairs[-1][1] > pairs[0][1], f"the clock does not advance: {pairs}"
 
