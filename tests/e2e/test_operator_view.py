@@ -159,7 +159,7 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     # The stored run is in the replay list without a Refresh click.
     run_id = tab.last_run_id
     label = tab.replay_choice("run", run_id)
-    page.get_by_role("button", name="Replay").click(timeout=WAIT_MS)
+    page.get_by_text("Replay", exact=True).first.click(timeout=WAIT_MS)  # the folder header
     wait_until(lambda: tab.replay_dropdown.value == label, timeout_s=90, what="the new run as the replay choice")
     page.get_by_role("button", name="Load for replay").click(timeout=WAIT_MS)
     wait_until(lambda: tab._replay_scene is not None and tab._replay_scene.visible, timeout_s=90, what="replay")
