@@ -173,11 +173,16 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     wait_until(lambda: tab.scrubber.value == tab.scrubber.max, timeout_s=90, what="the scrubber at the end")
     page.wait_for_timeout(1500)
     end = shot(page, "operator_replay_end")
-    moved = {
-        b: float(np.linalg.norm(np.array(h.position) - tab.replay_frame(0).body_pos_m[b]))
-        for b, h in tab._replay_scene._frames.items()
-    }
-    assert max(moved.values()) > 1e-3, f"no arm body moved between the first and last replay frame: {moved}"
+    first = tab.replay_frame(0)
+    assert first is not None
+
+    def moved_m() -> float:
+        """Largest distance of an arm body from its pose in the first replay frame, m."""
+        frames = tab._replay_scene._frames
+        return max(float(np.linalg.norm(np.array(h.position) - first.body_pos_m[b])) for b, h in frames.items())
+
+    # The scrubber's callback re-poses the cell on viser's callback thread: wait for it, then compare.
+    wait_until(lambda: moved_m() > 1e-3, timeout_s=90, what="the arms re-posed at the end of the replay")
     assert pose_start is not None
     a = np.asarray(Image.open(start).convert("L").crop((0, 0, 860, 800)), dtype=float)
     b = np.asarray(Image.open(end).convert("L").crop((0, 0, 860, 800)), dtype=float)
