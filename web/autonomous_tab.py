@@ -13,6 +13,7 @@ scrubs it with a timeline slider (plots, the cell's pose when the trace has ``qp
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
@@ -173,6 +174,7 @@ class AutonomousTab:
         self._replay_scene: CellScene | None = None
         self._replay_data: mujoco.MjData | None = None
         self._replay_sleeve_length_m = math.nan
+        self._replay_lock = threading.Lock()
         self._models: dict[str, str] = {}
         self._replay_items: dict[str, tuple[str, str]] = {}
         gui = context.server.gui
@@ -468,23 +470,24 @@ class AutonomousTab:
         if trace is None or QPOS_KEY not in trace or scene is None or data is None:
             return None
         model = scene.model
-        data.qpos[:] = trace[QPOS_KEY][i]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_flex(model, data)
-        adr, num = (int(model.flex_vertadr[0]), int(model.flex_vertnum[0])) if model.nflex else (0, 0)
         tip = trace["tip_pos_m"][i]
-        return CellFrame.capture(
-            data,
-            data.flexvert_xpos[adr : adr + num],
-            trace["wrench"][i],
-            insertion_depth_m=float(trace["depth"][i]),
-            sleeve_length_m=self._replay_sleeve_length_m,
-            contact_label=describe_class(int(trace["label"][i])) if trace["label"][i] > 0 else "—",
-            time_s=float(trace["time_s"][i]),
-            tip_pos_m=tip,
-            line_offset_m=np.zeros(3),
-            commanded_tip_m=tip,
-        )
+        adr, num = (int(model.flex_vertadr[0]), int(model.flex_vertnum[0])) if model.nflex else (0, 0)
+        with self._replay_lock:  # scrubber callbacks of several browsers share one MjData
+            data.qpos[:] = trace[QPOS_KEY][i]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_flex(model, data)
+            return CellFrame.capture(
+                data,
+                data.flexvert_xpos[adr : adr + num],
+                trace["wrench"][i],
+                insertion_depth_m=float(trace["depth"][i]),
+                sleeve_length_m=self._replay_sleeve_length_m,
+                contact_label=describe_class(int(trace["label"][i])) if trace["label"][i] > 0 else "—",
+                time_s=float(trace["time_s"][i]),
+                tip_pos_m=tip,
+                line_offset_m=np.zeros(3),
+                commanded_tip_m=tip,
+            )
 
     def show_replay_time(self, time_s: float) -> None:
         """Draw the replayed state at ``time_s``: tip marker, force arrow and the values."""
