@@ -220,7 +220,7 @@ class AutonomousTab:
                     series=(
                         viser.uplot.Series(label="t [s]"),
                         viser.uplot.Series(label="tip depth [mm]", stroke="#1f77b4", width=1.5),
-                        viser.uplot.Series(label="sleeve end [mm]", stroke="#444", width=1, dash=[4, 4]),
+                        viser.uplot.Series(label="sleeve end [mm]", stroke="#444", width=1, dash=(4.0, 4.0)),
                     ),
                     title="Depth vs sleeve end",
                     height=150,
@@ -430,7 +430,7 @@ class AutonomousTab:
         self.replay_plot.data = (time_s[::step],) + tuple(wrench[::step, i].copy() for i in FEATURE_COLUMNS)
         self.scrubber.min, self.scrubber.max = float(time_s[0]), float(time_s[-1])
         self.scrubber.disabled = False
-        self.scrubber.value = float(time_s[0])
+        self.scrubber.value = float(time_s[0])  # type: ignore[misc]  # viser's typed handles drop the value setter
         # Without the cell's pose (recordings) a marker and an arrow show the tip; with it, the replayed cell does.
         self._tip.visible = self._arrow.visible = QPOS_KEY not in self._replay
         self.replay_close.visible = True

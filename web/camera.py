@@ -19,8 +19,14 @@ CONTACT_LOOK_AT_M = (0.0, 0.02, -0.005)
 class CameraLike(Protocol):
     """What a preset sets: viser's ``CameraHandle`` (``client.camera``) and ``server.initial_camera``."""
 
-    position: tuple[float, float, float]
-    look_at: tuple[float, float, float]
+    @property
+    def position(self) -> object: ...
+    @position.setter
+    def position(self, value: tuple[float, float, float]) -> None: ...
+    @property
+    def look_at(self) -> object: ...
+    @look_at.setter
+    def look_at(self, value: tuple[float, float, float]) -> None: ...
 
 
 def frame_contact(camera: CameraLike) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import viser
 
@@ -13,6 +13,9 @@ from sim.line_type import LineType
 from web.cell_runner import CellRunner, IdleTask
 from web.control import ControlPanel
 from web.services_port import StudioServices
+
+#: Toast colours this studio uses (a subset of viser's palette).
+NotificationColor = Literal["blue", "red", "green", "yellow", "orange", "gray"]
 
 
 @dataclass
@@ -47,7 +50,9 @@ class StudioContext:
         """End the current cell task (a take ends incomplete, a run stops) and hold the cell."""
         self.runner.submit(IdleTask(self.runner.last_observation))
 
-    def notify(self, client: viser.ClientHandle | None, title: str, body: str, *, color: str = "blue") -> None:
+    def notify(
+        self, client: viser.ClientHandle | None, title: str, body: str, *, color: NotificationColor = "blue"
+    ) -> None:
         """A toast in the browser that acted (or in every browser when ``client`` is None)."""
         targets = [client] if client is not None else list(self.server.get_clients().values())
         for target in targets:
@@ -58,7 +63,7 @@ class StudioContext:
         for handle in handles:
             last = [handle.value]
 
-            def on_update(event: Any, handle: Any = handle, last: list = last) -> None:
+            def on_update(event: Any, handle: Any = handle, last: list[Any] = last) -> None:
                 if event.client is None or self.control.lock.is_holder(event.client.client_id):
                     last[0] = handle.value
                 elif handle.value != last[0]:

@@ -6,6 +6,8 @@ holds for all of them: MuJoCo's (cylinders and capsules along local z, sizes as 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
@@ -87,26 +89,28 @@ def capsule_mesh(radius: float, half_length: float) -> tuple[np.ndarray, np.ndar
     return _capped(verts, faces, -half_length - radius, half_length + radius)
 
 
+def _mesh_asset(model: mujoco.MjModel, geom_id: int) -> tuple[np.ndarray, np.ndarray]:
+    mesh_id = int(model.geom_dataid[geom_id])
+    v0, nv = int(model.mesh_vertadr[mesh_id]), int(model.mesh_vertnum[mesh_id])
+    f0, nf = int(model.mesh_faceadr[mesh_id]), int(model.mesh_facenum[mesh_id])
+    return (model.mesh_vert[v0 : v0 + nv].astype(np.float32), model.mesh_face[f0 : f0 + nf].astype(np.uint32))
+
+
+#: Mesh builder of each drawn geom type, from (model, geom id, size).
+_BUILDERS: dict[int, Callable[[mujoco.MjModel, int, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {
+    int(mujoco.mjtGeom.mjGEOM_BOX): lambda m, g, size: box_mesh(size),
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): lambda m, g, size: sphere_mesh(np.full(3, size[0])),
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): lambda m, g, size: sphere_mesh(size),
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): lambda m, g, size: cylinder_mesh(float(size[0]), float(size[1])),
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): lambda m, g, size: capsule_mesh(float(size[0]), float(size[1])),
+    int(mujoco.mjtGeom.mjGEOM_MESH): lambda m, g, size: _mesh_asset(m, g),
+}
+
+
 def geom_mesh(model: mujoco.MjModel, geom_id: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Mesh of geom ``geom_id`` in its local frame, or None for types not drawn (planes, height fields)."""
-    kind = int(model.geom_type[geom_id])
-    size = model.geom_size[geom_id]
-    if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        return box_mesh(size)
-    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return sphere_mesh(np.full(3, size[0]))
-    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        return sphere_mesh(size)
-    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        return cylinder_mesh(float(size[0]), float(size[1]))
-    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        return capsule_mesh(float(size[0]), float(size[1]))
-    if kind == mujoco.mjtGeom.mjGEOM_MESH:
-        mesh_id = int(model.geom_dataid[geom_id])
-        v0, nv = int(model.mesh_vertadr[mesh_id]), int(model.mesh_vertnum[mesh_id])
-        f0, nf = int(model.mesh_faceadr[mesh_id]), int(model.mesh_facenum[mesh_id])
-        return (model.mesh_vert[v0 : v0 + nv].astype(np.float32), model.mesh_face[f0 : f0 + nf].astype(np.uint32))
-    return None
+    build = _BUILDERS.get(int(model.geom_type[geom_id]))
+    return None if build is None else build(model, geom_id, model.geom_size[geom_id])
 
 
 def geom_rgba(model: mujoco.MjModel, geom_id: int) -> np.ndarray:

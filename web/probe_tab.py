@@ -453,7 +453,7 @@ class ProbeTab:
             self.review_text.content = f"Case {case} kept ({result.status})."
             nxt = next((k for k, s in self.slots.items() if s.status == "pending"), None)
             if nxt is not None:
-                self.case_dropdown.value = self._case_option(nxt)
+                self.case_dropdown.value = self._case_option(nxt)  # type: ignore[misc]  # viser's typed handles drop the value setter
         else:
             self.context.services.recordings.discard(recording_id)
             self.review_text.content = f"Case {case} take discarded."

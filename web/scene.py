@@ -216,7 +216,7 @@ class CellScene:
                 f"{parent}/g{geom_id}",
                 mesh[0],
                 mesh[1],
-                color=tuple(int(c * 255) for c in rgba[:3]),
+                color=(int(rgba[0] * 255), int(rgba[1] * 255), int(rgba[2] * 255)),
                 opacity=opacity,
                 side="double" if sleeve else "front",
                 cast_shadow=False,

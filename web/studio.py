@@ -169,12 +169,15 @@ class Studio:
 
     def _draw(self, frame: CellFrame, model: mujoco.MjModel) -> None:
         """Display thread: rebuild the scene when the model changed (new line type), then move it."""
+        server, probe, autonomous = self.server, self.probe, self.autonomous
+        if server is None or probe is None or autonomous is None:
+            return  # stopping: the display thread may deliver one last frame
         with self._scene_lock:
             if self._scene is None or self._scene.model is not model:
                 if self._scene is not None:
                     self._scene.remove()
-                self._scene = CellScene(self.server.scene, model)
+                self._scene = CellScene(server.scene, model)
                 self._scene.visible = self._live_visible
             self._scene.update(frame)
-        for tab in (self.probe, self.autonomous):
+        for tab in (probe, autonomous):
             tab.on_frame(frame)

@@ -196,7 +196,7 @@ class TrainTab:
         )
         self.training_job_id, self.model_id = job.id, None
         self.training_done = Future()
-        self.train_progress.visible, self.train_progress.value = True, 0.0
+        self.train_progress.visible, self.train_progress.value = True, 0.0  # type: ignore[misc]  # viser's typed handles drop the value setter
         self.train_status.content = f"Job `{job.id}` queued."
         self.confusion.content = ""
         self._wake.set()
@@ -215,7 +215,7 @@ class TrainTab:
         )
         self.generation_job_id, self.generated_dataset_id = job.id, None
         self.generation_done = Future()
-        self.generate_progress.visible, self.generate_progress.value = True, 0.0
+        self.generate_progress.visible, self.generate_progress.value = True, 0.0  # type: ignore[misc]  # viser's typed handles drop the value setter
         self.generate_status.content = f"Job `{job.id}` queued."
         self._wake.set()
         self._show_membership(None, source_id=source_id)
@@ -256,7 +256,7 @@ class TrainTab:
         status = self.train_status if kind == "training" else self.generate_status
         done = self.training_done if kind == "training" else self.generation_done
         state = str(getattr(info.state, "value", info.state))
-        bar.value = float(info.progress) * 100.0
+        bar.value = float(info.progress) * 100.0  # type: ignore[misc]  # viser's typed handles drop the value setter
         status.content = f"Job `{info.id}`: **{state}** {as_text(info.message or '')}"
         if state not in _TERMINAL:
             return
@@ -269,7 +269,7 @@ class TrainTab:
             if done is not None:
                 done.set_exception(RuntimeError(f"job {info.id} {state}: {info.error or ''}"))
             return
-        bar.value = 100.0
+        bar.value = 100.0  # type: ignore[misc]  # viser's typed handles drop the value setter
         result = info.result or {}
         # The new id is published last, once the status shows the result (other threads watch the id).
         new_id: str

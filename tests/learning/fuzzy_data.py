@@ -34,7 +34,12 @@ def class_pattern(label: int) -> np.ndarray:
 
 
 def synthetic_probe(
-    n_per_class: int, *, magnitude_N: float = 5.0, rng, transient_share: float = 0.03, noise_N: float = 0.15
+    n_per_class: int,
+    *,
+    magnitude_N: float = 5.0,
+    rng: int | np.random.Generator,
+    transient_share: float = 0.03,
+    noise_N: float = 0.15,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Features X (18·n, 5) [N, N·m] and labels y (18·n,) of a synthetic 18-case probe of one line."""
     rng = np.random.default_rng(rng)
