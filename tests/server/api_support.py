@@ -62,3 +62,17 @@ def wait_http_job(client: TestClient, job_id: str, timeout_s: float = 120.0) -> 
         return job if job["state"] in ("succeeded", "failed", "cancelled") else None
 
     return wait_until(finished, timeout_s=timeout_s, what=f"job {job_id} to finish")
+
+
+#: A 20 mm sleeve: the shortest insertion and probe budget, for tests that run whole experiments.
+SHORT_LINE: dict[str, float | str] = {
+    "name": "short",
+    "outer_diameter_mm": 8.0,
+    "bending_stiffness_Nm2": 0.5,
+    "linear_density_kg_m": 0.2,
+    "friction": 0.3,
+    "clearance_mm": 1.0,
+    "sleeve_length_mm": 20.0,
+}
+#: A probe protocol of 1 s per case (ProbeProtocol fields), for tests that probe every case.
+TINY_PROTOCOL = {"duration_s": 1.0, "ramp_s": 0.2, "max_take_s": 2.0}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sim.conditions import PAPER_CONDITIONS
-from tests.server.api_support import synthetic_dataset, wait_http_job, wait_job
+from tests.server.api_support import SHORT_LINE, synthetic_dataset, wait_http_job, wait_job
 
 
 @pytest.fixture
@@ -21,15 +21,7 @@ def model_id(services) -> str:
 
 def test_headless_run_and_sweep_store_their_results(client, services, model_id):
     # A short custom sleeve keeps the insertion time budget (and so the test) short.
-    short = {
-        "name": "short",
-        "outer_diameter_mm": 8.0,
-        "bending_stiffness_Nm2": 0.5,
-        "linear_density_kg_m": 0.2,
-        "friction": 0.3,
-        "clearance_mm": 1.0,
-        "sleeve_length_mm": 20.0,
-    }
+    short = dict(SHORT_LINE)
     assert client.post("/api/line-types", json=short).status_code == 201
     response = client.post("/api/runs", json={"model_id": model_id, "line": "short", "condition": 1, "seed": 4})
     assert response.status_code == 202, response.text

@@ -17,20 +17,8 @@ from server.services.jobs import JOB_KINDS
 from server.services.study_job import make_study_job
 from server.workflows.study import MAX_INSERTIONS, MODEL_KINDS
 from sim.contact_state import N_CLASSES
-from tests.server.api_support import wait_job
+from tests.server.api_support import SHORT_LINE, TINY_PROTOCOL, wait_job
 from tests.wait import wait_until
-
-#: A 20 mm sleeve and a 1 s probe per case keep a whole study within seconds.
-SHORT_LINE = {
-    "name": "short",
-    "outer_diameter_mm": 8.0,
-    "bending_stiffness_Nm2": 0.5,
-    "linear_density_kg_m": 0.2,
-    "friction": 0.3,
-    "clearance_mm": 1.0,
-    "sleeve_length_mm": 20.0,
-}
-TINY_PROTOCOL = {"duration_s": 1.0, "ramp_s": 0.2, "max_take_s": 2.0}
 
 pytestmark = pytest.mark.slow
 

@@ -12,19 +12,10 @@ from sim.contact_state import N_CLASSES
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
+from tests.server.api_support import SHORT_LINE, TINY_PROTOCOL
 
-TINY = ProbeProtocol(duration_s=1.0, ramp_s=0.2, max_take_s=2.0)
-SHORT = LineType.from_dict(
-    {
-        "name": "short",
-        "outer_diameter_mm": 8.0,
-        "bending_stiffness_Nm2": 0.5,
-        "linear_density_kg_m": 0.2,
-        "friction": 0.3,
-        "clearance_mm": 1.0,
-        "sleeve_length_mm": 20.0,
-    }
-)
+TINY = ProbeProtocol(**TINY_PROTOCOL)
+SHORT = LineType.from_dict(SHORT_LINE)
 STIFFER = LineType.from_dict({**SHORT.to_dict(), "name": "stiffer", "bending_stiffness_Nm2": 1.0})
 
 pytestmark = pytest.mark.slow
