@@ -6,8 +6,7 @@ from __future__ import annotations
 import pytest
 
 from server.workflows.study import MAX_INSERTIONS, MODEL_KINDS
-from tests.server.api_support import wait_http_job
-from tests.server.api_support import SHORT_LINE, TINY_PROTOCOL
+from tests.server.api_support import SHORT_LINE, TINY_PROTOCOL, wait_http_job
 
 TINY_STUDY = {"source": SHORT_LINE, "targets": [SHORT_LINE], "conditions": [1], "seeds": 1, "protocol": TINY_PROTOCOL}
 
