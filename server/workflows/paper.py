@@ -48,7 +48,7 @@ from sim.protocol import ProbeProtocol
 
 #: Case shown as the Fig. 8 / Fig. 14 example (the paper shows class 7).
 EXAMPLE_CASE = 7
-#: Success-rate targets of the issue: what "succeeds" means for a row; a "fails" row agrees below 50 %.
+#: Success-rate targets: what "succeeds" means for a row (a "fails" row agrees below 50 %).
 SUCCESS_TARGET = {"i": 0.95, "iii": 0.90}
 #: How each model's correction table is built (``sim.discrete_event.CorrectionTable``): the plain restoring
 #: table, or the restoring rule in expectation over the model's validation confusion.
