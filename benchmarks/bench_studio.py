@@ -49,6 +49,9 @@ if TYPE_CHECKING:
 #: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
 VIEWPORT = (1024, 640)
 TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "memory_growth_mb_max": 50.0}
+#: Debian's chromium and the flags it needs headless on this machine (software WebGL, no background network);
+#: the e2e tests launch it the same way.
+CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -271,7 +274,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
         studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=take_s, countdown_s=0.5).start()
         try:
             with sync_playwright() as p:
-                browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_FLAGS)
+                browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
                 page = browser.new_page(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
                 page.goto(studio.url)
                 page.get_by_role("button", name="Take control").click(timeout=120_000)

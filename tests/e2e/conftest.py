@@ -17,21 +17,10 @@ from pathlib import Path
 import pytest
 import uvicorn
 
+from benchmarks.bench_studio import CHROMIUM, CHROMIUM_FLAGS
 from server.api import create_app
 from tests.web.support import make_services, store_model
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--enable-unsafe-swiftshader",
-    "--use-angle=swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
 
