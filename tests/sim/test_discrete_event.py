@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from sim.catalog import get_line
@@ -200,6 +200,8 @@ def test_entrance_moment_turns_the_roll_against_the_moment_about_the_entrance(fz
         hold_moment_Nm=0.0,
     )
     moment = mx + entrance * fz
+    # At the deadband's edge the controller's window mean and this sum may round to opposite sides.
+    assume(abs(abs(moment) - 0.01) > 1e-9)
     step_deg = 0.0 if abs(moment) <= 0.01 else -float(np.clip(gain * moment, -cap, cap))
     assert len(decisions) == 3
     for k, d in enumerate(decisions, start=1):
