@@ -96,13 +96,33 @@ def test_a_hostile_line_type_name_renders_as_text(open_studio, stack):
     studio.probe.load_line(XSS_NAME)
     studio.autonomous.refresh()
     studio.train.refresh()
-    studio.context.notify(None, "Error", f"LineType {XSS_NAME} failed")
     page.get_by_text("Progress 0/18").first.wait_for(timeout=30_000)
     page.get_by_text("iframe srcdoc", exact=False).first.wait_for(timeout=30_000)
-    page.get_by_text("LineType", exact=False).first.wait_for(timeout=30_000)  # the toast shows it as text
+    # The toast closes after 4 s, which a loaded machine can spend before a locator polls: an observer
+    # installed first records every notification the page renders and any iframe ever inserted.
+    page.evaluate(_WATCH_TOASTS)
+    studio.context.notify(None, "Error", f"LineType {XSS_NAME} failed")
+    page.wait_for_function("window.__toasts.some(t => t.includes('LineType'))", timeout=30_000)
+    toasts = page.evaluate("window.__toasts")
+    assert any("iframe srcdoc" in text for text in toasts), toasts  # the name's markup shown as characters
+    assert page.evaluate("window.__iframes") == 0
     assert page.locator("iframe").count() == 0
     assert page.title() == title
     studio.probe.load_line("A")
+
+
+_WATCH_TOASTS = """() => {
+  window.__toasts = [];
+  window.__iframes = 0;
+  new MutationObserver((records) => {
+    for (const record of records) for (const node of record.addedNodes) {
+      if (!(node instanceof Element)) continue;
+      if (node.tagName === "IFRAME" || node.querySelector("iframe")) window.__iframes += 1;
+      const toast = node.matches(".mantine-Notification-root") ? node : node.querySelector(".mantine-Notification-root");
+      if (toast) window.__toasts.push(toast.textContent);
+    }
+  }).observe(document.body, { childList: true, subtree: true });
+}"""
 
 
 def test_with_a_token_the_studio_opens_only_through_its_token_url(browser, tmp_path_factory):
