@@ -1,10 +1,11 @@
 """Probe samples of a take and their label audit: flag a sample whose commanded motion contradicts its class.
 
-:func:`window_take` cuts one take (no re-seat inside) into the feature windows of :mod:`sim.contact_state`
-and the same windows of the commanded motion; :func:`audit_labels` flags samples.
+:func:`window_take` cuts one take (no re-seat inside), after its first ``settle_s``, into the feature
+windows of :mod:`sim.contact_state` and the same windows of the commanded motion; :func:`audit_labels`
+flags samples.
 
 A sample is flagged when the window mean of the commanded line offset or sleeve roll does not do what
-the case asks (``docs/FINDINGS.md`` explains why the ramp-in of every take is flagged):
+the case asks:
 
 - a pushed axis whose mean push is below ``audit_fraction · push_amplitude_mm`` (or of the wrong sign),
 - a held axis whose |mean| reaches that threshold,
@@ -27,7 +28,8 @@ class TakeWindows:
     """The complete feature windows of one take.
 
     Attributes:
-        bounds: (m, 2) ``[start, stop)`` step indices of the windows within the take.
+        bounds: (m, 2) ``[start, stop)`` step indices of the windows within the take (the first starts at
+            ``protocol.settle_steps``).
         X: (m, 5) window-mean features Fx, Fy, Fz [N], Mx, Mz [N·m].
         motion_mm: (m, 2) window mean of the commanded line offset x, z, mm.
         roll_deg: (m,) window mean of the commanded sleeve roll, degrees.
@@ -47,7 +49,9 @@ def window_take(
     *,
     max_windows: int | None = None,
 ) -> TakeWindows:
-    """The first ``max_windows`` (default: all) complete windows of one take's 1 kHz rows.
+    """The first ``max_windows`` (default: all) complete windows of one take's 1 kHz rows after its settling.
+
+    The windows tile the rows from ``protocol.settle_steps`` on; a take shorter than that has none.
 
     Args:
         wrench: (n, 6) sensed wrench, N and N·m; must be finite.
@@ -68,13 +72,15 @@ def window_take(
             f"{offset.shape} and sleeve_roll_rad {roll.shape} for {len(w)} wrench rows",
             allowed=f"({len(w)}, 3) and ({len(w)},)",
         )
-    bounds = window_bounds(len(w), stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz)
-    bounds = bounds[:max_windows]
+    start = min(protocol.settle_steps, len(w))
+    bounds = window_bounds(
+        len(w) - start, stream_rate_hz=protocol.stream_rate_hz, sample_rate_hz=protocol.sample_rate_hz
+    )[:max_windows]
     return TakeWindows(
-        bounds=bounds,
-        X=window_means(w[:, FEATURE_COLUMNS], bounds),
-        motion_mm=window_means(offset[:, [0, 2]] * 1000.0, bounds),
-        roll_deg=np.degrees(window_means(roll, bounds)),
+        bounds=bounds + start,
+        X=window_means(w[start:, FEATURE_COLUMNS], bounds),
+        motion_mm=window_means(offset[start:, [0, 2]] * 1000.0, bounds),
+        roll_deg=np.degrees(window_means(roll[start:], bounds)),
     )
 
 

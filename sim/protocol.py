@@ -5,7 +5,8 @@ the sleeve held at roll ``+φ0`` or ``−φ0`` while the line advances in −y a
 centre in x and z with plus, zero or minus. 20 s per case sampled at 15 Hz gives 300 feature samples;
 18 cases give the paper's 5400. A case is recorded as a sequence of *takes*, each starting with the tip at
 the sleeve entrance (:meth:`ProbeProtocol.take_condition`) and ending by :meth:`ProbeProtocol.take_should_end`
-(``docs/FINDINGS.md`` explains why the line is re-seated). Errors are :class:`sim.errors.InvalidParameterError`.
+(``docs/FINDINGS.md`` explains why the line is re-seated); the first ``settle_s`` of a take, while the
+push builds up and the tip reaches the wall, give no samples. Errors are :class:`sim.errors.InvalidParameterError`.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ PROTOCOL_RANGES: dict[str, tuple[float, float]] = {
     "push_amplitude_mm": (0.2, 6.0),
     "amplitude_spread": (0.0, 0.8),
     "ramp_s": (0.05, 3.0),
+    "settle_s": (0.0, 10.0),
     "jitter_fraction": (0.0, 0.5),
     "jitter_low_hz": (0.05, 5.0),
     "jitter_high_hz": (0.05, 5.0),
@@ -85,6 +87,9 @@ class ProbeProtocol:
             the line presses the wall; the paper's hand push is not quantified).
         amplitude_spread: per-take amplitude varies uniformly within ±this fraction of the nominal.
         ramp_s: duration of the operator's smooth (minimum-jerk) ramp-in at the start of each take, s.
+        settle_s: the first ``settle_s`` of every take give no samples, s: the operator's ramp-in and the
+            tip's approach to the wall, during which the contact is not yet the case's state (on Type A
+            with the default push, 43 % of the windows of the first second carry no lateral force).
         jitter_fraction: low-frequency hand jitter on a pushed axis, as a fraction of the take amplitude.
         jitter_low_hz, jitter_high_hz: band of the jitter sinusoids, Hz.
         hold_jitter_mm: jitter amplitude on a held (zero) axis, mm.
@@ -105,6 +110,7 @@ class ProbeProtocol:
     push_amplitude_mm: float = 3.0
     amplitude_spread: float = 0.3
     ramp_s: float = 0.6
+    settle_s: float = 1.0
     jitter_fraction: float = 0.12
     jitter_low_hz: float = 0.2
     jitter_high_hz: float = 1.5
@@ -128,6 +134,12 @@ class ProbeProtocol:
             raise InvalidParameterError(
                 "jitter_high_hz", "is below jitter_low_hz", allowed=f">= {self.jitter_low_hz:g}"
             )
+        if self.settle_s + 1.0 / self.sample_rate_hz > self.max_take_s:
+            raise InvalidParameterError(
+                "settle_s",
+                "leaves no complete window before a take times out",
+                allowed=f"<= max_take_s - 1/sample_rate_hz = {self.max_take_s - 1.0 / self.sample_rate_hz:g} s",
+            )
         if self.stream_rate_hz < 2 * self.sample_rate_hz:
             raise InvalidParameterError(
                 "sample_rate_hz",
@@ -142,6 +154,11 @@ class ProbeProtocol:
             )
 
     # ---- derived counts -------------------------------------------------------------------------------
+    @property
+    def settle_steps(self) -> int:
+        """Stream steps at the start of every take that give no samples: ``round(settle_s · stream_rate_hz)``."""
+        return int(round(self.settle_s * self.stream_rate_hz))
+
     @property
     def samples_per_case(self) -> int:
         """Feature samples per case: ``round(duration_s · sample_rate_hz)`` (paper: 300)."""

@@ -3,8 +3,8 @@
 An :class:`Operator` is asked for a :class:`sim.episode.Command` at every 1 kHz step (the scripted
 operator of :mod:`sim.scripted_operator`, or the studio's keyboard input). :func:`record_loop` re-seats
 the line at the sleeve entrance for every take (:meth:`sim.protocol.ProbeProtocol.take_should_end`),
-cuts each take into the feature windows of :mod:`sim.contact_state` (a window never straddles a
-re-seat), keeps exactly ``protocol.samples_per_case`` windows, audits the labels
+cuts each take after its first ``protocol.settle_s`` into the feature windows of :mod:`sim.contact_state`
+(a window never straddles a re-seat), keeps exactly ``protocol.samples_per_case`` windows, audits the labels
 (:func:`sim.label_audit.audit_labels`) and optionally keeps the 1 kHz trace. A take that diverges (or
 senses a non-finite wrench) gives no samples. Optional hooks serve the studio: ``on_chunk`` receives the
 rows while they are recorded, ``tick`` is called after every step (publish a frame, pace to the wall
@@ -215,7 +215,8 @@ def record_loop(
             obs,
             operator,
             protocol=protocol,
-            steps_needed=steps_for_windows(wanted - have, **rates),  # this take would complete the case
+            # this take would complete the case
+            steps_needed=protocol.settle_steps + steps_for_windows(wanted - have, **rates),
             stop_message=f"stopped while recording take {take} of case {case.number}",
             emit=None if on_chunk is None else _ChunkEmitter(on_chunk, take=take, clock_steps=clock_steps, dt=dt),
             chunk_steps=chunk_steps,

@@ -112,8 +112,13 @@ def _probe(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     result = record_probe(line, seed=args.seed, progress=True, workers=args.workers)
     path = result.dataset.save(args.out)
+    if args.plot is not None:
+        from server.workflows.figures import plot_probe_summary
+
+        plot_probe_summary(result.dataset, args.plot)
     summary = {
         "out": str(path),
+        "plot": None if args.plot is None else str(args.plot),
         "line": line.name,
         "n_samples": len(result.dataset),
         "n_flagged": result.audit["n_flagged"],
@@ -130,6 +135,8 @@ def _probe(args: argparse.Namespace) -> int:
         )
         for example in result.audit["examples"][:3]:
             print(f"  flagged: {example}")
+        if args.plot is not None:
+            print(f"  per-case features (Fig. 8 for all cases): {args.plot}")
     return 0
 
 
@@ -360,6 +367,9 @@ def _register_probe(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
     p.add_argument("--out", required=True, type=Path, help="output dataset path (DATA.npz)")
     p.add_argument("--seed", type=int, default=0, help="seed of the operator and the episodes (default 0)")
     p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
+    p.add_argument(
+        "--plot", type=Path, help="also write a PNG of each case's feature mean ± spread (Fig. 8 for all 18 cases)"
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_probe)
 

@@ -1,6 +1,8 @@
 """PNG figures of the paper's analogues (matplotlib, Agg backend).
 
 * :func:`plot_probe_case` — Fig. 8: the feature samples of one probe case over time.
+* :func:`plot_probe_summary` — Fig. 8 for all 18 cases: per case, each feature's mean, ± one standard
+  deviation and its 10–90 % range, so one sees which cases the features tell apart.
 * :func:`plot_insertions` — Fig. 11/12/15: per condition, tip depth vs sleeve end (held pushes shaded),
   forces, moments (with the moment about the sleeve entrance), the LVQ class, and the offsets x_d (x, z)
   and sleeve roll over time.
@@ -65,6 +67,53 @@ def plot_probe_case(recording: CaseRecording, path: str | os.PathLike[str]) -> P
     from sim.contact_state import instruction
 
     fig.suptitle(f"Probe case {recording.case} ({instruction(recording.case)}), line {recording.line}")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def probe_case_statistics(dataset: Dataset) -> dict[str, np.ndarray]:
+    """Per class 1..18 (rows) and feature (columns, :data:`FEATURE_NAMES`): ``mean``, ``std``, ``p10``, ``p90``
+    and ``n`` (samples per class) of the dataset's unflagged samples; NaN rows for a class without samples."""
+    from sim.contact_state import CLASSES
+
+    keep = ~dataset.flagged
+    stats = {name: np.full((len(CLASSES), len(FEATURE_NAMES)), np.nan) for name in ("mean", "std", "p10", "p90")}
+    counts = np.zeros(len(CLASSES), dtype=np.int64)
+    for row, label in enumerate(CLASSES):
+        x = dataset.X[keep & (dataset.y == label)]
+        counts[row] = len(x)
+        if len(x):
+            stats["mean"][row], stats["std"][row] = x.mean(axis=0), x.std(axis=0)
+            stats["p10"][row], stats["p90"][row] = np.percentile(x, [10, 90], axis=0)
+    return {**stats, "n": counts}
+
+
+def plot_probe_summary(dataset: Dataset, path: str | os.PathLike[str], *, title: str | None = None) -> Path:
+    """Fig. 8 for every case: one panel per feature (Fx, Fy, Fz [N], Mx, Mz [N·m]); per case its mean (dot),
+    ± one standard deviation (thick bar) and 10–90 % range (thin bar) over the unflagged samples."""
+    from sim.contact_state import CLASSES, motion_of
+
+    stats = probe_case_statistics(dataset)
+    cases = np.asarray(CLASSES)
+    fig, axes = plt.subplots(len(FEATURE_NAMES), 1, figsize=(10, 9.5), sharex=True)
+    for j, (ax, name) in enumerate(zip(axes, FEATURE_NAMES, strict=True)):
+        mean, std = stats["mean"][:, j], stats["std"][:, j]
+        ax.vlines(cases, stats["p10"][:, j], stats["p90"][:, j], color="0.6", lw=1.0, label="10–90 %")
+        ax.vlines(cases, mean - std, mean + std, color="tab:blue", lw=4.0, alpha=0.6, label="± 1 s.d.")
+        ax.plot(cases, mean, "o", color="tab:blue", ms=4, label="mean")
+        ax.axhline(0.0, color="0.3", lw=0.6)
+        ax.set_ylabel(f"{name} [{'N' if name.startswith('F') else 'N·m'}]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8, ncol=3)
+    signs = {-1: "−", 0: "0", 1: "+"}
+    axes[-1].set_xticks(cases)
+    axes[-1].set_xticklabels(
+        [f"{c}\n{signs[dx]}{signs[dz]}{signs[dphi]}" for c, (dx, dz, dphi) in ((c, motion_of(c)) for c in cases)],
+        fontsize=7,
+    )
+    axes[-1].set_xlabel("probe case (below: push x, push z, roll sign)")
+    lines = ", ".join(sorted({str(v) for v in dataset.line}))
+    fig.suptitle(title or f"Probe features per case, line {lines} ({int(stats['n'].sum())} unflagged samples)")
     fig.tight_layout()
     return _save(fig, path)
 

@@ -375,6 +375,7 @@ def _plot_figures(
     paths: dict[str, str] = {}
     example = next(r for r in probe_a.recordings if r.case == EXAMPLE_CASE)
     paths["fig8_probe_case"] = str(figs.plot_probe_case(example, out / "fig8_probe_case7.png"))
+    paths["fig8_all_cases"] = str(figs.plot_probe_summary(probe_a.dataset, out / "fig8_all_cases.png"))
     for key, fig_name in (
         ("i", "fig11_A_on_A"),
         ("ii", "fig12_A_model_on_B"),

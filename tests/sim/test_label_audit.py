@@ -31,21 +31,40 @@ def test_audit_flags_contradicting_motion():
     assert "x:" in audit.reasons[1] and "z:" in audit.reasons[3] and "roll" in audit.reasons[4]
 
 
-def test_audit_of_the_scripted_operator_flags_only_the_ramp():
-    p = ProbeProtocol()
-    op = ScriptedOperator(p, rng=0)
-    t = np.arange(0, 5.0, 0.001)
-    for label in CLASSES:
-        case = p.case(label)
-        op.begin_take(case)
-        offset_m = np.array([[x / 1000, 0.0, z / 1000] for x, z in (op.offset_mm(ti) for ti in t)])
-        roll_rad = np.full(len(t), np.radians(case.sleeve_roll_deg))
-        windows = window_take(p, np.zeros((len(t), 6)), offset_m, roll_rad)
-        audit = audit_labels(p, label, windows.motion_mm, windows.roll_deg)
-        late = windows.bounds[:, 0] * 0.001 > p.ramp_s
-        assert not audit.flagged[late].any()
-        if (case.dx, case.dz) != (0, 0):
-            assert audit.flagged[0]
+def _scripted_take_audit(p: ProbeProtocol, label: int, duration_s: float = 5.0):
+    op = ScriptedOperator(p, rng=label)
+    case = p.case(label)
+    op.begin_take(case)
+    t = np.arange(0, duration_s, 0.001)
+    offset_m = np.array([[x / 1000, 0.0, z / 1000] for x, z in (op.offset_mm(ti) for ti in t)])
+    roll_rad = np.full(len(t), np.radians(case.sleeve_roll_deg))
+    windows = window_take(p, np.zeros((len(t), 6)), offset_m, roll_rad)
+    return windows, audit_labels(p, label, windows.motion_mm, windows.roll_deg)
+
+
+@pytest.mark.parametrize("label", CLASSES)
+def test_a_scripted_take_passes_the_audit(label):
+    windows, audit = _scripted_take_audit(ProbeProtocol(), label)
+    assert len(windows.bounds) and audit.n_flagged == 0, audit.reasons
+
+
+@pytest.mark.parametrize("label", [c for c in CLASSES if ProbeProtocol().case(c).dx or ProbeProtocol().case(c).dz])
+def test_without_settling_the_ramp_in_is_flagged_and_nothing_after_it(label):
+    p = ProbeProtocol(settle_s=0.0)
+    windows, audit = _scripted_take_audit(p, label)
+    late = windows.bounds[:, 0] * 0.001 > p.ramp_s
+    assert audit.flagged[0] and not audit.flagged[late].any()
+
+
+def test_windows_start_after_the_settling():
+    p = ProbeProtocol(settle_s=0.5)
+    n = 2000
+    rng = np.random.default_rng(1)
+    wrench = rng.normal(size=(n, 6))
+    windows = window_take(p, wrench, np.zeros((n, 3)), np.zeros(n))
+    np.testing.assert_array_equal(windows.bounds, window_bounds(n - 500) + 500)
+    np.testing.assert_allclose(windows.X, window_features(wrench[500:]))
+    assert len(window_take(p, wrench[:400], np.zeros((400, 3)), np.zeros(400)).bounds) == 0
 
 
 def test_window_take_is_the_kernel_windowing():
@@ -54,7 +73,7 @@ def test_window_take_is_the_kernel_windowing():
     wrench = rng.normal(size=(n, 6))
     offset = rng.normal(size=(n, 3)) * 1e-3
     roll = rng.normal(size=n) * 0.05
-    p = ProbeProtocol()
+    p = ProbeProtocol(settle_s=0.0)
     windows = window_take(p, wrench, offset, roll, max_windows=20)
     np.testing.assert_array_equal(windows.bounds, window_bounds(n)[:20])
     np.testing.assert_array_equal(windows.X, window_features(wrench)[:20])

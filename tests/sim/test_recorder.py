@@ -64,8 +64,10 @@ class Recorder:
         return Command(line_offset_m=(0.001, 0.0, 0.0), sleeve_roll_rad=0.05, advance=True)
 
 
-# 1 s per case at 15 Hz = 15 windows; a take ends at 0.5 · 80 mm = 400 steps (6 windows, 4 steps spare).
-PROTOCOL = ProbeProtocol(duration_s=1.0, reseat_depth_fraction=0.5)
+# 1 s per case at 15 Hz = 15 windows; a take ends at 0.5 · 80 mm = 400 steps, of which the first 100 settle:
+# 4 windows per take (266 steps, 34 spare).
+PROTOCOL = ProbeProtocol(duration_s=1.0, reseat_depth_fraction=0.5, settle_s=0.1)
+SETTLE = 100
 
 
 def record(episode, operator=None, **hooks):
@@ -79,15 +81,16 @@ def test_takes_are_reseated_and_no_window_straddles_a_reseat():
     episode = FakeEpisode()
     result, operator = record(episode, keep_trace=True)
     assert len(result.X) == PROTOCOL.samples_per_case == 15
-    assert result.take_ends == ("depth", "depth", "complete")
-    assert episode.seeds == [100, 101, 102] and operator.takes == [15, 15, 15]
+    assert result.take_ends == ("depth", "depth", "depth", "complete")
+    assert episode.seeds == [100, 101, 102, 103] and operator.takes == [15, 15, 15, 15]
     # Fx is the seed of the take: a straddling window would average two seeds.
     np.testing.assert_array_equal(result.X[:, 0], 100 + result.take)
-    np.testing.assert_array_equal(np.bincount(result.take), [6, 6, 3])
+    np.testing.assert_array_equal(np.bincount(result.take), [4, 4, 4, 3])
     assert operator.times[0] == 0.0, "every take starts the operator's clock at zero"
-    per_take = window_bounds(400)[:, 1]
-    np.testing.assert_allclose(result.time_s[:6], per_take * 1e-3)
-    np.testing.assert_allclose(result.time_s[6:12], (400 + per_take) * 1e-3)
+    per_take = SETTLE + window_bounds(400 - SETTLE)[:, 1]
+    np.testing.assert_allclose(result.time_s[:4], per_take * 1e-3)
+    np.testing.assert_allclose(result.time_s[4:8], (400 + per_take) * 1e-3)
+    assert result.n_steps == 3 * 400 + SETTLE + window_bounds(400 - SETTLE)[2, 1], "the last take stops when full"
     np.testing.assert_allclose(result.motion_mm, np.tile([1.0, 0.0], (15, 1)))
     np.testing.assert_allclose(result.roll_deg, np.degrees(0.05))
     assert set(result.trace) == set(TRACE_FIELDS) and len(result.trace["time_s"]) == result.n_steps
@@ -107,14 +110,14 @@ def test_chunks_carry_every_step_and_its_take():
     steps = np.concatenate([c["time_s"] for c in chunks])
     assert len(steps) == result.n_steps and np.all(np.diff(steps) > 0)
     takes = np.concatenate([c["take"] for c in chunks])
-    assert takes.tolist() == sorted(takes.tolist()) and set(takes.tolist()) == {0, 1, 2}
+    assert takes.tolist() == sorted(takes.tolist()) and set(takes.tolist()) == {0, 1, 2, 3}
 
 
 def test_a_diverged_take_gives_no_samples_but_keeps_the_clock():
     result, _ = record(FakeEpisode(diverge_seeds=(101,)), keep_trace=True)
     assert result.take_ends[1] == "diverged" and 1 not in result.take
     assert len(result.X) == 15 and len(result.trace["time_s"]) == result.n_steps - 30
-    assert result.time_s[6] == pytest.approx((400 + 30 + 66) * 1e-3)
+    assert result.time_s[4] == pytest.approx((400 + 30 + SETTLE + 66) * 1e-3)
 
 
 def test_tick_stops_the_recording():
@@ -137,6 +140,6 @@ def test_a_cell_that_never_fills_the_case_is_an_error():
 def test_the_scripted_operator_is_an_operator():
     result, operator = record(FakeEpisode(), ScriptedOperator(PROTOCOL, rng=0))
     assert len(result.X) == 15
-    x, z = result.motion_mm[:6, 0], result.motion_mm[:, 1]
+    x, z = result.motion_mm[:4, 0], result.motion_mm[:, 1]
     assert np.all(np.diff(x) > 0) and x[0] > 0, "each take ramps the push in along +x"
     assert np.all(np.abs(z) <= PROTOCOL.hold_jitter_mm)

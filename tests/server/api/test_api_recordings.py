@@ -12,6 +12,8 @@ from server.db.models import Recording
 from server.errors import Conflict, Invalid
 from server.jobs.owner import current_owner
 from sim.contact_state import motion_of as case_signs
+from sim.contact_state import window_bounds
+from sim.protocol import ProbeProtocol
 
 
 def _stream(n: int, case: int, *, start_s: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
@@ -29,25 +31,30 @@ def _stream(n: int, case: int, *, start_s: float = 0.0, seed: int = 0) -> dict[s
     }
 
 
+def _windows(n_steps: int) -> int:
+    """Samples of one take of ``n_steps`` 1 kHz steps under the default protocol (settling excluded)."""
+    return len(window_bounds(n_steps - ProbeProtocol().settle_steps))
+
+
 def test_live_take_in_chunks_becomes_samples_and_a_dataset(services, client):
     take = services.recordings.start("A", 7, meta={"operator": "test"})
     assert take.status == "recording"
     for i in range(3):
         services.recordings.append_chunk(take.id, _stream(2000, 7, start_s=2.0 * i, seed=i))
     done = services.recordings.finish(take.id)
-    # 6000 steps at 1 kHz -> 90 complete 15 Hz windows.
-    assert done.status == "complete" and done.n_samples == 90 and done.n_flagged == 0
+    # 6000 steps at 1 kHz, the first second settling -> 75 complete 15 Hz windows.
+    assert done.status == "complete" and done.n_samples == _windows(6000) == 75 and done.n_flagged == 0
     detail = client.get(f"/api/recordings/{take.id}").json()
     assert detail["has_trace"] and detail["case"] == 7 and detail["line_params"]["name"] == "A"
     samples = client.get(f"/api/recordings/{take.id}/samples").json()
-    assert len(samples["X"]) == 90 and set(samples["label"]) == {7}
+    assert len(samples["X"]) == 75 and set(samples["label"]) == {7}
     trace = np.load(io.BytesIO(client.get(f"/api/recordings/{take.id}/trace").content), allow_pickle=False)
     assert trace["wrench"].shape == (6000, 6)
 
     response = client.post("/api/datasets", json={"recording_ids": [take.id], "name": "one case"})
     assert response.status_code == 201, response.text
     dataset = services.datasets.load(response.json()["id"])
-    assert len(dataset) == 90 and set(dataset.y.tolist()) == {7} and dataset.meta["line"]["name"] == "A"
+    assert len(dataset) == 75 and set(dataset.y.tolist()) == {7} and dataset.meta["line"]["name"] == "A"
     # The chunks are gone once the trace is joined; only the trace remains for this take.
     assert services.recordings.trace(take.id)["time_s"].shape == (6000,)
 
@@ -56,7 +63,7 @@ def test_audit_flags_a_take_that_contradicts_its_case(services):
     take = services.recordings.start("A", 7)
     services.recordings.append_chunk(take.id, _stream(3000, 12))  # pushes the wrong way
     done = services.recordings.finish(take.id)
-    assert done.n_samples == 45 and done.n_flagged == 45
+    assert done.n_samples == _windows(3000) == 30 and done.n_flagged == 30
 
 
 def test_aborted_and_abandoned_takes_end_incomplete_and_cannot_be_used(services, client):

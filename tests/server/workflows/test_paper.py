@@ -65,9 +65,14 @@ def test_reduced_paper_run(tmp_path):
     assert set(report.models) == {"LVQ(A)", "LVQ(A+fuzzy B)", "LVQ(A+rescaled A)", "LVQ(B oracle)"}
     for path in report.figures.values():
         assert (tmp_path / path.split("/")[-1]).stat().st_size > 1000
-    assert {"fig8_probe_case", "fig11_A_on_A", "fig12_A_model_on_B", "fig15_fuzzy_on_B", "fig14_membership"} <= set(
-        report.figures
-    )
+    assert {
+        "fig8_probe_case",
+        "fig8_all_cases",
+        "fig11_A_on_A",
+        "fig12_A_model_on_B",
+        "fig15_fuzzy_on_B",
+        "fig14_membership",
+    } <= set(report.figures)
     saved = json.loads((tmp_path / "paper.json").read_text())
     assert len(saved["rows"]) == 7 and saved["settings"]["line_a"]["name"] == "A-short"
     assert (tmp_path / "table.md").read_text().count("\n") == 2 + 7

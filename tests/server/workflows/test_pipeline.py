@@ -43,10 +43,9 @@ def test_probe_counts_labels_and_provenance(probe):
     assert set(data.source.tolist()) == {"measured"}
     assert data.meta["line"] == SHORT_A.to_dict() and data.meta["protocol"] == TINY.to_dict()
     assert probe.audit["n_samples"] == len(data)
-    # The operator's ramp-in is flagged in every pushed case, never in the two pure-roll cases.
-    assert probe.audit["flagged_per_case"]["9"] == 0 and probe.audit["flagged_per_case"]["10"] == 0
-    assert probe.audit["flagged_per_case"]["1"] >= 1
-    assert data.flagged.sum() == probe.audit["n_flagged"]
+    # The operator's ramp-in falls inside every take's settling: a correct scripted probe passes the audit.
+    assert probe.audit["n_flagged"] == 0 and set(probe.audit["flagged_per_case"].values()) == {0}
+    assert not data.flagged.any()
     times = data.time_s[data.case == 1]
     assert np.all(np.diff(times) > 0)
 
