@@ -4,8 +4,9 @@ Pick a line type (the cell resets with the tip at the sleeve entrance; the kept 
 protocol are resumed from storage), pick a case (its instruction is shown), "Record" counts down and
 records the case while the operator pushes with the hotkeys (L/J = push +x/−x, I/K = push +z/−z;
 pressing the same key again holds that axis; viser's own camera keys W/A/S/D/Q/E and the arrows are
-left alone), the on-screen buttons, or the x/z offset sliders (analog, mm). The sleeve roll is set by the
-case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz, and the commanded offset is shown beside the
+left alone), the on-screen buttons, the x/z offset sliders (analog, mm) or the gizmo at the line clamp
+(:mod:`web.probe_gizmo`: drag its arrows along the case's pushed axes); keys, sliders and gizmo show one
+target. The sleeve roll is set by the case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz, and the commanded offset is shown beside the
 measured force; after it a review plot of the 15 Hz feature samples, the label-audit count and
 keep / discard / re-record (Y / N / R). The remaining cases can be recorded by the scripted operator in
 the live cell; every row shows who pushed. Replacing a kept take asks first. "Build dataset" becomes
@@ -33,6 +34,7 @@ from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
 from web.camera import frame_contact
 from web.context import StudioContext
+from web.probe_gizmo import ProbeGizmo
 from web.probe_take import FLAGGED_SHARE, OperatorInput, ProbeTake, ScriptedFill, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
@@ -199,6 +201,7 @@ class ProbeTab:
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
             self.dataset_text = gui.add_markdown("No dataset built yet.")
             self.case_table = gui.add_markdown("")
+        self.gizmo = ProbeGizmo(context.server.scene, set_offset_mm=self.set_offset_mm, guarded=context.guarded)
         self._wire(context)
         self._resume()
         self._refresh()
@@ -208,10 +211,10 @@ class ProbeTab:
         gui = context.server.gui
         context.operator_only(self.line_dropdown, self.case_dropdown)
         self.load_button.on_click(context.guarded(lambda e: self.load_line(self.line_dropdown.value)))
-        self.case_dropdown.on_update(lambda _e: self._show_instruction())
+        self.case_dropdown.on_update(lambda _e: self._show_case())
         self.frame_button.on_click(context.guarded(lambda e: frame_contact(e.client.camera)))
-        self.x_slider.on_update(context.guarded(lambda e: self.operator.set_offset_mm("x", float(e.target.value))))
-        self.z_slider.on_update(context.guarded(lambda e: self.operator.set_offset_mm("z", float(e.target.value))))
+        self.x_slider.on_update(context.guarded(lambda e: self.set_offset_mm("x", float(e.target.value))))
+        self.z_slider.on_update(context.guarded(lambda e: self.set_offset_mm("z", float(e.target.value))))
         self.scripted_button.on_click(context.guarded(lambda _e: None if self.fill_scripted() else None))
         self.record_button.on_click(context.guarded(lambda _e: self.start_take(self.selected_case)))
         self.stop_button.on_click(context.guarded(lambda _e: self.stop_take()))
@@ -257,8 +260,24 @@ class ProbeTab:
             f"**Case {spec.number}: {spec.text}**  \nsleeve roll {spec.sleeve_roll_deg:+.1f}° "
             f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
             f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
-            "mm/s in −y. Keys: L/J ±x, I/K ±z (again = hold), or the offset sliders."
+            "mm/s in −y. Keys: L/J ±x, I/K ±z (again = hold), the offset sliders, or drag the gizmo at the "
+            "line clamp."
         )
+
+    def _show_case(self) -> None:
+        self._show_instruction()
+        self._sync_gizmo()
+
+    def _sync_gizmo(self) -> None:
+        """The gizmo drives the case being recorded (else the selected one) while someone holds control and
+        no scripted fill runs; hidden otherwise."""
+        scripted = self.fill is not None and self.take is None and self.take_running
+        if self.context.control.lock.holder is None or scripted:
+            self.gizmo.configure(None, self.protocol.push_amplitude_mm)
+            return
+        take = self.take
+        case = take.case if take is not None and self.take_running else self.selected_case
+        self.gizmo.configure(self.protocol.case(case), self.protocol.push_amplitude_mm)
 
     def _resume(self) -> None:
         """Slots from the stored complete takes of this line under this protocol (nothing kept is lost)."""
@@ -288,7 +307,7 @@ class ProbeTab:
         self.case_table.content = "\n".join(rows)
         self.build_button.disabled = self.kept < N_CASES or self.take_running
         self.scripted_button.disabled = not self.pending_cases or self.take_running
-        self._show_instruction()
+        self._show_case()
 
     @property
     def take_running(self) -> bool:
@@ -405,12 +424,23 @@ class ProbeTab:
         self.operator.set_axis("z", 0)
         self._show_target()
 
+    def set_offset_mm(self, axis: str, offset_mm: float) -> None:
+        """Analog push (slider, gizmo): the hand moves ``axis`` toward ``offset_mm``; every control follows.
+
+        Raises:
+            ValueError: ``axis`` is not "x"/"z" or ``offset_mm`` is beyond the push amplitude.
+        """
+        self.operator.set_offset_mm(axis, offset_mm)
+        self._show_target()
+
     def _show_target(self) -> None:
-        """Sliders follow the hand's target (a server-side set is not an operator input: guarded drops it)."""
+        """Sliders and gizmo follow the hand's target (a server-side set is not an operator input: guarded
+        drops a slider's echo, and viser reports only a browser's drag of the gizmo)."""
         x_mm, z_mm = self.operator.target_mm
         # viser's typing marks input values read-only; assigning them is its documented way to set a control.
         self.x_slider.value = round(x_mm, 1)  # type: ignore[misc]
         self.z_slider.value = round(z_mm, 1)  # type: ignore[misc]
+        self.gizmo.show_target((x_mm, z_mm))
 
     def _push_button(self, axis: str, value: str) -> None:
         self.operator.set_axis(axis, {"−": -1, "+": 1}.get(value[0], 0))
@@ -531,9 +561,11 @@ class ProbeTab:
         # The operator released control or their browser closed: a take in progress stops (incomplete).
         if holder is None and self.take_running:
             self.context.back_to_idle()
+        self._sync_gizmo()
 
     # ---- display thread ------------------------------------------------------------------------
     def on_frame(self, frame: CellFrame) -> None:
+        self.gizmo.follow(frame, self.context.runner.episode.model)
         take = self.fill.take if self.fill is not None and self.take is None else self.take
         if take is None or not self.take_running:
             return
