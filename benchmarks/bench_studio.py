@@ -65,6 +65,86 @@ CHROMIUM_FLAGS = [
 ]
 
 
+#: The camera that sees the probe gizmo (offsets from the gizmo's origin, m): in front of the clamp and
+#: above the line, so the +x arrow points right and the gizmo stays left of the GUI panel.
+GIZMO_CAMERA_OFFSET_M = (0.0, -0.09, 0.04)
+GIZMO_LOOK_AT_OFFSET_M = (0.02, 0.0, 0.0)
+#: Where the mouse grabs an arrow: this share of the arrow's length from the gizmo's centre (on the shaft).
+GIZMO_GRAB_SHARE = 0.6
+
+
+def screen_px(camera: Any, point_m: np.ndarray, size_px: tuple[float, float]) -> np.ndarray:
+    """(2,) pixel (x right, y down) of world point ``point_m`` in a viser camera's view of ``size_px``.
+
+    viser reports the camera-to-world rotation ``wxyz`` in the OpenCV convention (z forward, y down) and the
+    vertical field of view ``fov`` (rad); pixels are square. Raises ValueError for a point behind the camera.
+    """
+    import viser.transforms as vtf
+
+    rotation = vtf.SO3(np.asarray(camera.wxyz, dtype=float)).as_matrix()
+    local = rotation.T @ (np.asarray(point_m, dtype=float) - np.asarray(camera.position, dtype=float))
+    if local[2] <= 0.0:
+        raise ValueError(f"point_m {point_m!r} is behind the camera")
+    focal_px = size_px[1] / 2.0 / np.tan(camera.fov / 2.0)
+    return np.array(
+        [size_px[0] / 2.0 + focal_px * local[0] / local[2], size_px[1] / 2.0 + focal_px * local[1] / local[2]]
+    )
+
+
+def aim_at_gizmo(studio: Studio, client: Any) -> None:
+    """Point ``client``'s camera at the probe gizmo and wait until the browser reports that view.
+
+    The set is repeated: a browser drops a look-at that arrives while it is still settling its first view.
+    """
+    probe, _ = _started(studio)
+    origin = probe.gizmo.origin_m
+    look_at, position = origin + np.array(GIZMO_LOOK_AT_OFFSET_M), origin + np.array(GIZMO_CAMERA_OFFSET_M)
+
+    def aimed() -> bool:
+        client.camera.look_at = tuple(look_at)
+        client.camera.position = tuple(position)
+        time.sleep(1.0)
+        camera = client.camera
+        return bool(
+            np.allclose(camera.look_at, look_at, atol=1e-4) and np.allclose(camera.position, position, atol=1e-4)
+        )
+
+    _wait(aimed, 60, "the camera on the gizmo")
+
+
+def gizmo_arrow_px(studio: Studio, client: Any, page: Page, axis: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Where the mouse grabs the gizmo's ``axis`` ("x"/"z") arrow in ``page``: (pixel, unit screen direction of
+    +axis, pixels per mm along it), from the camera ``client`` last reported and the 3D canvas's box."""
+    from web.probe_gizmo import GIZMO_SCALE_M
+
+    probe, _ = _started(studio)
+    box = page.evaluate(
+        "() => { const c = [...document.querySelectorAll('canvas')].sort((a, b) => b.width * b.height - a.width * "
+        "a.height)[0].getBoundingClientRect(); return [c.x, c.y, c.width, c.height]; }"
+    )
+    corner, size = np.array(box[:2]), (float(box[2]), float(box[3]))
+    unit = np.array([1.0, 0.0, 0.0]) if axis == "x" else np.array([0.0, 0.0, 1.0])
+    centre = probe.gizmo.origin_m + np.asarray(probe.gizmo.controls.position, dtype=float)
+    grab = centre + GIZMO_GRAB_SHARE * GIZMO_SCALE_M * unit
+    grab_px = screen_px(client.camera, grab, size)
+    one_mm_px = screen_px(client.camera, grab + 0.001 * unit, size) - grab_px
+    per_mm = float(np.linalg.norm(one_mm_px))
+    return corner + grab_px, one_mm_px / per_mm, per_mm
+
+
+def drag_gizmo(studio: Studio, client: Any, page: Page, axis: str, offset_mm: float, *, steps: int = 10) -> None:
+    """Drag the gizmo's ``axis`` arrow with the real mouse (down, ``steps`` moves, up) by ``offset_mm`` of
+    travel (along the arrow's screen direction, at its pixels per mm)."""
+    start, direction, per_mm = gizmo_arrow_px(studio, client, page, axis)
+    page.mouse.move(*start)
+    page.wait_for_timeout(200)  # hovered first, as a hand does: the gizmo highlights the arrow it will move
+    page.mouse.down()
+    for i in range(1, steps + 1):
+        page.mouse.move(*(start + direction * per_mm * offset_mm * i / steps))
+        page.wait_for_timeout(30)
+    page.mouse.up()
+
+
 def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():

@@ -1,0 +1,93 @@
+"""A probe case recorded with the gizmo, dragged by the real mouse in Debian chromium.
+
+The operator takes control and picks case 3 (push −x, hold z); each browser's camera is pointed at the
+gizmo at the line clamp, and the mouse goes down on the gizmo's x arrow (its pixel projected from the
+camera the browser reported), moves and goes up. A watcher's drag changes nothing; the operator's drag
+sets the target (the x slider follows), the case is recorded and kept, and the stored command approaches
+the dragged offset from zero. Neither camera moves: the gizmo, not the viewer, took the mouse.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from benchmarks.bench_studio import aim_at_gizmo, drag_gizmo
+from tests.e2e.conftest import shot
+from tests.e2e.test_operator_probe import take_control
+from tests.wait import wait_until
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]
+CASE = 3
+DRAG_MM = -2.0
+
+
+def pose(client: Any) -> np.ndarray:
+    """Position and look-at of a browser's camera, as that browser last reported it."""
+    return np.concatenate([client.camera.position, client.camera.look_at])
+
+
+def newest_client(studio: Any, known: set[int]) -> Any:
+    new = wait_until(lambda: set(studio.server.get_clients()) - known, timeout_s=60, what="the browser to register")
+    return studio.server.get_clients()[max(new)]
+
+
+def choose_case(page: Any, probe: Any, case: int) -> None:
+    page.locator(f'[id="{probe.case_dropdown._impl.uuid}"]').click()
+    page.get_by_role("option", name=probe._case_option(case).strip()).click()
+    wait_until(lambda: probe.selected_case == case, timeout_s=30, what=f"case {case} chosen")
+
+
+def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stack: dict[str, Any]) -> None:
+    studio, services = stack["studio"], stack["services"]
+    probe = studio.probe
+    assert not probe.gizmo.visible, "nobody holds control yet"
+
+    page = open_studio()
+    operator = newest_client(studio, set())
+    take_control(page)
+    choose_case(page, probe, CASE)
+    assert probe.gizmo.visible and tuple(probe.gizmo.controls.active_axes) == (True, False, False)
+
+    # A watcher sees the gizmo and drags it: the mouse is taken (its camera stays) and nothing is pushed.
+    watcher_page = open_studio()
+    watcher = newest_client(studio, {operator.client_id})
+    aim_at_gizmo(studio, watcher)
+    watcher_view = pose(watcher)
+    drag_gizmo(studio, watcher, watcher_page, "x", DRAG_MM)
+    time.sleep(1.0)  # the gate drops the drag silently: give it the time its messages need to arrive
+    assert probe.operator.target_mm == (0.0, 0.0) and probe.x_slider.value == 0.0, "a watcher pushed the line"
+    assert np.allclose(pose(watcher), watcher_view, atol=1e-6), "the watcher's drag missed the gizmo"
+    shot(watcher_page, "gizmo_watcher_drag")
+    watcher_page.close()
+
+    # The operator drags the x arrow toward −x: the target and the slider follow the mouse.
+    aim_at_gizmo(studio, operator)
+    view = pose(operator)
+    drag_gizmo(studio, operator, page, "x", DRAG_MM)
+    wait_until(lambda: probe.operator.target_mm[0] < -0.5, timeout_s=30, what="the drag to set the target")
+    target_x_mm, target_z_mm = probe.operator.target_mm
+    assert target_z_mm == 0.0, "the case holds z"
+    assert DRAG_MM * 1.5 <= target_x_mm <= DRAG_MM * 0.5, f"dragged {DRAG_MM} mm, target {target_x_mm} mm"
+    wait_until(lambda: probe.x_slider.value == round(target_x_mm, 1), timeout_s=30, what="the slider to follow")
+    shot(page, "gizmo_dragged")
+    assert np.allclose(pose(operator), view, atol=1e-6), "the gizmo drag moved the camera"
+
+    # Record with that push (it carries into the take), keep it, read the stored command back.
+    page.get_by_role("button", name="Record case").click()
+    page.get_by_text("Keep, discard or re-record?").wait_for(timeout=120_000)
+    page.keyboard.press("y")
+    wait_until(lambda: probe.slots[CASE].status != "pending", timeout_s=30, what=f"case {CASE} kept")
+    stored = services.recordings.get(probe.slots[CASE].recording_id)
+    offsets_mm = 1000.0 * services.recordings.trace(stored.id)["line_offset_m"]
+    assert stored.operator == "human"
+    assert not offsets_mm[:, 2].any(), "z was held"
+    assert offsets_mm[:, 0].max() <= 0.0 and offsets_mm[:, 0].min() >= target_x_mm - 1e-9, "toward the drag only"
+    assert offsets_mm[:, 0].min() < 0.5 * target_x_mm, "the recorded command followed the drag"
+    assert np.allclose(pose(operator), view, atol=1e-6), "the camera moved during the take"
+    assert probe.operator.target_mm == (0.0, 0.0) and tuple(probe.gizmo.controls.position) == (0.0, 0.0, 0.0), (
+        "every take ends with the push, and the gizmo, back at zero"
+    )
