@@ -1,6 +1,7 @@
-"""The studio under a connected browser: real-time factor, scene rate, keypress-to-motion latency, memory.
+"""The studio under a connected browser: real-time factor, scene rate, key and gizmo-drag latency, memory.
 
-    .venv/bin/python -m benchmarks.bench_studio [--take-s 20] [--repeats 3] [--presses 10] [--soak-s 120] [--json]
+    .venv/bin/python -m benchmarks.bench_studio [--take-s 20] [--repeats 3] [--presses 10] [--drags 10]
+        [--soak-s 120] [--json]
 
 One process runs Services (temporary SQLite, in-process jobs), the studio (cell at 1 kHz paced to real
 time, scene at 30 Hz) and Debian's chromium through Playwright with one page open and holding control.
@@ -13,6 +14,9 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
 * Latency: ``--presses`` hotkey presses (the push +x key, ``L``) in the page during a take; time from the Playwright
   key press to the first physics step applying the new push (same process, same clock), and the
   server-side part (command received → applied). The drawn motion follows within one frame period.
+* Gizmo latency: ``--drags`` real mouse drags of the probe gizmo's x arrow (camera aimed at the gizmo,
+  the arrow's pixel projected from the camera the page reported) during a take; time from the Playwright
+  mouse move to the first physics step applying the dragged offset, measured like the key latency.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
   (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
 
@@ -305,6 +309,52 @@ def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float
     }
 
 
+def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, float]:
+    """Real mouse drag of the gizmo's x arrow in the page → first physics step applying it, during a take.
+
+    Each drag re-aims the camera at the gizmo (the clamp travels with the line), goes down on the arrow and
+    times one mouse move of 1 mm of travel (alternately −x and back to 0) until the physics applies it.
+    """
+    probe, _ = _started(studio)
+    assert studio.runner is not None and studio.context is not None, "Studio.start builds runner and context"
+    holder = studio.context.control.lock.holder
+    assert holder is not None and studio.server is not None, "the page holds control of a started studio"
+    client = studio.server.get_clients()[holder]
+    take_s = probe.protocol.duration_s
+    probe.set_take_duration(max(take_s, 5.0 * drags))  # long enough for every drag, re-seats included
+    case = next(k for k in range(1, 19) if probe.protocol.case(k).dx and not probe.protocol.case(k).dz)
+    job = probe.start_take(case)
+    _wait(lambda: job.phase == "recording", 60, "recording")
+    total: list[float] = []
+    server_side: list[float] = []
+    for i in range(drags):
+        aim_at_gizmo(studio, client)
+        op = probe.operator
+        start, direction, per_mm = gizmo_arrow_px(studio, client, page, "x")
+        page.mouse.move(*start)
+        page.wait_for_timeout(200)
+        page.mouse.down()
+        before = op.changed_at
+        t0 = time.perf_counter()
+        page.mouse.move(*(start + direction * per_mm * (-1.0 if i % 2 == 0 else 1.0)))
+        _wait(partial(_push_applied, op, before), 30, "the drag to apply")
+        page.mouse.up()
+        moved_at, changed_at = op.moved_at, op.changed_at
+        assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
+        total.append(moved_at - t0)
+        server_side.append(moved_at - changed_at)
+        time.sleep(0.2)
+    studio.context.back_to_idle()
+    _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
+    probe.set_take_duration(take_s)
+    return {
+        "gizmo_drag_to_motion_ms_median": 1e3 * statistics.median(total),
+        "gizmo_drag_to_motion_ms_max": 1e3 * max(total),
+        "server_side_ms_median": 1e3 * statistics.median(server_side),
+        "drags": drags,
+    }
+
+
 def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> dict[str, float]:
     """Alternate a discarded take and a short autonomous run; RSS after the first cycle and at the end."""
     process = psutil.Process()
@@ -341,7 +391,9 @@ def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> di
     }
 
 
-def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict[str, Any]:
+def run(
+    take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int, drags: int = 10
+) -> dict[str, Any]:
     from playwright.sync_api import sync_playwright
 
     from web.studio import Studio
@@ -361,6 +413,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
                 page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
                 takes = [measure_take(studio, case) for case in range(1, repeats + 1)]
                 latency = measure_latency(studio, page, presses)
+                gizmo_latency = measure_gizmo_latency(studio, page, drags)
                 _started(studio)[0].set_take_duration(soak_take_s)
                 memory = soak(studio, services, model_id, soak_s)
                 browser.close()
@@ -391,6 +444,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
             "viewport": list(VIEWPORT),
         },
         "latency": latency,
+        "gizmo_latency": gizmo_latency,
         "memory": memory,
         "targets": TARGETS,
         "meets": {
@@ -406,6 +460,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--take-s", type=float, default=20.0, help="recorded seconds per measured take")
     parser.add_argument("--repeats", type=int, default=3, help="measured takes (median)")
     parser.add_argument("--presses", type=int, default=10, help="hotkey presses for the latency")
+    parser.add_argument("--drags", type=int, default=10, help="gizmo mouse drags for the gizmo latency")
     parser.add_argument("--soak-s", type=float, default=120.0, help="memory soak duration, s (1800 = 30 min)")
     parser.add_argument("--soak-take-s", type=float, default=2.0, help="recorded seconds per soak take")
     parser.add_argument("--seed", type=int, default=0, help="seed of the soak model")
@@ -413,7 +468,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # viser prints its banner on stdout; keep stdout for the JSON document only.
     with contextlib.redirect_stdout(sys.stderr):
-        result = run(args.take_s, args.repeats, args.presses, args.soak_s, args.soak_take_s, args.seed)
+        result = run(args.take_s, args.repeats, args.presses, args.soak_s, args.soak_take_s, args.seed, args.drags)
     json.dump(result, sys.stdout, indent=None if args.json else 2)
     print()
     return 0
