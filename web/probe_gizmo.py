@@ -6,7 +6,9 @@ paper frame, metres). The gizmo's position in that frame is the operator's targe
 metres, so it shows the same target as the offset sliders and the push keys, and dragging it along an
 arrow sets that target. Only the axes the case pushes are active (a case holding x moves only in z; a
 case holding both axes has no gizmo); y and rotation never are. Travel is the push amplitude, ± the
-sliders' range.
+sliders' range. Only the control holder's browser shows it: every other browser gets a hidden
+client-scoped node of the same name, which viser renders instead of the shared one (so a watcher has
+nothing to drag; the GUI gate and the guard drop a crafted drag anyway).
 
 The pure mappings (:func:`gizmo_axes`, :func:`gizmo_limits_m`, :func:`offsets_from_gizmo_mm`,
 :func:`gizmo_position_m`, :func:`offset_origin_m`) carry the rules; :class:`ProbeGizmo` applies them to
@@ -18,7 +20,8 @@ the sliders cannot echo each other.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import mujoco
@@ -139,6 +142,8 @@ class ProbeGizmo:
         self.controls.on_update(guarded(self._dragged))
         self._clamp_body: tuple[mujoco.MjModel, int] | None = None
         self._last_origin: np.ndarray | None = None
+        self._hidden: dict[int, viser.FrameHandle] = {}
+        self._hidden_lock = threading.Lock()
 
     @property
     def visible(self) -> bool:
@@ -157,6 +162,26 @@ class ProbeGizmo:
         if tuple(tuple(pair) for pair in self.controls.translation_limits) != limits:
             self.controls.translation_limits = limits  # type: ignore[assignment]  # viser types it as a 3-tuple
         self.controls.visible = True
+
+    def show_only_to(self, clients: Mapping[int, viser.ClientHandle], holder: int | None) -> None:
+        """Hide the gizmo in every browser of ``clients`` but the ``holder``'s (call on connect and on every
+        change of holder)."""
+        with self._hidden_lock:
+            for client_id in [c for c in self._hidden if c not in clients]:
+                del self._hidden[client_id]  # that browser closed: its scene went with it
+            for client_id, client in clients.items():
+                hidden = self._hidden.get(client_id)
+                if client_id == holder and hidden is not None:
+                    hidden.remove()
+                    del self._hidden[client_id]
+                elif client_id != holder and hidden is None:
+                    self._hidden[client_id] = client.scene.add_frame(self.controls.name, show_axes=False, visible=False)
+
+    @property
+    def hidden_for(self) -> frozenset[int]:
+        """Client ids of the browsers the gizmo is hidden in."""
+        with self._hidden_lock:
+            return frozenset(self._hidden)
 
     def _dragged(self, event: viser.TransformControlsEvent) -> None:
         case = self._case

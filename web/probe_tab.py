@@ -229,6 +229,7 @@ class ProbeTab:
             command = gui.add_command(choice, hotkey=key, description=f"{choice.lower()} the take under review")
             command.on_trigger(context.guarded(functools.partial(self._review_event, choice)))
         context.control.lock.on_change(self._on_control_change)
+        context.server.on_client_connect(lambda _client: self._show_gizmo_to_holder())
 
     def set_take_duration(self, duration_s: float) -> None:
         """Recorded seconds per case for the next takes (the paper's 20 s by default)."""
@@ -562,6 +563,10 @@ class ProbeTab:
         if holder is None and self.take_running:
             self.context.back_to_idle()
         self._sync_gizmo()
+        self._show_gizmo_to_holder()
+
+    def _show_gizmo_to_holder(self) -> None:
+        self.gizmo.show_only_to(self.context.server.get_clients(), self.context.control.lock.holder)
 
     # ---- display thread ------------------------------------------------------------------------
     def on_frame(self, frame: CellFrame) -> None:

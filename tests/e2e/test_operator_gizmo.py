@@ -2,14 +2,14 @@
 
 The operator takes control and picks case 3 (push −x, hold z); each browser's camera is pointed at the
 gizmo at the line clamp, and the mouse goes down on the gizmo's x arrow (its pixel projected from the
-camera the browser reported), moves and goes up. A watcher's drag changes nothing; the operator's drag
-sets the target (the x slider follows), the case is recorded and kept, and the stored command approaches
-the dragged offset from zero. Neither camera moves: the gizmo, not the viewer, took the mouse.
+camera the browser reported), moves and goes up. A watcher's browser shows no gizmo: its drag there turns
+its own view and pushes nothing. The operator's drag sets the target (the x slider follows), the case is
+recorded and kept, and the stored command approaches the dragged offset from zero; the operator's camera
+never moves (the gizmo, not the viewer, took the mouse).
 """
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -52,16 +52,18 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     choose_case(page, probe, CASE)
     assert probe.gizmo.visible and tuple(probe.gizmo.controls.active_axes) == (True, False, False)
 
-    # A watcher sees the gizmo and drags it: the mouse is taken (its camera stays) and nothing is pushed.
+    # A watcher's browser has no gizmo: the same drag where its arrow would be turns the watcher's own view.
     watcher_page = open_studio()
     watcher = newest_client(studio, {operator.client_id})
+    wait_until(lambda: watcher.client_id in probe.gizmo.hidden_for, timeout_s=30, what="the gizmo hidden for a watcher")
     aim_at_gizmo(studio, watcher)
+    shot(watcher_page, "gizmo_watcher_view")
     watcher_view = pose(watcher)
-    drag_gizmo(studio, watcher, watcher_page, "x", DRAG_MM)
-    time.sleep(1.0)  # the gate drops the drag silently: give it the time its messages need to arrive
+    drag_gizmo(studio, watcher, watcher_page, "x", 4 * DRAG_MM)
+    wait_until(
+        lambda: not np.allclose(pose(watcher), watcher_view, atol=1e-6), timeout_s=30, what="the watcher's view to turn"
+    )
     assert probe.operator.target_mm == (0.0, 0.0) and probe.x_slider.value == 0.0, "a watcher pushed the line"
-    assert np.allclose(pose(watcher), watcher_view, atol=1e-6), "the watcher's drag missed the gizmo"
-    shot(watcher_page, "gizmo_watcher_drag")
     watcher_page.close()
 
     # The operator drags the x arrow toward −x: the target and the slider follow the mouse.

@@ -193,3 +193,22 @@ def test_the_gizmo_origin_follows_the_clamp(studio):
     # The display thread follows newer frames of the held cell too: within its send tolerance of this one.
     assert np.allclose(probe.gizmo.origin_m, offset_origin_m(clamp, frame.line_offset_m), atol=1e-3)
     assert np.linalg.norm(probe.gizmo.origin_m) > 0.1, "at the clamp, not at the sleeve entrance"
+
+
+def test_only_the_holders_browser_shows_the_gizmo(studio):
+    probe, lock = studio.probe, studio.context.control.lock
+    first, first_id = connect(studio)
+    second, second_id = connect(studio)
+    with first, second:
+        wait_until(lambda: {first_id, second_id} <= probe.gizmo.hidden_for, timeout_s=30, what="watchers hidden")
+        lock.take(first_id)
+        try:
+            assert first_id not in probe.gizmo.hidden_for and second_id in probe.gizmo.hidden_for
+        finally:
+            lock.release(first_id)
+        assert {first_id, second_id} <= probe.gizmo.hidden_for, "nobody holds control: hidden everywhere"
+        lock.take(second_id)
+        try:
+            assert first_id in probe.gizmo.hidden_for and second_id not in probe.gizmo.hidden_for
+        finally:
+            lock.release(second_id)
