@@ -6,11 +6,11 @@ records the case while the operator pushes with the hotkeys (L/J = push +x/−x,
 pressing the same key again holds that axis; viser's own camera keys W/A/S/D/Q/E and the arrows are
 left alone), the on-screen buttons, the x/z offset sliders (analog, mm) or the gizmo at the line clamp
 (:mod:`web.probe_gizmo`: drag its arrows along the case's pushed axes); keys, sliders and gizmo show one
-target. The sleeve roll is set by the case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz, and the commanded offset is shown beside the
-measured force; after it a review plot of the 15 Hz feature samples, the label-audit count and
-keep / discard / re-record (Y / N / R). The remaining cases can be recorded by the scripted operator in
-the live cell; every row shows who pushed. Replacing a kept take asks first. "Build dataset" becomes
-available when all 18 cases are kept; its id stays shown.
+target. The sleeve roll is set by the case. During the take a live uPlot shows Fx, Fy, Fz, Mx, Mz, and
+the commanded offset is shown beside the measured force; after it a review plot of the 15 Hz feature
+samples, the label-audit count and keep / discard / re-record (Y / N / R). The remaining cases can be
+recorded by the scripted operator in the live cell; every row shows who pushed. Replacing a kept take
+asks first. "Build dataset" becomes available when all 18 cases are kept; its id stays shown.
 """
 
 from __future__ import annotations

@@ -212,3 +212,21 @@ def test_only_the_holders_browser_shows_the_gizmo(studio):
             assert first_id in probe.gizmo.hidden_for and second_id not in probe.gizmo.hidden_for
         finally:
             lock.release(second_id)
+
+
+def test_the_holder_closing_the_browser_hides_the_gizmo(studio):
+    probe, lock = studio.probe, studio.context.control.lock
+    watcher, watcher_id = connect(studio)
+    with watcher:
+        holder, holder_id = connect(studio)
+        lock.take(holder_id)
+        choose_case(probe, 1)
+        assert probe.gizmo.visible and holder_id not in probe.gizmo.hidden_for
+        holder.close()
+        wait_until(lambda: lock.holder is None, timeout_s=30, what="control released on close")
+        wait_until(lambda: not probe.gizmo.visible, timeout_s=30, what="the gizmo hidden")
+        assert watcher_id in probe.gizmo.hidden_for
+        again, again_id = connect(studio)
+        with again:
+            wait_until(lambda: again_id in probe.gizmo.hidden_for, timeout_s=30, what="a new browser hidden")
+            assert holder_id not in probe.gizmo.hidden_for, "a closed browser is forgotten"
