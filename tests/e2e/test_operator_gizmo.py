@@ -4,8 +4,9 @@ The operator takes control and picks case 3 (push −x, hold z); each browser's 
 gizmo at the line clamp, and the mouse goes down on the gizmo's x arrow (its pixel projected from the
 camera the browser reported), moves and goes up. A watcher's browser shows no gizmo: its drag there turns
 its own view and pushes nothing. The operator's drag sets the target (the x slider follows), the case is
-recorded and kept, and the stored command approaches the dragged offset from zero; the operator's camera
-never moves (the gizmo, not the viewer, took the mouse).
+recorded with a second drag while it records, and the stored command approaches the first dragged
+offset from zero, then goes back toward the second; the operator's camera never moves (the gizmo, not
+the viewer, took the mouse).
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ from tests.wait import wait_until
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 CASE = 3
 DRAG_MM = -2.0
+#: The drag during the take, mm (back toward zero).
+DRAG_BACK_MM = 1.0
+#: Recorded seconds of the take (the paper's 20 s): room for a drag while it records, on a loaded machine.
+TAKE_S = 20.0
 
 
 def pose(client: Any) -> np.ndarray:
@@ -45,6 +50,7 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     studio, services = stack["studio"], stack["services"]
     probe = studio.probe
     assert not probe.gizmo.visible, "nobody holds control yet"
+    probe.set_take_duration(TAKE_S)
 
     page = open_studio()
     operator = newest_client(studio, set())
@@ -78,8 +84,18 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     shot(page, "gizmo_dragged")
     assert np.allclose(pose(operator), view, atol=1e-6), "the gizmo drag moved the camera"
 
-    # Record with that push (it carries into the take), keep it, read the stored command back.
+    # Record with that push (it carries into the take); once the hand is near it, drag halfway back.
     page.get_by_role("button", name="Record case").click()
+    wait_until(
+        lambda: probe.take.phase == "recording" and probe.operator.offset_mm[0] < 0.8 * target_x_mm,
+        timeout_s=60,
+        what="the recorded push to approach the dragged offset",
+    )
+    # Few mouse moves: while the cell records, a loaded machine's software WebGL takes seconds per move.
+    drag_gizmo(studio, operator, page, "x", DRAG_BACK_MM, steps=2)
+    wait_until(lambda: probe.operator.target_mm[0] > target_x_mm + 0.3, timeout_s=30, what="the mid-take drag")
+    back_x_mm = probe.operator.target_mm[0]
+    assert probe.take.phase == "recording", "the take must outlast the mid-take drag (take duration)"
     page.get_by_text("Keep, discard or re-record?").wait_for(timeout=120_000)
     page.keyboard.press("y")
     wait_until(lambda: probe.slots[CASE].status != "pending", timeout_s=30, what=f"case {CASE} kept")
@@ -87,8 +103,10 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     offsets_mm = 1000.0 * services.recordings.trace(stored.id)["line_offset_m"]
     assert stored.operator == "human"
     assert not offsets_mm[:, 2].any(), "z was held"
-    assert offsets_mm[:, 0].max() <= 0.0 and offsets_mm[:, 0].min() >= target_x_mm - 1e-9, "toward the drag only"
-    assert offsets_mm[:, 0].min() < 0.5 * target_x_mm, "the recorded command followed the drag"
+    x_mm = offsets_mm[:, 0]
+    assert x_mm.max() <= 0.0 and x_mm.min() >= target_x_mm - 1e-9, "toward the drag only, never beyond it"
+    assert x_mm.min() < 0.8 * target_x_mm, "the recorded command reached the first drag"
+    assert back_x_mm - 0.05 <= x_mm[-1] <= 0.0, "after the mid-take drag the command went back toward it"
     assert np.allclose(pose(operator), view, atol=1e-6), "the camera moved during the take"
     assert probe.operator.target_mm == (0.0, 0.0) and tuple(probe.gizmo.controls.position) == (0.0, 0.0, 0.0), (
         "every take ends with the push, and the gizmo, back at zero"
