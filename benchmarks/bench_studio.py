@@ -69,10 +69,12 @@ CHROMIUM_FLAGS = [
 ]
 
 
-#: The camera that sees the probe gizmo (offsets from the gizmo's origin, m): in front of the clamp and
-#: above the line, so the +x arrow points right and the gizmo stays left of the GUI panel.
-GIZMO_CAMERA_OFFSET_M = (0.0, -0.09, 0.04)
+#: The camera that sees the probe gizmo (offsets from the gizmo's origin, m, and vertical field of view):
+#: far in front of the clamp with a narrow view, so the +x arrow points right, the gizmo stays left of the
+#: GUI panel, and the clamp's travel with the line (−y, toward the camera) barely moves it on screen.
+GIZMO_CAMERA_OFFSET_M = (0.08, -0.5, 0.18)
 GIZMO_LOOK_AT_OFFSET_M = (0.02, 0.0, 0.0)
+GIZMO_CAMERA_FOV_RAD = 0.25
 #: Where the mouse grabs an arrow: this share of the arrow's length from the gizmo's centre (on the shaft).
 GIZMO_GRAB_SHARE = 0.6
 
@@ -105,12 +107,15 @@ def aim_at_gizmo(studio: Studio, client: Any) -> None:
     look_at, position = origin + np.array(GIZMO_LOOK_AT_OFFSET_M), origin + np.array(GIZMO_CAMERA_OFFSET_M)
 
     def aimed() -> bool:
+        client.camera.fov = GIZMO_CAMERA_FOV_RAD
         client.camera.look_at = tuple(look_at)
         client.camera.position = tuple(position)
         time.sleep(1.0)
         camera = client.camera
         return bool(
-            np.allclose(camera.look_at, look_at, atol=1e-4) and np.allclose(camera.position, position, atol=1e-4)
+            np.allclose(camera.look_at, look_at, atol=1e-4)
+            and np.allclose(camera.position, position, atol=1e-4)
+            and np.isclose(camera.fov, GIZMO_CAMERA_FOV_RAD, atol=1e-4)
         )
 
     _wait(aimed, 60, "the camera on the gizmo")
