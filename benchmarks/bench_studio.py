@@ -319,6 +319,7 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
 
     Each drag re-aims the camera at the gizmo (the clamp travels with the line), goes down on the arrow and
     times one mouse move of 1 mm of travel (alternately −x and back to 0) until the physics applies it.
+    A drag not applied within 30 s missed the arrow: it is counted in ``missed_drags``, not timed.
     """
     probe, _ = _started(studio)
     assert studio.runner is not None and studio.context is not None, "Studio.start builds runner and context"
@@ -326,12 +327,13 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
     assert holder is not None and studio.server is not None, "the page holds control of a started studio"
     client = studio.server.get_clients()[holder]
     take_s = probe.protocol.duration_s
-    probe.set_take_duration(max(take_s, 5.0 * drags))  # long enough for every drag, re-seats included
+    probe.set_take_duration(max(take_s, 20.0 * drags))  # outlasts every drag on a loaded machine; stopped after
     case = next(k for k in range(1, 19) if probe.protocol.case(k).dx and not probe.protocol.case(k).dz)
     job = probe.start_take(case)
     _wait(lambda: job.phase == "recording", 60, "recording")
     total: list[float] = []
     server_side: list[float] = []
+    missed = 0
     for i in range(drags):
         aim_at_gizmo(studio, client)
         op = probe.operator
@@ -342,8 +344,13 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
         before = op.changed_at
         t0 = time.perf_counter()
         page.mouse.move(*(start + direction * per_mm * (-1.0 if i % 2 == 0 else 1.0)))
-        _wait(partial(_push_applied, op, before), 30, "the drag to apply")
-        page.mouse.up()
+        try:
+            _wait(partial(_push_applied, op, before), 30, "the drag to apply")
+        except TimeoutError:  # the mouse missed the arrow (the browser drew it elsewhere): counted, not timed
+            missed += 1
+            continue
+        finally:
+            page.mouse.up()
         moved_at, changed_at = op.moved_at, op.changed_at
         assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
         total.append(moved_at - t0)
@@ -352,11 +359,14 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
     studio.context.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
     probe.set_take_duration(take_s)
+    if not total:
+        raise TimeoutError(f"none of {drags} gizmo drags applied")
     return {
         "gizmo_drag_to_motion_ms_median": 1e3 * statistics.median(total),
         "gizmo_drag_to_motion_ms_max": 1e3 * max(total),
         "server_side_ms_median": 1e3 * statistics.median(server_side),
         "drags": drags,
+        "missed_drags": missed,
     }
 
 

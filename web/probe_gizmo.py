@@ -110,7 +110,7 @@ def offset_origin_m(clamp_pos_m: Any, line_offset_m: Any) -> np.ndarray:
 
 
 class ProbeGizmo:
-    """The transform controls of the probe tab (one shared node: every browser sees the target).
+    """The transform controls of the probe tab: one shared node, shown only in the control holder's browser.
 
     Args:
         scene: the server's scene (shared by every browser).
