@@ -1,6 +1,7 @@
-"""The studio under a connected browser: real-time factor, scene rate, keypress-to-motion latency, memory.
+"""The studio under a connected browser: real-time factor, scene rate, key and gizmo-drag latency, memory.
 
-    .venv/bin/python -m benchmarks.bench_studio [--take-s 20] [--repeats 3] [--presses 10] [--soak-s 120] [--json]
+    .venv/bin/python -m benchmarks.bench_studio [--take-s 20] [--repeats 3] [--presses 10] [--drags 10]
+        [--soak-s 120] [--json]
 
 One process runs Services (temporary SQLite, in-process jobs), the studio (cell at 1 kHz paced to real
 time, scene at 30 Hz) and Debian's chromium through Playwright with one page open and holding control.
@@ -13,6 +14,9 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
 * Latency: ``--presses`` hotkey presses (the push +x key, ``L``) in the page during a take; time from the Playwright
   key press to the first physics step applying the new push (same process, same clock), and the
   server-side part (command received → applied). The drawn motion follows within one frame period.
+* Gizmo latency: ``--drags`` real mouse drags of the probe gizmo's x arrow (camera aimed at the gizmo,
+  the arrow's pixel projected from the camera the page reported) during a take; time from the Playwright
+  mouse move to the first physics step applying the dragged offset, measured like the key latency.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
   (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
 
@@ -63,6 +67,91 @@ CHROMIUM_FLAGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+#: The camera that sees the probe gizmo (offsets from the gizmo's origin, m, and vertical field of view):
+#: far in front of the clamp with a narrow view, so the +x arrow points right, the gizmo stays left of the
+#: GUI panel, and the clamp's travel with the line (−y, toward the camera) barely moves it on screen.
+GIZMO_CAMERA_OFFSET_M = (0.08, -0.5, 0.18)
+GIZMO_LOOK_AT_OFFSET_M = (0.02, 0.0, 0.0)
+GIZMO_CAMERA_FOV_RAD = 0.25
+#: Where the mouse grabs an arrow: this share of the arrow's length from the gizmo's centre (on the shaft).
+GIZMO_GRAB_SHARE = 0.6
+
+
+def screen_px(camera: Any, point_m: np.ndarray, size_px: tuple[float, float]) -> np.ndarray:
+    """(2,) pixel (x right, y down) of world point ``point_m`` in a viser camera's view of ``size_px``.
+
+    viser reports the camera-to-world rotation ``wxyz`` in the OpenCV convention (z forward, y down) and the
+    vertical field of view ``fov`` (rad); pixels are square. Raises ValueError for a point behind the camera.
+    """
+    import viser.transforms as vtf
+
+    rotation = vtf.SO3(np.asarray(camera.wxyz, dtype=float)).as_matrix()
+    local = rotation.T @ (np.asarray(point_m, dtype=float) - np.asarray(camera.position, dtype=float))
+    if local[2] <= 0.0:
+        raise ValueError(f"point_m {point_m!r} is behind the camera")
+    focal_px = size_px[1] / 2.0 / np.tan(camera.fov / 2.0)
+    return np.array(
+        [size_px[0] / 2.0 + focal_px * local[0] / local[2], size_px[1] / 2.0 + focal_px * local[1] / local[2]]
+    )
+
+
+def aim_at_gizmo(studio: Studio, client: Any) -> None:
+    """Point ``client``'s camera at the probe gizmo and wait until the browser reports that view.
+
+    The set is repeated: a browser drops a look-at that arrives while it is still settling its first view.
+    """
+    probe, _ = _started(studio)
+    origin = probe.gizmo.origin_m
+    look_at, position = origin + np.array(GIZMO_LOOK_AT_OFFSET_M), origin + np.array(GIZMO_CAMERA_OFFSET_M)
+
+    def aimed() -> bool:
+        client.camera.fov = GIZMO_CAMERA_FOV_RAD
+        client.camera.look_at = tuple(look_at)
+        client.camera.position = tuple(position)
+        time.sleep(1.0)
+        camera = client.camera
+        return bool(
+            np.allclose(camera.look_at, look_at, atol=1e-4)
+            and np.allclose(camera.position, position, atol=1e-4)
+            and np.isclose(camera.fov, GIZMO_CAMERA_FOV_RAD, atol=1e-4)
+        )
+
+    _wait(aimed, 60, "the camera on the gizmo")
+
+
+def gizmo_arrow_px(studio: Studio, client: Any, page: Page, axis: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Where the mouse grabs the gizmo's ``axis`` ("x"/"z") arrow in ``page``: (pixel, unit screen direction of
+    +axis, pixels per mm along it), from the camera ``client`` last reported and the 3D canvas's box."""
+    from web.probe_gizmo import GIZMO_SCALE_M
+
+    probe, _ = _started(studio)
+    box = page.evaluate(
+        "() => { const c = [...document.querySelectorAll('canvas')].sort((a, b) => b.width * b.height - a.width * "
+        "a.height)[0].getBoundingClientRect(); return [c.x, c.y, c.width, c.height]; }"
+    )
+    corner, size = np.array(box[:2]), (float(box[2]), float(box[3]))
+    unit = np.array([1.0, 0.0, 0.0]) if axis == "x" else np.array([0.0, 0.0, 1.0])
+    centre = probe.gizmo.origin_m + np.asarray(probe.gizmo.controls.position, dtype=float)
+    grab = centre + GIZMO_GRAB_SHARE * GIZMO_SCALE_M * unit
+    grab_px = screen_px(client.camera, grab, size)
+    one_mm_px = screen_px(client.camera, grab + 0.001 * unit, size) - grab_px
+    per_mm = float(np.linalg.norm(one_mm_px))
+    return corner + grab_px, one_mm_px / per_mm, per_mm
+
+
+def drag_gizmo(studio: Studio, client: Any, page: Page, axis: str, offset_mm: float, *, steps: int = 10) -> None:
+    """Drag the gizmo's ``axis`` arrow with the real mouse (down, ``steps`` moves, up) by ``offset_mm`` of
+    travel (along the arrow's screen direction, at its pixels per mm)."""
+    start, direction, per_mm = gizmo_arrow_px(studio, client, page, axis)
+    page.mouse.move(*start)
+    page.wait_for_timeout(200)  # hovered first, as a hand does: the gizmo highlights the arrow it will move
+    page.mouse.down()
+    for i in range(1, steps + 1):
+        page.mouse.move(*(start + direction * per_mm * offset_mm * i / steps))
+        page.wait_for_timeout(30)
+    page.mouse.up()
 
 
 def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -225,6 +314,62 @@ def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float
     }
 
 
+def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, float]:
+    """Real mouse drag of the gizmo's x arrow in the page → first physics step applying it, during a take.
+
+    Each drag re-aims the camera at the gizmo (the clamp travels with the line), goes down on the arrow and
+    times one mouse move of 1 mm of travel (alternately −x and back to 0) until the physics applies it.
+    A drag not applied within 30 s missed the arrow: it is counted in ``missed_drags``, not timed.
+    """
+    probe, _ = _started(studio)
+    assert studio.runner is not None and studio.context is not None, "Studio.start builds runner and context"
+    holder = studio.context.control.lock.holder
+    assert holder is not None and studio.server is not None, "the page holds control of a started studio"
+    client = studio.server.get_clients()[holder]
+    take_s = probe.protocol.duration_s
+    probe.set_take_duration(max(take_s, 20.0 * drags))  # outlasts every drag on a loaded machine; stopped after
+    case = next(k for k in range(1, 19) if probe.protocol.case(k).dx and not probe.protocol.case(k).dz)
+    job = probe.start_take(case)
+    _wait(lambda: job.phase == "recording", 60, "recording")
+    total: list[float] = []
+    server_side: list[float] = []
+    missed = 0
+    for i in range(drags):
+        aim_at_gizmo(studio, client)
+        op = probe.operator
+        start, direction, per_mm = gizmo_arrow_px(studio, client, page, "x")
+        page.mouse.move(*start)
+        page.wait_for_timeout(200)
+        page.mouse.down()
+        before = op.changed_at
+        t0 = time.perf_counter()
+        page.mouse.move(*(start + direction * per_mm * (-1.0 if i % 2 == 0 else 1.0)))
+        try:
+            _wait(partial(_push_applied, op, before), 30, "the drag to apply")
+        except TimeoutError:  # the mouse missed the arrow (the browser drew it elsewhere): counted, not timed
+            missed += 1
+            continue
+        finally:
+            page.mouse.up()
+        moved_at, changed_at = op.moved_at, op.changed_at
+        assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
+        total.append(moved_at - t0)
+        server_side.append(moved_at - changed_at)
+        time.sleep(0.2)
+    studio.context.back_to_idle()
+    _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
+    probe.set_take_duration(take_s)
+    if not total:
+        raise TimeoutError(f"none of {drags} gizmo drags applied")
+    return {
+        "gizmo_drag_to_motion_ms_median": 1e3 * statistics.median(total),
+        "gizmo_drag_to_motion_ms_max": 1e3 * max(total),
+        "server_side_ms_median": 1e3 * statistics.median(server_side),
+        "drags": drags,
+        "missed_drags": missed,
+    }
+
+
 def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> dict[str, float]:
     """Alternate a discarded take and a short autonomous run; RSS after the first cycle and at the end."""
     process = psutil.Process()
@@ -261,7 +406,9 @@ def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> di
     }
 
 
-def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int) -> dict[str, Any]:
+def run(
+    take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int, drags: int = 10
+) -> dict[str, Any]:
     from playwright.sync_api import sync_playwright
 
     from web.studio import Studio
@@ -281,6 +428,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
                 page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
                 takes = [measure_take(studio, case) for case in range(1, repeats + 1)]
                 latency = measure_latency(studio, page, presses)
+                gizmo_latency = measure_gizmo_latency(studio, page, drags)
                 _started(studio)[0].set_take_duration(soak_take_s)
                 memory = soak(studio, services, model_id, soak_s)
                 browser.close()
@@ -311,6 +459,7 @@ def run(take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: f
             "viewport": list(VIEWPORT),
         },
         "latency": latency,
+        "gizmo_latency": gizmo_latency,
         "memory": memory,
         "targets": TARGETS,
         "meets": {
@@ -326,6 +475,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--take-s", type=float, default=20.0, help="recorded seconds per measured take")
     parser.add_argument("--repeats", type=int, default=3, help="measured takes (median)")
     parser.add_argument("--presses", type=int, default=10, help="hotkey presses for the latency")
+    parser.add_argument("--drags", type=int, default=10, help="gizmo mouse drags for the gizmo latency")
     parser.add_argument("--soak-s", type=float, default=120.0, help="memory soak duration, s (1800 = 30 min)")
     parser.add_argument("--soak-take-s", type=float, default=2.0, help="recorded seconds per soak take")
     parser.add_argument("--seed", type=int, default=0, help="seed of the soak model")
@@ -333,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # viser prints its banner on stdout; keep stdout for the JSON document only.
     with contextlib.redirect_stdout(sys.stderr):
-        result = run(args.take_s, args.repeats, args.presses, args.soak_s, args.soak_take_s, args.seed)
+        result = run(args.take_s, args.repeats, args.presses, args.soak_s, args.soak_take_s, args.seed, args.drags)
     json.dump(result, sys.stdout, indent=None if args.json else 2)
     print()
     return 0
