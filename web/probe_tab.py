@@ -62,8 +62,10 @@ HOTKEYS: tuple[tuple[str, HotkeyKey, str, int], ...] = (
 #: Review hotkeys: (choice, key).
 REVIEW_HOTKEYS: tuple[tuple[str, HotkeyKey], ...] = (("Keep", "Y"), ("Discard", "N"), ("Re-record", "R"))
 RESEAT_TEXT = (
-    "*Re-seat*: when the tip gets deep into the sleeve before the case has its samples, the cell puts the "
-    "line back at the entrance and the take goes on; samples never straddle a re-seat."
+    "*Re-seat*: when the tip gets deep into the sleeve (or jams) before the case has its samples, the cell "
+    "puts the line back at the entrance and the take goes on; samples never straddle a re-seat. The first "
+    "{settle_s:g} s after the start and after every re-seat give no samples: the push is building up and the "
+    "tip has not reached the wall yet."
 )
 
 
@@ -149,6 +151,8 @@ class ProbeTab:
         self.operator = OperatorInput(self.protocol.push_amplitude_mm / 1000.0)
         self.line = line
         self.slots = {k: CaseSlot() for k in range(1, N_CASES + 1)}
+        #: Simulated time of each case recorded in this session, s (the time-left estimate).
+        self.case_times_s: list[float] = []
         self.take: ProbeTake | None = None
         self.fill: ScriptedFill | None = None
         #: Completes when the last scripted fill has ended.
@@ -196,7 +200,10 @@ class ProbeTab:
                     scales={"x": viser.uplot.Scale(time=False)},
                 )
                 self.review_buttons = gui.add_button_group("Review", ["Keep", "Discard", "Re-record"], visible=False)
-                gui.add_markdown("Keys: **Y** keep, **N** discard, **R** re-record.  \n" + RESEAT_TEXT)
+                gui.add_markdown(
+                    "Keys: **Y** keep, **N** discard, **R** re-record.  \n"
+                    + RESEAT_TEXT.format(settle_s=self.protocol.settle_s)
+                )
             self.scripted_button = gui.add_button("Record the remaining cases with the scripted operator")
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
             self.dataset_text = gui.add_markdown("No dataset built yet.")
@@ -292,8 +299,12 @@ class ProbeTab:
         return [k for k, slot in self.slots.items() if slot.status == "pending"]
 
     def time_left_s(self) -> float:
-        """Estimated recording time of the pending cases by hand, s (countdown + take each)."""
-        return len(self.pending_cases) * (self.context.countdown_s + self.protocol.duration_s)
+        """Estimated recording time of the pending cases by hand, s: per case the countdown and the mean
+        simulated time of the cases recorded so far (re-seats and settling included), or before the first
+        one the protocol's lower bound ``duration_s + settle_s``."""
+        times = self.case_times_s
+        per_case = sum(times) / len(times) if times else self.protocol.duration_s + self.protocol.settle_s
+        return len(self.pending_cases) * (self.context.countdown_s + per_case)
 
     def _refresh(self) -> None:
         left = self.time_left_s()
@@ -528,6 +539,7 @@ class ProbeTab:
     # ---- take callbacks (physics thread) ----------------------------------------------------------
     def _take_finished(self, recording_id: str, result: TakeResult) -> None:
         self.pending_review = (result.case, recording_id, result)
+        self.case_times_s.append(result.n_steps / self.protocol.stream_rate_hz)
         data = (result.time_s,) + tuple(result.features[:, i] for i in range(5))
         if len(result.time_s) >= 2:
             self.review_plot.data = tuple(np.ascontiguousarray(col) for col in data)
@@ -540,7 +552,7 @@ class ProbeTab:
             )
         self.review_text.content = (
             f"**Case {result.case}** ({self.protocol.case(result.case).text}): "
-            f"{len(result.time_s)} samples, {result.segments} re-seat(s), recording "
+            f"{len(result.time_s)} samples, {result.segments - 1} re-seat(s), recording "
             f"`{recording_id}`.{warn}\n\nKeep, discard or re-record?"
         )
         self.review_buttons.visible = True

@@ -83,7 +83,9 @@ def test_scripted_fill_completes_the_probe_and_the_dataset_names_who_pushed(stud
     probe = studio.probe
     human = record_and_keep(probe, 15)
     eta_before = probe.time_left_s()
-    assert eta_before == pytest.approx((N_CASES - 1) * (studio.context.countdown_s + probe.protocol.duration_s))
+    (case_s,) = probe.case_times_s  # the hand's case, re-seats and settling included
+    assert case_s >= probe.protocol.duration_s + probe.protocol.settle_s
+    assert eta_before == pytest.approx((N_CASES - 1) * (studio.context.countdown_s + case_s))
     minutes, seconds = divmod(round(eta_before), 60)
     assert f"about {minutes} min {seconds:02d} s left" in probe.progress.content
     fill = probe.fill_scripted()
