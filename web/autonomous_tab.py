@@ -24,6 +24,7 @@ import viser
 import viser.uplot
 
 from sim.catalog import builtin_lines
+from sim.cell import Cell, build_cell
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS, InitialCondition
 from sim.contact_state import FEATURE_COLUMNS, instruction
 from sim.discrete_event import Decision
@@ -121,14 +122,15 @@ class InsertionTask:
     def run(self, cell: CellContext) -> None:
         last: list[Any] = [None]
         steps = [0]
-        data: Any = cell.episode.data
         self._qpos = []
 
         def on_tick(observation: Any, decision: Decision | None) -> None:
             last[0] = observation
             steps[0] += 1
             if steps[0] % TRACE_EVERY == 0:  # the same steps the workflow keeps in its trace
-                self._qpos.append(data.qpos.copy())
+                # Read through the episode each time: its reset to another line or condition builds a new
+                # MjData, and a reference taken before the run would record the old cell's frozen pose.
+                self._qpos.append(cell.episode.data.qpos.copy())
             self.depth_m = float(observation.insertion_depth_m)
             if decision is not None:
                 self.decision = decision
@@ -173,13 +175,13 @@ class AutonomousTab:
         self._replay: dict[str, np.ndarray] | None = None
         self._replay_scene: CellScene | None = None
         self._replay_data: mujoco.MjData | None = None
+        self._replay_cell: Cell | None = None
         self._replay_sleeve_length_m = math.nan
         self._replay_lock = threading.Lock()
         self._models: dict[str, str] = {}
         self._replay_items: dict[str, tuple[str, str]] = {}
         gui = context.server.gui
         x_mm, z_mm, roll_deg = (CONDITION_LIMITS[field] for field, _, _ in _CONDITION_FIELDS)
-        limits = (x_mm, z_mm, roll_deg)
         with tab:
             self.model_dropdown = gui.add_dropdown("Model", ["(no model yet)"])
             self.refresh_button = gui.add_button("Refresh models and runs")
@@ -192,7 +194,7 @@ class AutonomousTab:
                 custom_label(),
                 (0.0, 0.0, 0.0),
                 min=(-x_mm, -z_mm, -roll_deg),
-                max=limits,
+                max=(x_mm, z_mm, roll_deg),
                 step=0.1,
                 visible=False,
                 hint="x: lateral tip offset (+ right), z: vertical tip offset (+ up), roll: sleeve roll about x",
@@ -405,10 +407,12 @@ class AutonomousTab:
         :meth:`close_replay`)."""
         kind, _, item_id = choice.partition(" ")
         line: LineType | None = None
+        condition: InitialCondition | None = None
         if choice in self._replay_items:
             kind, item_id = self._replay_items[choice]
         if kind == "run":
-            line = LineType.from_dict(self.context.services.runs.get(item_id).line_params)
+            run = self.context.services.runs.get(item_id)
+            line, condition = LineType.from_dict(run.line_params), InitialCondition.from_dict(run.condition)
             trace = self.context.services.runs.trace(item_id)
         elif kind == "recording":
             trace = self.context.services.recordings.trace(item_id)
@@ -425,7 +429,7 @@ class AutonomousTab:
         }
         if QPOS_KEY in trace:
             self._replay[QPOS_KEY] = np.asarray(trace[QPOS_KEY], float)
-            self._show_replay_cell(line, self._replay[QPOS_KEY].shape[1])
+            self._show_replay_cell(line, condition, self._replay[QPOS_KEY].shape[1])
         step = max(1, len(time_s) // 2000)
         self.replay_plot.data = (time_s[::step],) + tuple(wrench[::step, i].copy() for i in FEATURE_COLUMNS)
         self.scrubber.min, self.scrubber.max = float(time_s[0]), float(time_s[-1])
@@ -437,14 +441,27 @@ class AutonomousTab:
         self.show_replay_time(float(time_s[0]))
         return self._replay
 
-    def _show_replay_cell(self, line: LineType | None, nq: int) -> None:
-        """A cell scene for the replayed line (the live cell's model when it has the same joints)."""
-        model: Any = self.context.runner.episode.model
-        self._replay_sleeve_length_m = line.sleeve_length_m if line is not None else math.nan
-        if model.nq != nq and line is not None:
-            from sim.episode import Episode  # a stored line's cell, built only when the live one differs
+    def _replay_model(self, line: LineType | None, condition: InitialCondition | None) -> mujoco.MjModel:
+        """The model a stored ``qpos`` belongs to: the live cell's when it was built for the same line and
+        condition (or the trace names none), else one compiled for them (kept for the next load).
 
-            model = Episode(line, PAPER_CONDITIONS[1]).model
+        The condition is part of the model, not only of the pose: the line's vertex bodies are placed at
+        the condition's clamp offset and their slide joints move relative to it."""
+        live: Cell = self.context.runner.episode.cell
+        if line is None or condition is None or (live.line == line and live.condition == condition):
+            return live.model
+        cell = self._replay_cell
+        if cell is None or cell.line != line or cell.condition != condition:
+            cell = self._replay_cell = build_cell(line, condition)
+        return cell.model
+
+    def _show_replay_cell(self, line: LineType | None, condition: InitialCondition | None, nq: int) -> None:
+        """A cell scene for the replayed run's line and condition (see :meth:`_replay_model`).
+
+        Raises:
+            ValueError: the trace's ``qpos`` does not have the cell's ``nq`` columns."""
+        model = self._replay_model(line, condition)
+        self._replay_sleeve_length_m = line.sleeve_length_m if line is not None else math.nan
         if model.nq != nq:
             raise ValueError(f"the trace's qpos has {nq} columns; the cell has {model.nq}")
         if self._replay_scene is not None and self._replay_scene.model is not model:

@@ -140,3 +140,51 @@ def test_run_panel_and_overlay_share_the_episode_clock_and_replay_re_poses_the_c
     assert np.allclose(tab._replay_scene._frames[body].position, last.body_pos_m[body], atol=1e-6)
     tab.close_replay()
     assert studio._scene.visible and not tab._replay_scene.visible
+
+
+def test_replay_shows_the_cell_as_it_was_live_for_a_run_under_another_condition(studio, services, monkeypatch):
+    """A run under condition 2 (the live cell starts in 1, so the run's reset builds a new MjData) is replayed
+    after the live cell went back to condition 1: every trace row re-poses arms and line as they were live."""
+    from web.cell_runner import CellContext
+
+    live: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    tick = CellContext.tick
+
+    def recording_tick(self, observation):
+        if studio.runner.current_task == "autonomous":
+            episode = self.episode
+            live[float(observation.time_s)] = (episode.data.xpos.copy(), episode.line_vertices_m())
+        return tick(self, observation)
+
+    monkeypatch.setattr(CellContext, "tick", recording_tick)
+    model_id = store_model(services)
+    tab = studio.autonomous
+    tab.refresh()
+    tab.condition_dropdown.value = "2"
+    tab.speed_dropdown.value = "as fast as possible"
+    task = tab.start_run(model_id=model_id, max_time_s=1.0)
+    tab.run_done.result(timeout=300)
+    assert task.result is not None, task.error
+    monkeypatch.setattr(CellContext, "tick", tick)
+    studio.context.reset_cell(condition=PAPER_CONDITIONS[1])
+    wait_until(
+        lambda: studio.runner.episode.cell.condition == PAPER_CONDITIONS[1] and studio.runner.current_task == "idle",
+        timeout_s=120,
+        what="the live cell back in condition 1",
+    )
+
+    trace = services.runs.trace(tab.last_run_id)
+    tab.load_replay(tab.replay_choice("run", tab.last_run_id))
+    times = trace["time_s"]
+    rows = [int(i) for i in np.linspace(0, len(times) - 1, 12)]
+    assert all(float(times[i]) in live for i in rows), "every trace row is a live control step"
+    for i in rows:
+        frame = tab.replay_frame(i)
+        assert frame is not None
+        body_pos_m, line_vertices_m = live[float(times[i])]
+        np.testing.assert_allclose(frame.body_pos_m, body_pos_m, atol=5e-5, err_msg=f"arms at row {i}")
+        np.testing.assert_allclose(frame.line_vertices_m, line_vertices_m, atol=5e-5, err_msg=f"line at row {i}")
+    first, last = tab.replay_frame(0), tab.replay_frame(len(times) - 1)
+    assert first is not None and last is not None
+    gripper = studio.runner.episode.model.body("left/gripper").id
+    assert np.linalg.norm(last.body_pos_m[gripper] - first.body_pos_m[gripper]) > 1e-3, "the line arm advances"
