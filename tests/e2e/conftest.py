@@ -72,13 +72,18 @@ def browser():
 
 @pytest.fixture
 def open_studio(browser, stack):
-    """Open a fresh browser context on the studio; closes every page it opened."""
+    """Open a fresh browser context on the studio; closes every page it opened.
+
+    ``open_studio(on_websocket=f)`` calls ``f(websocket)`` for the page's websockets, registered before the page
+    loads (Playwright reports no socket that opened before its listener)."""
     contexts = []
 
-    def _open():
+    def _open(*, on_websocket=None):
         context = browser.new_context(viewport={"width": 1280, "height": 800})
         contexts.append(context)
         page = context.new_page()
+        if on_websocket is not None:
+            page.on("websocket", on_websocket)
         page.goto(stack["studio"].url)
         page.get_by_text("Take control").first.wait_for(timeout=60_000)
         # viser warns about software WebGL in a toast that would cover the cell in screenshots.
