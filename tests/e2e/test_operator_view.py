@@ -11,7 +11,7 @@ import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgspec
 import numpy as np
@@ -23,12 +23,17 @@ from tests.e2e.conftest import shot
 from tests.wait import wait_until
 from tests.web.support import synthetic_dataset
 from web.camera import frame_cell, frame_contact
-from web.scene import POSE_TOLERANCE
+from web.scene import POSE_TOLERANCE, CellFrame
+
+if TYPE_CHECKING:
+    from playwright.sync_api import FloatRect, Page, WebSocket
+
+    from web.studio import Studio
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "studio_run.png"
 #: The 3D canvas left of the GUI panel (viewport 1280×800; the panel starts near x = 880 px).
-CANVAS_CLIP = {"x": 0, "y": 0, "width": 860, "height": 800}
+CANVAS_CLIP: FloatRect = {"x": 0, "y": 0, "width": 860, "height": 800}
 #: A pixel darker than this in every channel is the line (drawn (30, 30, 30), shaded) or label text.
 DARK = 60
 OVERLAY_T = re.compile(r"tip → sleeve end: [-\d.]+ mm\s+\|F\| = [\d.]+ N\s+t = ([\d.]+) s")
@@ -49,10 +54,14 @@ def release(page) -> None:
     page.get_by_text("Nobody operates the cell.").wait_for(timeout=WAIT_MS)
 
 
-def dark_share(page) -> float:
+def canvas_rgb(page: Page) -> np.ndarray:
+    """(800, 860, 3) screenshot of the canvas left of the panel, uint8 RGB."""
+    return np.asarray(Image.open(io.BytesIO(page.screenshot(clip=CANVAS_CLIP))).convert("RGB"))
+
+
+def dark_share(page: Page) -> float:
     """Share of the canvas (left of the panel) that is line-dark."""
-    image = np.asarray(Image.open(io.BytesIO(page.screenshot(clip=CANVAS_CLIP))).convert("RGB"))
-    return float(np.mean(np.all(image < DARK, axis=2)))
+    return float(np.mean(np.all(canvas_rgb(page) < DARK, axis=2)))
 
 
 def set_camera(stack, preset) -> None:
@@ -178,7 +187,7 @@ class BrowserWire:
         self.frames: list[list[dict[str, Any]]] = []
         self.model = PageModel()
 
-    def attach(self, websocket) -> None:
+    def attach(self, websocket: WebSocket) -> None:
         if self._host in websocket.url:
             websocket.on("framereceived", self._received)
 
@@ -199,7 +208,7 @@ class BrowserWire:
                 values.append(read(model))
         return values
 
-    def until(self, page, read: Callable[[PageModel], Any], what: str) -> Any:
+    def until(self, page: Page, read: Callable[[PageModel], Any], what: str) -> Any:
         """Wait until ``read(page model)`` is truthy while the page keeps receiving; return it."""
 
         def received() -> Any:
@@ -217,8 +226,9 @@ def run_segment(times: list[Any], start: Callable[[Any], float], final: Any, *, 
     return segment[: segment.index(final) + 1] if final in segment else segment
 
 
-def clock_times(studio) -> Callable[[PageModel], tuple[float | None, float | None]]:
+def clock_times(studio: Studio) -> Callable[[PageModel], tuple[float | None, float | None]]:
     """A reader of (overlay t, panel t) in the page model, s (None where the text shows no time yet)."""
+    assert studio._scene is not None and studio.autonomous is not None
     overlay_name, panel_uuid = studio._scene._distance.name, studio.autonomous.live._impl.uuid
 
     def read(model: PageModel) -> tuple[float | None, float | None]:
@@ -229,9 +239,9 @@ def clock_times(studio) -> Callable[[PageModel], tuple[float | None, float | Non
     return read
 
 
-def orange_centroid_px(page) -> np.ndarray | None:
+def orange_centroid_px(page: Page) -> np.ndarray | None:
     """(x, y) centroid of the line arm's orange pixels in the canvas (None when none show), px."""
-    image = np.asarray(Image.open(io.BytesIO(page.screenshot(clip=CANVAS_CLIP))).convert("RGB")).astype(int)
+    image = canvas_rgb(page).astype(int)
     r, g, b = image[..., 0], image[..., 1], image[..., 2]
     mask = (r > 110) & (r > g + 30) & (g > b + 45)  # the arm's (217, 140, 38), shaded; not the red force arrow
     if mask.sum() < 200:
@@ -240,7 +250,7 @@ def orange_centroid_px(page) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()])
 
 
-def settled_centroid_px(page, what: str) -> np.ndarray:
+def settled_centroid_px(page: Page, what: str) -> np.ndarray:
     """The orange centroid once two screenshots 0.5 s apart agree within 0.3 px (the pose has been drawn)."""
     last: list[np.ndarray | None] = [orange_centroid_px(page)]
 
@@ -323,7 +333,7 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     bodies = {b: handle.name for b, handle in tab._replay_scene._frames.items()}
     line_node = tab._replay_scene._line.name
 
-    def shows(model: PageModel, frame) -> bool:
+    def shows(model: PageModel, frame: CellFrame) -> bool:
         """The page model holds ``frame``'s arms (the gripper exactly, every body within the scene's send
         tolerance) and line (float32 points)."""
         pos = {b: model.scene.get(name, {}).get("position", (np.nan,) * 3) for b, name in bodies.items()}

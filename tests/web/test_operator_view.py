@@ -11,10 +11,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
+from sim.episode import Observation
 from tests.wait import wait_until
 from tests.web.support import store_model, synthetic_dataset
 from web.autonomous_tab import QPOS_KEY, condition_text, conditions_help, custom_label
 from web.bore_view import PX_PER_MM, SIZE_PX, bore_svg
+from web.cell_runner import CellContext
 from web.list_names import condition_name, dataset_label
 from web.list_watch import ListWatcher
 from web.train_tab import MAX_MODEL_NAME, ModelNameError, epochs_text, model_name
@@ -145,12 +147,10 @@ def test_run_panel_and_overlay_share_the_episode_clock_and_replay_re_poses_the_c
 def test_replay_shows_the_cell_as_it_was_live_for_a_run_under_another_condition(studio, services, monkeypatch):
     """A run under condition 2 (the live cell starts in 1, so the run's reset builds a new MjData) is replayed
     after the live cell went back to condition 1: every trace row re-poses arms and line as they were live."""
-    from web.cell_runner import CellContext
-
     live: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     tick = CellContext.tick
 
-    def recording_tick(self, observation):
+    def recording_tick(self: CellContext, observation: Observation) -> bool:
         if studio.runner.current_task == "autonomous":
             episode = self.episode
             live[float(observation.time_s)] = (episode.data.xpos.copy(), episode.line_vertices_m())
