@@ -324,11 +324,14 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     assert first is not None and last is not None
     gripper = tab._replay_scene.model.body("left/gripper").id
     text_uuid = tab.replay_text._impl.uuid
-    # Look at the line arm's gripper from +x, close: the replay moves it ~17 mm along −y.
-    look_at = tuple(float(v) for v in (first.body_pos_m[gripper] + last.body_pos_m[gripper]) / 2)
+    # Look at the line arm from +x, close, its gripper left of the canvas centre (the arm reaches to +y, under
+    # the panel): the replay moves the gripper ~17 mm along −y. Position first: viser's client camera moves
+    # its look-at point along with a new position (by the browser's last reported pose), so only this
+    # order gives the same view every time.
+    look_at = (first.body_pos_m[gripper] + last.body_pos_m[gripper]) / 2 + np.array([0.0, 0.06, 0.0])
     for client in studio.server.get_clients().values():
-        client.camera.look_at = look_at
-        client.camera.position = (look_at[0] + 0.45, look_at[1] + 0.05, look_at[2] + 0.12)
+        client.camera.position = tuple(float(v) for v in look_at + np.array([0.3, 0.0, 0.1]))
+        client.camera.look_at = tuple(float(v) for v in look_at)
 
     bodies = {b: handle.name for b, handle in tab._replay_scene._frames.items()}
     line_node = tab._replay_scene._line.name
@@ -367,6 +370,7 @@ def test_run_clock_agrees_lists_refresh_and_replay_moves_the_arms(open_studio, s
     end_px = scrub("End", len(times) - 1)
     end = shot(page, "operator_replay_end")
     again_px = scrub("Home", 0)
+    shot(page, "operator_replay_again")
     print(f"line arm drawn at {start_px} px (start), {end_px} px (end), {again_px} px (start again)")
     assert np.linalg.norm(end_px - start_px) > 5, "the replayed arm is drawn in the same place at both ends"
     assert np.linalg.norm(again_px - start_px) < 1.5, "scrubbing back draws the arm where it was"
