@@ -177,7 +177,8 @@ class AutonomousTab:
         self._replay_data: mujoco.MjData | None = None
         self._replay_cell: Cell | None = None
         self._replay_sleeve_length_m = math.nan
-        self._replay_lock = threading.Lock()
+        #: Held while a replay frame is computed and drawn (re-entrant: drawing computes the frame).
+        self._replay_lock = threading.RLock()
         self._models: dict[str, str] = {}
         self._replay_items: dict[str, tuple[str, str]] = {}
         gui = context.server.gui
@@ -271,7 +272,7 @@ class AutonomousTab:
         self.stop_button.on_click(context.guarded(lambda _e: self.context.back_to_idle()))
         self.replay_load.on_click(lambda e: self._load_replay_clicked(e.client))
         self.replay_close.on_click(lambda _e: self.close_replay())
-        self.scrubber.on_update(lambda _e: self.show_replay_time(self.scrubber.value))
+        self.scrubber.on_update(lambda _e: self._scrubbed())
         self.refresh()
 
     # ---- lists -----------------------------------------------------------------------------------
@@ -506,8 +507,20 @@ class AutonomousTab:
                 commanded_tip_m=tip,
             )
 
+    def _scrubbed(self) -> None:
+        # viser runs each update's callback on a pool thread of its own, so a drag's callbacks overlap: one at
+        # a time, each reading the value once it holds the lock, the last to run draws the newest position
+        # (not the one whose drawing happened to finish last, nor a mix of two poses).
+        with self._replay_lock:
+            self.show_replay_time(self.scrubber.value)
+
     def show_replay_time(self, time_s: float) -> None:
-        """Draw the replayed state at ``time_s``: tip marker, force arrow and the values."""
+        """Draw the replayed state at ``time_s``: the cell's pose (with ``qpos``), tip marker, force arrow and
+        the values."""
+        with self._replay_lock:
+            self._draw_replay(time_s)
+
+    def _draw_replay(self, time_s: float) -> None:
         trace = self._replay
         if trace is None:
             return

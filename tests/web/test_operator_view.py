@@ -4,6 +4,8 @@ conditions, the bore close-up and a replay that re-poses the cell."""
 from __future__ import annotations
 
 import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from web.bore_view import PX_PER_MM, SIZE_PX, bore_svg
 from web.cell_runner import CellContext
 from web.list_names import condition_name, dataset_label
 from web.list_watch import ListWatcher
+from web.scene import CellFrame
 from web.train_tab import MAX_MODEL_NAME, ModelNameError, epochs_text, model_name
 
 
@@ -188,3 +191,51 @@ def test_replay_shows_the_cell_as_it_was_live_for_a_run_under_another_condition(
     assert first is not None and last is not None
     gripper = studio.runner.episode.model.body("left/gripper").id
     assert np.linalg.norm(last.body_pos_m[gripper] - first.body_pos_m[gripper]) > 1e-3, "the line arm advances"
+
+
+def test_overlapping_scrubber_callbacks_leave_the_newest_position_drawn(studio, services, monkeypatch):
+    """viser runs every scrubber update's callback on its own pool thread: a slow draw of an older position
+    must not finish over the newer one."""
+    model_id = store_model(services)
+    tab = studio.autonomous
+    tab.refresh()
+    tab.speed_dropdown.value = "as fast as possible"
+    task = tab.start_run(model_id=model_id, max_time_s=1.0)
+    tab.run_done.result(timeout=300)
+    assert task.result is not None, task.error
+    tab.load_replay(tab.replay_choice("run", tab.last_run_id))
+    scene, times = tab._replay_scene, tab._replay["time_s"]
+    assert scene is not None
+    first, last = tab.replay_frame(0), tab.replay_frame(len(times) - 1)
+    assert first is not None and last is not None
+    gripper = scene.model.body("left/gripper").id
+    assert not np.allclose(first.body_pos_m[gripper], last.body_pos_m[gripper], atol=1e-4), "the two ends differ"
+
+    update, entered, calls = scene.update, threading.Event(), [0]
+
+    def slow_first_update(frame: CellFrame) -> None:
+        calls[0] += 1
+        if calls[0] == 1:
+            entered.set()
+            time.sleep(0.5)  # the older position's draw is still going when the newer position arrives
+        update(frame)
+
+    monkeypatch.setattr(scene, "update", slow_first_update)
+    callbacks = list(tab.scrubber._impl.update_cb)
+
+    def scrub_to(time_s: float) -> None:
+        """What viser does with one browser update: store the value (the event loop), then run the callbacks
+        (a pool thread). Assigning ``scrubber.value`` here instead would run them at once in this thread."""
+        tab.scrubber._impl.value = time_s
+        for callback in callbacks:
+            callback(None)
+
+    older = threading.Thread(target=scrub_to, args=(float(times[-1]),))
+    older.start()
+    assert entered.wait(timeout=30)
+    newer = threading.Thread(target=scrub_to, args=(float(times[0]),))
+    newer.start()
+    older.join(timeout=30)
+    newer.join(timeout=30)
+    np.testing.assert_allclose(scene._frames[gripper].position, first.body_pos_m[gripper], rtol=0, atol=1e-12)
+    assert f"t = {times[0]:.3f} s" in tab.replay_text.content
