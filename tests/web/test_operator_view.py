@@ -4,6 +4,8 @@ conditions, the bore close-up and a replay that re-poses the cell."""
 from __future__ import annotations
 
 import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -11,12 +13,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
+from sim.episode import Observation
 from tests.wait import wait_until
 from tests.web.support import store_model, synthetic_dataset
 from web.autonomous_tab import QPOS_KEY, condition_text, conditions_help, custom_label
 from web.bore_view import PX_PER_MM, SIZE_PX, bore_svg
+from web.cell_runner import CellContext
 from web.list_names import condition_name, dataset_label
 from web.list_watch import ListWatcher
+from web.scene import CellFrame
 from web.train_tab import MAX_MODEL_NAME, ModelNameError, epochs_text, model_name
 
 
@@ -140,3 +145,97 @@ def test_run_panel_and_overlay_share_the_episode_clock_and_replay_re_poses_the_c
     assert np.allclose(tab._replay_scene._frames[body].position, last.body_pos_m[body], atol=1e-6)
     tab.close_replay()
     assert studio._scene.visible and not tab._replay_scene.visible
+
+
+def test_replay_shows_the_cell_as_it_was_live_for_a_run_under_another_condition(studio, services, monkeypatch):
+    """A run under condition 2 (the live cell starts in 1, so the run's reset builds a new MjData) is replayed
+    after the live cell went back to condition 1: every trace row re-poses arms and line as they were live."""
+    live: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    tick = CellContext.tick
+
+    def recording_tick(self: CellContext, observation: Observation) -> bool:
+        if studio.runner.current_task == "autonomous":
+            episode = self.episode
+            live[float(observation.time_s)] = (episode.data.xpos.copy(), episode.line_vertices_m())
+        return tick(self, observation)
+
+    monkeypatch.setattr(CellContext, "tick", recording_tick)
+    model_id = store_model(services)
+    tab = studio.autonomous
+    tab.refresh()
+    tab.condition_dropdown.value = "2"
+    tab.speed_dropdown.value = "as fast as possible"
+    task = tab.start_run(model_id=model_id, max_time_s=1.0)
+    tab.run_done.result(timeout=300)
+    assert task.result is not None, task.error
+    monkeypatch.setattr(CellContext, "tick", tick)
+    studio.context.reset_cell(condition=PAPER_CONDITIONS[1])
+    wait_until(
+        lambda: studio.runner.episode.cell.condition == PAPER_CONDITIONS[1] and studio.runner.current_task == "idle",
+        timeout_s=120,
+        what="the live cell back in condition 1",
+    )
+
+    trace = services.runs.trace(tab.last_run_id)
+    tab.load_replay(tab.replay_choice("run", tab.last_run_id))
+    times = trace["time_s"]
+    rows = [int(i) for i in np.linspace(0, len(times) - 1, 12)]
+    assert all(float(times[i]) in live for i in rows), "every trace row is a live control step"
+    for i in rows:
+        frame = tab.replay_frame(i)
+        assert frame is not None
+        body_pos_m, line_vertices_m = live[float(times[i])]
+        np.testing.assert_allclose(frame.body_pos_m, body_pos_m, atol=5e-5, err_msg=f"arms at row {i}")
+        np.testing.assert_allclose(frame.line_vertices_m, line_vertices_m, atol=5e-5, err_msg=f"line at row {i}")
+    first, last = tab.replay_frame(0), tab.replay_frame(len(times) - 1)
+    assert first is not None and last is not None
+    gripper = studio.runner.episode.model.body("left/gripper").id
+    assert np.linalg.norm(last.body_pos_m[gripper] - first.body_pos_m[gripper]) > 1e-3, "the line arm advances"
+
+
+def test_overlapping_scrubber_callbacks_leave_the_newest_position_drawn(studio, services, monkeypatch):
+    """viser runs every scrubber update's callback on its own pool thread: a slow draw of an older position
+    must not finish over the newer one."""
+    model_id = store_model(services)
+    tab = studio.autonomous
+    tab.refresh()
+    tab.speed_dropdown.value = "as fast as possible"
+    task = tab.start_run(model_id=model_id, max_time_s=1.0)
+    tab.run_done.result(timeout=300)
+    assert task.result is not None, task.error
+    tab.load_replay(tab.replay_choice("run", tab.last_run_id))
+    scene, times = tab._replay_scene, tab._replay["time_s"]
+    assert scene is not None
+    first, last = tab.replay_frame(0), tab.replay_frame(len(times) - 1)
+    assert first is not None and last is not None
+    gripper = scene.model.body("left/gripper").id
+    assert not np.allclose(first.body_pos_m[gripper], last.body_pos_m[gripper], atol=1e-4), "the two ends differ"
+
+    update, entered, calls = scene.update, threading.Event(), [0]
+
+    def slow_first_update(frame: CellFrame) -> None:
+        calls[0] += 1
+        if calls[0] == 1:
+            entered.set()
+            time.sleep(0.5)  # the older position's draw is still going when the newer position arrives
+        update(frame)
+
+    monkeypatch.setattr(scene, "update", slow_first_update)
+    callbacks = list(tab.scrubber._impl.update_cb)
+
+    def scrub_to(time_s: float) -> None:
+        """What viser does with one browser update: store the value (the event loop), then run the callbacks
+        (a pool thread). Assigning ``scrubber.value`` here instead would run them at once in this thread."""
+        tab.scrubber._impl.value = time_s
+        for callback in callbacks:
+            callback(None)
+
+    older = threading.Thread(target=scrub_to, args=(float(times[-1]),))
+    older.start()
+    assert entered.wait(timeout=30)
+    newer = threading.Thread(target=scrub_to, args=(float(times[0]),))
+    newer.start()
+    older.join(timeout=30)
+    newer.join(timeout=30)
+    np.testing.assert_allclose(scene._frames[gripper].position, first.body_pos_m[gripper], rtol=0, atol=1e-12)
+    assert f"t = {times[0]:.3f} s" in tab.replay_text.content
