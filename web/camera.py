@@ -31,11 +31,12 @@ class CameraLike(Protocol):
 
 def frame_contact(camera: CameraLike) -> None:
     """Point ``camera`` at the sleeve entrance, close enough that a 1 mm clearance reads."""
-    camera.look_at = CONTACT_LOOK_AT_M
+    # viser moves look_at with a new position: the position goes first.
     camera.position = CONTACT_POSITION_M
+    camera.look_at = CONTACT_LOOK_AT_M
 
 
 def frame_cell(camera: CameraLike) -> None:
     """Point ``camera`` at the whole cell (both arms)."""
-    camera.look_at = CELL_LOOK_AT_M
     camera.position = CELL_POSITION_M
+    camera.look_at = CELL_LOOK_AT_M
