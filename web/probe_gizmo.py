@@ -29,6 +29,7 @@ import numpy as np
 import viser
 
 from sim.protocol import ProbeCase
+from web.errors import StudioInputError
 from web.scene import POSE_TOLERANCE, CellFrame
 
 #: Scene name of the offset-origin frame; the controls are its child ``/controls``.
@@ -42,13 +43,11 @@ OFFSET_AXES = ("x", "z")
 _AXIS_INDEX = {"x": 0, "z": 2}
 
 
-class GizmoError(ValueError):
+class GizmoError(StudioInputError):
     """A gizmo input outside its allowed range; ``field`` names it and ``allowed`` gives the range."""
 
     def __init__(self, field: str, message: str, *, allowed: str) -> None:
-        super().__init__(f"{field}: {message} (allowed: {allowed})")
-        self.field = field
-        self.allowed = allowed
+        super().__init__(field, f"{field}: {message} (allowed: {allowed})", allowed=allowed)
 
 
 def _check_limit(limit_mm: float) -> float:

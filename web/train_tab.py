@@ -22,6 +22,7 @@ import viser
 
 from sim.catalog import builtin_lines
 from web.context import StudioContext
+from web.errors import StudioInputError
 from web.list_names import dataset_label
 from web.services_port import JobInfo
 from web.text import as_text
@@ -33,13 +34,13 @@ _TERMINAL = ("succeeded", "failed", "cancelled")
 MAX_MODEL_NAME = 128
 
 
-class ModelNameError(ValueError):
+class ModelNameError(StudioInputError):
     """A model name the store cannot keep; ``field`` and ``allowed`` say which and what fits."""
 
     def __init__(self, message: str) -> None:
-        super().__init__(message)
-        self.field = "model_name"
-        self.allowed = f"1..{MAX_MODEL_NAME} characters, or empty for the default name"
+        super().__init__(
+            "model_name", message, allowed=f"1..{MAX_MODEL_NAME} characters, or empty for the default name"
+        )
 
 
 def model_name(text: str) -> str | None:
