@@ -88,8 +88,8 @@ class ProbeProtocol:
         amplitude_spread: per-take amplitude varies uniformly within ±this fraction of the nominal.
         ramp_s: duration of the operator's smooth (minimum-jerk) ramp-in at the start of each take, s.
         settle_s: the first ``settle_s`` of every take give no samples, s: the operator's ramp-in and the
-            tip's approach to the wall, during which the contact is not yet the case's state (on Type A
-            with the default push, 43 % of the windows of the first second carry no lateral force).
+            tip's approach to the wall, during which the contact is not yet the case's state
+            (``docs/FINDINGS.md``, "Settling at the start of every take").
         jitter_fraction: low-frequency hand jitter on a pushed axis, as a fraction of the take amplitude.
         jitter_low_hz, jitter_high_hz: band of the jitter sinusoids, Hz.
         hold_jitter_mm: jitter amplitude on a held (zero) axis, mm.

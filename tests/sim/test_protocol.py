@@ -46,6 +46,15 @@ def test_bad_parameters_name_the_field_and_range():
     with pytest.raises(InvalidParameterError) as err:
         ProbeProtocol().case(19)
     assert err.value.field == "label" and err.value.allowed == "integers 1..18"
+    with pytest.raises(InvalidParameterError) as err:
+        ProbeProtocol(settle_s=2.0, max_take_s=2.0)  # no window fits after the settling
+    assert err.value.field == "settle_s" and "max_take_s" in err.value.allowed
+
+
+def test_settling_is_whole_stream_steps():
+    assert ProbeProtocol().settle_steps == 1000
+    assert ProbeProtocol(settle_s=0.0).settle_steps == 0
+    assert ProbeProtocol(settle_s=0.25, stream_rate_hz=500.0).settle_steps == 125
 
 
 def test_round_trip_through_a_dict():
