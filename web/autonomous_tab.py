@@ -33,7 +33,7 @@ from web.bore_view import bore_svg
 from web.cell_runner import CellContext
 from web.context import StudioContext
 from web.list_names import model_label, recording_label, run_label
-from web.probe_tab import LivePlot, force_plot_series
+from web.live_plot import LivePlot, force_plot_series
 from web.scene import ARROW_SCALE_TEXT, CellFrame, CellScene, arrow_vector_m
 from web.services_port import InsertionResult, RunsPort
 from web.text import as_text
