@@ -84,7 +84,7 @@ def peak_force_text(result: InsertionResult) -> str:
 
 
 def describe_class(label: int | None) -> str:
-    """``"7 (push 0x …)"``; class numbers equal probe case numbers (one codec, checked by EXPERIMENTS)."""
+    """``"7 (push 0x …)"``; class numbers equal probe case numbers (one codec, ``sim.contact_state``)."""
     return "— (force deadband)" if label is None else f"{label}: {instruction(int(label))}"
 
 

@@ -109,6 +109,15 @@ class Database:
             yield session
 
     @contextmanager
+    def joined(self, session: Session | None) -> Iterator[Session]:
+        """``session`` when given (the caller's transaction decides), else a new :meth:`write` transaction."""
+        if session is not None:
+            yield session
+            return
+        with self.write() as own:
+            yield own
+
+    @contextmanager
     def read(self) -> Iterator[Session]:
         """A session for reads only (a deferred transaction on SQLite); rolled back at the end."""
         with self._read() as session:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from sqlalchemy import func, inspect, select
 
@@ -16,10 +16,15 @@ from server.settings import Settings
 from server.storage import ArtifactStore
 from sim.errors import SimError
 
+if TYPE_CHECKING:  # the job manager imports the services' modules at run time, not this one
+    from server.jobs.manager import JobManager
+
 T = TypeVar("T")
 
 #: Largest page a list call returns.
 MAX_PAGE_SIZE = 500
+#: Longest stored display name (dataset, model).
+MAX_NAME_LENGTH = 128
 
 
 @dataclass
@@ -29,7 +34,17 @@ class ServiceContext:
     settings: Settings
     db: Database
     store: ArtifactStore
-    jobs: Any  # server.jobs.JobManager (owner: JOBS); typed loosely to keep import order free
+    jobs: JobManager
+
+
+def check_name(name: str | None, default: str | None = None) -> str:
+    """``name`` (``default`` when None) if it is 1..:data:`MAX_NAME_LENGTH` printable characters, not only
+    blanks; else :class:`Invalid` naming ``name``."""
+    name = default if name is None else name
+    if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
+        allowed = f"1..{MAX_NAME_LENGTH} printable characters, not only blanks"
+        raise Invalid(f"{name!r} is not a usable name", field="name", allowed=allowed)
+    return name
 
 
 @dataclass(frozen=True)

@@ -24,21 +24,12 @@ from server.services.common import (
     ServiceContext,
     check_ids,
     check_int,
+    check_name,
     domain_errors,
     fetch_or_not_found,
     newest_first_page,
 )
 from server.services.deletion import delete_atomically, refuse_if_in_use
-
-#: Longest dataset name.
-MAX_NAME_LENGTH = 128
-
-
-def _check_name(name: str | None, default: str) -> str:
-    name = default if name is None else name
-    if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
-        raise Invalid("must be 1..128 printable characters", field="name", allowed="1..128 printable characters")
-    return name
 
 
 class DatasetService:
@@ -60,12 +51,11 @@ class DatasetService:
         """Write ``dataset`` to the artifact store and insert its row (in ``session`` when given)."""
         if len(dataset) == 0:
             raise Invalid("a dataset needs at least one sample", field="dataset", allowed=">= 1 sample")
-        name = _check_name(name, str(dataset.meta.get("name") or f"{origin} dataset"))
+        name = check_name(name, str(dataset.meta.get("name") or f"{origin} dataset"))
         store = self._context.store
         with store.scratch_dir() as scratch:
             dataset.save(scratch / "dataset")
-
-            def insert(s: Session) -> DatasetRow:
+            with self._context.db.joined(session) as s:
                 npz = store.adopt(s, "dataset", scratch / "dataset.npz")
                 manifest = store.adopt(s, "dataset", scratch / "dataset.json")
                 lines = sorted(set(dataset.line.tolist()))
@@ -85,11 +75,6 @@ class DatasetService:
                 s.add(row)
                 s.flush()
                 return row
-
-            if session is not None:
-                return insert(session)
-            with self._context.db.write() as s:
-                return insert(s)
 
     def from_recordings(
         self, recording_ids: list[str], *, name: str | None = None, include_flagged: bool = True

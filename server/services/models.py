@@ -14,9 +14,15 @@ from sqlalchemy.orm import Session
 
 from learning.model_file import load_model_bytes, save_model
 from server.db.models import Artifact, DatasetRow, ModelRow, Run
-from server.errors import Conflict, Invalid
-from server.services.common import Page, ServiceContext, domain_errors, fetch_or_not_found, newest_first_page
-from server.services.datasets import MAX_NAME_LENGTH
+from server.errors import Conflict
+from server.services.common import (
+    Page,
+    ServiceContext,
+    check_name,
+    domain_errors,
+    fetch_or_not_found,
+    newest_first_page,
+)
 from server.services.deletion import delete_atomically, refuse_if_in_use
 
 
@@ -106,12 +112,11 @@ class ModelService:
         job_id: str | None,
         session: Session | None,
     ) -> ModelRow:
-        if not isinstance(name, str) or not name.strip() or len(name) > MAX_NAME_LENGTH or not name.isprintable():
-            raise Invalid("must be 1..128 printable characters", field="name", allowed="1..128 printable characters")
+        name = check_name(name)
         manifest = json.loads(manifest_text)
         accuracy = metrics.get("accuracy")
 
-        def insert(s: Session) -> ModelRow:
+        with self._context.db.joined(session) as s:
             artifact = self._context.store.put_bytes(s, "model", ".npz", npz_bytes)
             row = ModelRow(
                 name=name,
@@ -127,11 +132,6 @@ class ModelService:
             s.add(row)
             s.flush()
             return row
-
-        if session is not None:
-            return insert(session)
-        with self._context.db.write() as s:
-            return insert(s)
 
     def list(
         self, *, limit: int = 50, offset: int = 0, line: str | None = None, dataset: str | None = None
