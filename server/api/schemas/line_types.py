@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import Field
 
 from server.api.schemas.common import SegmentName, StrictModel
 from sim.line_type import FIELD_RANGES
@@ -36,12 +36,7 @@ class LineTypeUpdate(StrictModel):
     sleeve_length_mm: float | None = _ranged("sleeve_length_mm", None)
 
 
-class LineTypePublic(BaseModel):
-    name: str
+class LineTypePublic(LineTypeCreate):
+    """A stored or built-in line type: the parameters of :class:`LineTypeCreate` and whether it is built in."""
+
     builtin: bool
-    outer_diameter_mm: float
-    bending_stiffness_Nm2: float
-    linear_density_kg_m: float
-    friction: float
-    clearance_mm: float
-    sleeve_length_mm: float
