@@ -35,7 +35,7 @@ from web.context import StudioContext
 from web.list_names import model_label, recording_label, run_label
 from web.live_plot import LivePlot, force_plot_series
 from web.scene import ARROW_SCALE_TEXT, CellFrame, CellScene, arrow_vector_m
-from web.services_port import InsertionResult, RunsPort
+from web.services_port import MAX_SEED, InsertionResult, RunsPort
 from web.text import as_text
 
 #: Speed choices: label → rate factor (None = as fast as possible).
@@ -201,7 +201,7 @@ class AutonomousTab:
                 hint="x: lateral tip offset (+ right), z: vertical tip offset (+ up), roll: sleeve roll about x",
             )
             self.speed_dropdown = gui.add_dropdown("Speed", list(SPEEDS), initial_value="real time")
-            self.seed = gui.add_number("Seed", 0, min=0, max=2**31 - 1, step=1)
+            self.seed = gui.add_number("Seed", 0, min=0, max=MAX_SEED, step=1)
             self.run_button = gui.add_button("Run insertion", color="green")
             self.stop_button = gui.add_button("Stop run", color="red", visible=False)
             self.banner = gui.add_markdown("")

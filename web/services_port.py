@@ -22,12 +22,14 @@ from server.services import Page
 from server.services.line_types import LineTypeView
 from server.services.recordings import STREAM_FIELDS
 from server.workflows.insertion import InsertionResult
+from server.workflows.seeds import MAX_SEED
 from sim.conditions import InitialCondition
 from sim.discrete_event import Decision
 from sim.episode import Episode, Observation
 from sim.line_type import LineType
 
 __all__ = [
+    "MAX_SEED",
     "STREAM_FIELDS",
     "InsertionResult",
     "DatasetsPort",

@@ -24,7 +24,7 @@ from sim.catalog import builtin_lines
 from web.context import StudioContext
 from web.errors import StudioInputError
 from web.list_names import dataset_label
-from web.services_port import JobInfo
+from web.services_port import MAX_SEED, JobInfo
 from web.text import as_text
 
 #: Seconds between job status polls.
@@ -109,7 +109,7 @@ class TrainTab:
                 self.n_prototypes = gui.add_number("Prototypes (S1)", 30, min=18, max=1000, step=1)
                 self.learning_rate = gui.add_number("Learning rate", 0.01, min=1e-6, max=1.0, step=0.001)
                 self.epochs = gui.add_number("Epochs", 100, min=1, max=2000, step=1)
-                self.seed = gui.add_number("Seed", 0, min=0, max=2**31 - 1, step=1)
+                self.seed = gui.add_number("Seed", 0, min=0, max=MAX_SEED, step=1)
                 self.train_button = gui.add_button("Start training", color="green")
                 self.train_progress = gui.add_progress_bar(0.0, visible=False)
                 self.train_status = gui.add_markdown("")

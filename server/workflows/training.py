@@ -26,6 +26,7 @@ from learning.dataset import NO_TAKE, Dataset
 from learning.errors import InvalidInputError
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, axis_accuracy, confusion_matrix, per_class_recall
+from server.workflows.seeds import MAX_SEED
 from sim.discrete_event import Classifier
 
 #: Epoch counts tried on the hold-out when ``select_epochs`` is on.
@@ -135,7 +136,7 @@ def train_model(
     X, y = data.X, data.y
     rng = np.random.default_rng(seed)
 
-    seed_fit = int(rng.integers(2**31 - 1))
+    seed_fit = int(rng.integers(MAX_SEED))
 
     def make(n_epochs: int) -> LVQClassifier:
         return LVQClassifier(
