@@ -1,5 +1,7 @@
-"""The LeRobot export loads in LeRobot itself (lerobot >= 0.6 needs Python >= 3.12, so it runs in its own
-interpreter): ``LIVELINE_LEROBOT_PYTHON=/path/to/python-with-lerobot`` enables this test."""
+"""The LeRobot export loads in LeRobot itself and in Rerun's LeRobot reader. Both need Python >= 3.12
+(lerobot >= 0.6 also torch), so each runs in its own interpreter: ``LIVELINE_LEROBOT_PYTHON=/path/to/python``
+(with ``lerobot[dataset]``) and ``LIVELINE_RERUN_PYTHON=/path/to/python`` (with ``rerun-sdk`` >= 0.46)
+enable them."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from sim.catalog import get_line
 from sim.protocol import ProbeProtocol
 
 LEROBOT_PYTHON = os.environ.get("LIVELINE_LEROBOT_PYTHON", "")
+RERUN_PYTHON = os.environ.get("LIVELINE_RERUN_PYTHON", "")
 
 LOADER = textwrap.dedent(
     """
@@ -55,17 +58,53 @@ LOADER = textwrap.dedent(
 )
 
 
+RERUN_LOADER = textwrap.dedent(
+    """
+    import json, sys
+    import rerun.experimental as rx
+
+    reader = rx.LeRobotReader(sys.argv[1])
+    episode = int(sys.argv[2])
+    series = {}
+    for chunk in reader.stream(episode).to_chunks():
+        batch = chunk.to_record_batch().to_pydict()
+        entity = str(chunk.entity_path)
+        if "Scalars:scalars" in batch:
+            series[entity] = batch["Scalars:scalars"]
+        elif "TextDocument:text" in batch:
+            series[entity] = batch["TextDocument:text"]
+        elif "SeriesLines:names" in batch:
+            series[entity + ":names"] = batch["SeriesLines:names"][0]
+    print(json.dumps({"episodes": len(reader.episodes()), "series": series}))
+    """
+)
+
+
+def _interpreter(path: str, variable: str, needs: str) -> str:
+    if not path:
+        print(f"skipping: {variable} is not set (an interpreter with {needs})")
+        pytest.skip(f"{variable} is not set (an interpreter with {needs})")
+    return path
+
+
+@pytest.fixture(scope="module")
+def lerobot_python() -> str:
+    return _interpreter(LEROBOT_PYTHON, "LIVELINE_LEROBOT_PYTHON", "lerobot[dataset] >= 0.6")
+
+
+@pytest.fixture(scope="module")
+def rerun_python() -> str:
+    return _interpreter(RERUN_PYTHON, "LIVELINE_RERUN_PYTHON", "rerun-sdk >= 0.46")
+
+
 @pytest.fixture(scope="module")
 def probe():
-    if not LEROBOT_PYTHON:
-        print("skipping: LIVELINE_LEROBOT_PYTHON is not set (an interpreter with `lerobot[dataset]` >= 0.6)")
-        pytest.skip("LIVELINE_LEROBOT_PYTHON is not set (an interpreter with lerobot[dataset] >= 0.6)")
     # all 18 cases, 2 s each: several takes per case, under a minute to record
     return record_probe(get_line("A"), seed=0, protocol=ProbeProtocol(duration_s=2.0), trace_cases=tuple(range(1, 19)))
 
 
 @pytest.mark.parametrize("rate", ["frames", "raw"])
-def test_lerobot_loads_the_export_queries_time_offsets_and_deletes_episodes(probe, rate, tmp_path):
+def test_lerobot_loads_the_export_queries_time_offsets_and_deletes_episodes(lerobot_python, probe, rate, tmp_path):
     traces = {r.recording_id: r.trace for r in probe.recordings}
     table = build(probe.dataset, rate, traces)
     root = tmp_path / "lerobot"
@@ -74,7 +113,7 @@ def test_lerobot_loads_the_export_queries_time_offsets_and_deletes_episodes(prob
     row = episode.start + 2  # two frames into an episode: the window needs no padding
     env = dict(os.environ, HF_HUB_OFFLINE="1", HF_LEROBOT_HOME=str(tmp_path / "home"))
     done = subprocess.run(
-        [LEROBOT_PYTHON, "-c", LOADER, str(root), str(tmp_path / "edited"), str(row)],
+        [lerobot_python, "-c", LOADER, str(root), str(tmp_path / "edited"), str(row)],
         capture_output=True,
         text=True,
         env=env,
@@ -95,3 +134,27 @@ def test_lerobot_loads_the_export_queries_time_offsets_and_deletes_episodes(prob
     dropped = table.episodes[0].length + table.episodes[2].length
     assert got["kept_episodes"] == len(table.episodes) - 2 and got["kept_frames"] == len(table) - dropped
     assert np.array_equal(np.float32(got["kept_first_state"]), state[table.episodes[1].start])
+
+
+def test_rerun_reads_every_episode_with_its_values_names_and_tasks(rerun_python, probe, tmp_path):
+    table = build(probe.dataset, "frames", {})
+    root = tmp_path / "lerobot"
+    write_export(table, "lerobot", root, stem="probe")
+    episode = table.episodes[1]
+    done = subprocess.run(
+        [rerun_python, "-c", RERUN_LOADER, str(root), "1"],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, RUST_LOG="error"),
+        timeout=600,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-4000:]
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    rows = slice(episode.start, episode.stop)
+    assert got["episodes"] == len(table.episodes)
+    for key in ("observation.state", "action"):
+        assert np.array_equal(np.float32(got["series"][f"/{key}"]), table.columns[key][rows])
+        assert got["series"][f"/{key}:names"] == list(table.features[key].names or ())
+    classes = table.columns["contact_class"][rows]
+    assert got["series"]["/task"] == [[motion_of(int(c)).describe()] for c in classes]
