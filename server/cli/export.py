@@ -40,7 +40,7 @@ def _export(args: argparse.Namespace) -> int:
         bar.set_postfix_str("loading")
         dataset, traces, name, dataset_id = _load(args.dataset)
         bar.update(1)
-        bar.set_postfix_str(f"building {args.rate} frames")
+        bar.set_postfix_str("building the 15 Hz frames" if args.rate == "frames" else "building the 1 kHz frames")
         with tqdm(desc="recordings", unit="rec", file=sys.stderr, leave=False, disable=args.quiet) as inner:
 
             def progress(done: int, total: int) -> None:
