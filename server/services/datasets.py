@@ -7,6 +7,7 @@ generation job, or uploaded; it is never modified afterwards (no update route ex
 from __future__ import annotations
 
 import builtins
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -130,6 +131,10 @@ class DatasetService:
         }
         if len(lines) == 1:
             meta["line"] = next(iter(recordings.values())).line_params  # what generation reads as the source line
+        for key in ("protocol", "code_version"):  # one value when every take shares it, else one per take
+            values = {rid: (recordings[rid].meta or {}).get(key) for rid in ids}
+            distinct = {json.dumps(v, sort_keys=True) for v in values.values()}
+            meta[key] = next(iter(values.values())) if len(distinct) == 1 else values
         with domain_errors():
             dataset = Dataset(
                 X=np.array([[s.fx_N, s.fy_N, s.fz_N, s.mx_Nm, s.mz_Nm] for s in rows], dtype=np.float64),

@@ -18,6 +18,7 @@ import numpy as np
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
+from learning.model_file import code_version
 from server.db.base import utcnow
 from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
 from server.errors import Conflict, Invalid
@@ -98,7 +99,11 @@ class RecordingService:
         job_id: str | None = None,
         group_id: str | None = None,
     ) -> Recording:
-        """Open a take of ``case`` (1..18) on ``line`` (a line-type name or LineType object)."""
+        """Open a take of ``case`` (1..18) on ``line`` (a line-type name or LineType object).
+
+        ``meta`` is stored with the take; its ``protocol`` (a :meth:`ProbeProtocol.to_dict`) defaults to the
+        default protocol and ``code_version`` to this code's, so every take says how it was recorded.
+        """
         line_type = self._line_types.resolve(line)
         check_int("case", case, 1, N_CLASSES)
         if operator not in OPERATORS:
@@ -111,7 +116,7 @@ class RecordingService:
                 operator=operator,
                 seed=seed,
                 status="recording",
-                meta=dict(meta or {}),
+                meta={"protocol": ProbeProtocol().to_dict(), "code_version": code_version(), **(meta or {})},
                 job_id=job_id,
                 group_id=group_id,
                 owner=self._context.jobs.owner,

@@ -11,6 +11,8 @@ import h5py
 import numpy as np
 import pyarrow.parquet as pq
 
+from learning.model_file import code_version
+from sim.protocol import ProbeProtocol
 from tests.server.api_support import wait_job
 
 
@@ -40,6 +42,10 @@ def test_a_recorded_dataset_exports_both_rates_from_its_stored_traces(client, se
 
     sidecar = client.get(f"/api/datasets/{dataset_id}/export", params={"format": "csv-metadata"}).json()
     assert sidecar["liveline"]["dataset_id"] == dataset_id and sidecar["liveline"]["line_types"] == ["A"]
+    # the takes say how they were recorded: the protocol and the producing code travel into every export
+    assert sidecar["liveline"]["protocol_stored"] is True
+    assert sidecar["liveline"]["protocol"] == ProbeProtocol().to_dict()
+    assert sidecar["liveline"]["producer_code_version"] == code_version()
 
 
 def test_raw_export_of_a_dataset_without_traces_is_refused_naming_the_rate(client, services):
