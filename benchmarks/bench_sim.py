@@ -1,6 +1,6 @@
 """Speed of the simulated cell: a full Type A insertion episode against bare ``mj_step`` on the same model.
 
-    .venv/bin/python -m benchmarks.bench_sim [--repeats N] [--line A] [--json] [--profile]
+    .venv/bin/python -m benchmarks.bench_sim [--repeats N] [--line A] [--json] [--profile] [--mj-stages]
     liveline bench sim [--repeats N] [--line A] [--json]
 
 The episode is the aligned straight push (condition x = z = 0, roll 0) from the entrance to the sleeve end:
@@ -24,6 +24,15 @@ inside the episode), ``ft_sensor`` (clamp wrench + sensor chain), ``observation`
 ``Observation``) and ``other`` (the rest of the step) — as µs per step, medians over the repeats, next
 to ``bare_mj_step`` from the bare slices of the same repeats. The timers' own cost is measured on a no-op
 and taken out, so the stages add up to the un-instrumented step only roughly (about ±1 µs).
+
+``--mj-stages`` adds ``mj_stages``: where ``mj_step`` itself spends its time, from MuJoCo's own stage timers
+(``data.timer[mjtTimer.*]``, wall clock inside the C library, so the Python around it does not count), as µs
+per step averaged over every step of a workload, with the mean ``solver_niter`` (Newton iterations), ``ncon``
+(contacts) and ``nefc`` (constraint rows) per step. Workloads, for line A, the stiffest and the softest
+catalog line (by EI): ``probe_take`` — probe case 1 (x+, z+, roll +) recorded by the scripted operator over
+all its takes; ``insertion`` — the uncorrected push from paper condition 3 to its event (at most 10 s).
+``position`` contains kinematics, inertia, collision (= broad + narrow phase) and make-constraint;
+``forward`` contains position, velocity, actuation and the constraint solve.
 """
 
 from __future__ import annotations
@@ -49,6 +58,23 @@ TARGETS = {"real_time_factor_min": 5.0, "overhead_max": 0.25}
 #: ``mj_step`` itself: the bare replay calls this even while the episode's stages are wrapped in timers.
 _MJ_STEP = mujoco.mj_step
 STAGES = ("reference", "controller", "physics", "ft_sensor", "observation")
+#: MuJoCo's stage timers reported by ``--mj-stages`` (name in the JSON -> ``mjtTimer``).
+MJ_TIMERS = {
+    "step": mujoco.mjtTimer.mjTIMER_STEP,
+    "forward": mujoco.mjtTimer.mjTIMER_FORWARD,
+    "position": mujoco.mjtTimer.mjTIMER_POSITION,
+    "kinematics": mujoco.mjtTimer.mjTIMER_POS_KINEMATICS,
+    "inertia": mujoco.mjtTimer.mjTIMER_POS_INERTIA,
+    "collision": mujoco.mjtTimer.mjTIMER_POS_COLLISION,
+    "collision_broad": mujoco.mjtTimer.mjTIMER_COL_BROAD,
+    "collision_narrow": mujoco.mjtTimer.mjTIMER_COL_NARROW,
+    "make_constraint": mujoco.mjtTimer.mjTIMER_POS_MAKE,
+    "project_constraint": mujoco.mjtTimer.mjTIMER_POS_PROJECT,
+    "velocity": mujoco.mjtTimer.mjTIMER_VELOCITY,
+    "actuation": mujoco.mjtTimer.mjTIMER_ACTUATION,
+    "constraint_solve": mujoco.mjtTimer.mjTIMER_CONSTRAINT,
+    "advance": mujoco.mjtTimer.mjTIMER_ADVANCE,
+}
 
 
 def _record(ep: Episode) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
@@ -217,6 +243,74 @@ def profile_stages(
     return result
 
 
+class _MjStageClock:
+    """Per-step deltas of MuJoCo's stage timers and solver counts, collected around every ``mj_step``."""
+
+    def __init__(self) -> None:
+        self.totals = dict.fromkeys((*MJ_TIMERS, "solver_niter", "ncon", "nefc"), 0.0)
+        self.steps = 0
+
+    def wrap(self, step: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Callable[..., None]:
+        timers = [(name, int(index)) for name, index in MJ_TIMERS.items()]
+        totals = self.totals
+
+        def timed(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+            # MuJoCo accumulates each timer over the steps; resets zero them, so take the difference per step.
+            before = [data.timer[index].duration for _, index in timers]
+            step(model, data)
+            for (name, index), start in zip(timers, before, strict=True):
+                totals[name] += float(data.timer[index].duration - start)
+            totals["solver_niter"] += int(data.solver_niter[: max(1, data.nisland)].sum())
+            totals["ncon"] += data.ncon
+            totals["nefc"] += data.nefc
+            self.steps += 1
+
+        return timed
+
+    def summary(self) -> dict[str, Any]:
+        n = max(1, self.steps)
+        out: dict[str, Any] = {"steps": self.steps}
+        out.update({name: round(self.totals[name] / n * 1e6, 2) for name in MJ_TIMERS})
+        out.update({name: round(self.totals[name] / n, 2) for name in ("solver_niter", "ncon", "nefc")})
+        return out
+
+
+@contextmanager
+def _mj_stage_clock() -> Iterator[_MjStageClock]:
+    clock = _MjStageClock()
+    mujoco.mj_step = clock.wrap(_MJ_STEP)
+    try:
+        yield clock
+    finally:
+        mujoco.mj_step = _MJ_STEP
+
+
+def mj_stage_profile(line_names: list[str] | None = None) -> dict[str, Any]:
+    """``mj_step`` stage timers (µs per step) and solver counts per workload and line (module docstring)."""
+    from server.workflows.probe import record_case
+    from sim.catalog import builtin_lines
+    from sim.conditions import PAPER_CONDITIONS
+
+    if line_names is None:
+        by_stiffness = sorted(builtin_lines().values(), key=lambda line: line.bending_stiffness_Nm2)
+        line_names = ["A", by_stiffness[-1].name, by_stiffness[0].name]
+    out: dict[str, Any] = {"unit": "us per step (mean over the workload's steps)"}
+    for name in line_names:
+        line = get_line(name)
+        rows: dict[str, Any] = {"bending_stiffness_Nm2": line.bending_stiffness_Nm2}
+        with _mj_stage_clock() as clock:
+            record_case(line, 1, seed=0)
+        rows["probe_take"] = clock.summary()
+        episode = Episode(line, PAPER_CONDITIONS[3], seed=0)
+        command = episode.initial_command
+        with _mj_stage_clock() as clock:
+            while not episode.done and clock.steps < 10_000:
+                episode.step(command)
+        rows["insertion"] = {**clock.summary(), "event": episode.last_event}
+        out[line.name] = rows
+    return out
+
+
 def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict[str, Any]:
     """Run the benchmark; returns the JSON-able result (see module docstring)."""
     line = get_line(line_name)
@@ -294,10 +388,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--line", default="A", help="built-in line type name or JSON file, default A")
     parser.add_argument("--json", action="store_true", help="compact one-line JSON (default: indented)")
     parser.add_argument("--profile", action="store_true", help="add per-stage µs per step (instrumented repeats)")
+    parser.add_argument(
+        "--mj-stages",
+        action="store_true",
+        help="add MuJoCo's own per-stage µs per mj_step for a probe take and an insertion of A, a stiff and a soft line",
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
     result = run(args.repeats, args.line, profile=args.profile)
+    if args.mj_stages:
+        result["mj_stages"] = mj_stage_profile()
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))
     return 0
 
