@@ -15,6 +15,10 @@ determines it (line parameters, seeds, protocol, controller), never by a line's 
 
 Fan-out is injected: ``map_tasks(fn, tasks)`` runs ``fn(**kwargs)`` for every ``task_id → kwargs`` and yields
 ``(task_id, result)`` as each finishes (a Dask or thread executor's ``map``, or the in-process default).
+The driver trains a target's models as soon as its probe (and the source's) has arrived, while the workers
+still record the other probes. One insertion task runs every model that still needs one start (target,
+jittered condition, seed): the four models then share one built and settled episode, which each run restores
+(:meth:`sim.episode.Episode.reset`, bit-identical to a fresh episode) instead of building and settling again.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from learning.dataset import Dataset
 from learning.metrics import axis_accuracy
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import insertion_task
+from server.workflows.insertion import run_insertion
 from server.workflows.probe import record_case, recordings_to_dataset
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import SuccessSummary, summarize
@@ -41,6 +45,7 @@ from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.contact_state import N_CLASSES
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
+from sim.episode import Episode
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
@@ -158,6 +163,50 @@ def _record_case_task(*, line: dict[str, Any], case: int, seed: int, protocol: d
     return record_case(LineType.from_dict(line), case, seed=seed, protocol=ProbeProtocol.from_dict(protocol))
 
 
+#: Per-insertion fields a study cell keeps (from :meth:`~server.workflows.insertion.InsertionResult.summary`).
+RUN_FIELDS = ("success", "event", "insertion_time_s", "max_force_N")
+
+
+def _insert_start_task(
+    *,
+    models: Sequence[tuple[bytes, str]],
+    line: dict[str, Any],
+    condition: dict[str, Any],
+    seed: int,
+    config: dict[str, Any],
+    table: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """Worker: one headless insertion per model (``.npz`` bytes, JSON manifest) from the same start.
+
+    ``line`` / ``condition`` / ``config`` / ``table`` are LineType, InitialCondition, ControllerConfig and
+    CorrectionTable dicts; ``seed`` is the episode seed. The episode is built and settled once and reset for
+    each model. Returns the :data:`RUN_FIELDS` of each run, in the order of ``models``.
+    """
+    from learning.model_file import load_model_bytes
+
+    line_type = LineType.from_dict(line)
+    start = InitialCondition.from_dict(condition)
+    controller = ControllerConfig.from_dict(config)
+    corrections = CorrectionTable.from_dict(table)
+    episode = Episode(line_type, start, seed=int(seed))
+    runs = []
+    for npz, manifest in models:
+        model, _ = load_model_bytes(npz, manifest)
+        result = run_insertion(
+            model,
+            line_type,
+            start,
+            seed=int(seed),
+            episode=episode,
+            config=controller,
+            table=corrections,
+            trace_every=0,
+        )
+        summary = result.summary()
+        runs.append({name: summary[name] for name in RUN_FIELDS})
+    return runs
+
+
 class _Cache:
     """Probes (``probe-<key>.npz``) and finished cells (``cells.jsonl``, one JSON object a line) in a folder."""
 
@@ -255,28 +304,10 @@ def run_study(
         # A target equal to the source still gets its own, independent probe for its oracle.
         lines[f"{source.name} (own probe)"] = source
         probe_seeds[f"{source.name} (own probe)"] = probe_seed + 1
-    probes = _probe_all(lines, probe_seeds, protocol, cache, map_tasks, progress)
-    source_probe = probes[source.name]
-
-    def target_probe(t: LineType) -> Dataset:
-        return probes[f"{t.name} (own probe)" if t.name == source.name else t.name]
-
-    trained = {"source": train_model([source_probe], seed=probe_seed).model}
-    accuracy: dict[str, dict[str, dict[str, float]]] = {}
-    models: dict[tuple[str, str], Any] = {}
-    for t in targets:
-        own = target_probe(t)
-        models[(t.name, "source")] = trained["source"]
-        fuzzy = generate_for_line(source_probe, t, seed=probe_seed, require_all_classes=False)
-        models[(t.name, "fuzzy")] = train_model([source_probe, fuzzy], seed=probe_seed).model
-        models[(t.name, "rescaled")] = train_model(
-            [source_probe, rescale_for_line(source_probe, t)], seed=probe_seed
-        ).model
-        models[(t.name, "oracle")] = train_model([own], seed=probe_seed).model
-        keep = ~own.flagged
-        accuracy[t.name] = {
-            m: axis_accuracy(own.y[keep], models[(t.name, m)].predict(own.X[keep])) for m in MODEL_KINDS
-        }
+    trainer = _Trainer(source, targets, probe_seed)
+    _probe_all(lines, probe_seeds, protocol, cache, map_tasks, progress, on_probe=trainer.add_probe)
+    models = trainer.models()
+    accuracy = {t.name: trainer.accuracy[t.name] for t in targets}
 
     starts = start_poses(conds, range(seeds), key=probe_seed, offset_mm=jitter_offset_mm, roll_deg=jitter_roll_deg)
     cells = _insert_all(
@@ -312,6 +343,53 @@ def run_study(
     return report
 
 
+class _Trainer:
+    """The study's models, each trained as soon as the probes it needs have arrived (see :meth:`add_probe`).
+
+    Line names are those of :func:`run_study`'s ``lines``: a target equal to the source has its own probe under
+    ``"<name> (own probe)"``. Every model is trained with ``seed`` (deterministic whatever the arrival order).
+    """
+
+    def __init__(self, source: LineType, targets: Sequence[LineType], seed: int) -> None:
+        self.source = source
+        self.targets = list(targets)
+        self.seed = seed
+        self.probes: dict[str, Dataset] = {}
+        self.source_model: Any = None
+        self.trained: dict[str, dict[str, Any]] = {}
+        self.accuracy: dict[str, dict[str, dict[str, float]]] = {}
+
+    def _own_probe_name(self, target: LineType) -> str:
+        return f"{target.name} (own probe)" if target.name == self.source.name else target.name
+
+    def add_probe(self, name: str, probe: Dataset) -> None:
+        """Take a finished probe and train every model whose probes are now all there."""
+        self.probes[name] = probe
+        source_probe = self.probes.get(self.source.name)
+        if source_probe is None:
+            return
+        if self.source_model is None:
+            self.source_model = train_model([source_probe], seed=self.seed).model
+        for t in self.targets:
+            own = self.probes.get(self._own_probe_name(t))
+            if own is None or t.name in self.trained:
+                continue
+            fuzzy = generate_for_line(source_probe, t, seed=self.seed, require_all_classes=False)
+            models = {
+                "source": self.source_model,
+                "fuzzy": train_model([source_probe, fuzzy], seed=self.seed).model,
+                "rescaled": train_model([source_probe, rescale_for_line(source_probe, t)], seed=self.seed).model,
+                "oracle": train_model([own], seed=self.seed).model,
+            }
+            self.trained[t.name] = models
+            keep = ~own.flagged
+            self.accuracy[t.name] = {m: axis_accuracy(own.y[keep], models[m].predict(own.X[keep])) for m in MODEL_KINDS}
+
+    def models(self) -> dict[tuple[str, str], Any]:
+        """``(target name, model kind) → classifier`` for every target, in target and table order."""
+        return {(t.name, m): self.trained[t.name][m] for t in self.targets for m in MODEL_KINDS}
+
+
 def _probe_all(
     lines: Mapping[str, LineType],
     seeds: Mapping[str, int],
@@ -319,10 +397,17 @@ def _probe_all(
     cache: _Cache,
     map_tasks: MapTasks,
     progress: ProgressHook,
-) -> dict[str, Dataset]:
-    """Every line's 18-case scripted probe, from the cache or recorded (all missing cases in one fan-out)."""
+    on_probe: Callable[[str, Dataset], None],
+) -> None:
+    """Every line's 18-case scripted probe, from the cache or recorded (all missing cases in one fan-out).
+
+    ``on_probe(name, dataset)`` is called once per line as soon as its probe is loaded or complete, in the
+    driver, while the workers go on with the other lines' cases.
+    """
     keys = {name: _digest([line.to_dict(), seeds[name], protocol.to_dict()]) for name, line in lines.items()}
     probes = {name: ds for name in lines if (ds := cache.load_probe(keys[name])) is not None}
+    for name, dataset in probes.items():
+        on_probe(name, dataset)
     missing = [name for name in lines if name not in probes]
     case_of = {f"probe-{i}-{case}": (name, case) for i, name in enumerate(missing) for case in range(1, N_CLASSES + 1)}
     tasks = {
@@ -342,8 +427,7 @@ def _probe_all(
             recs = tuple(by_case[k] for k in range(1, N_CLASSES + 1))
             dataset = recordings_to_dataset(lines[name], recs, seed=seeds[name], protocol=protocol)
             dataset.save(cache.probe_path(keys[name]))
-            probes[name] = dataset
-    return probes
+            on_probe(name, dataset)
 
 
 def _insert_all(
@@ -359,7 +443,10 @@ def _insert_all(
     *,
     settings_key: str,
 ) -> list[StudyCell]:
-    """Every (target, model, condition, seed) insertion not in the cache; a cell is stored once all seeds end."""
+    """Every (target, model, condition, seed) insertion not in the cache; a cell is stored once all seeds end.
+
+    One task per start (target, condition, seed) runs the models whose cell is not cached yet.
+    """
     seeds = len(starts[0])
     done = cache.cells()
     cell_keys = {
@@ -375,41 +462,41 @@ def _insert_all(
             path = Path(save_model(model, Path(tmp) / f"m{i}"))
             payloads[key] = (path.read_bytes(), path.with_suffix(".json").read_text(encoding="utf-8"))
         tasks: dict[str, dict[str, Any]] = {}
-        cell_of: dict[str, tuple[str, str, str, int]] = {}
+        start_of: dict[str, tuple[str, list[str], str, int]] = {}
         for ti, t in enumerate(targets):
-            for mi, m in enumerate(MODEL_KINDS):
-                for ci, c in enumerate(names):
-                    if cell_keys[(t.name, m, c)] in done:
-                        continue
+            for ci, c in enumerate(names):
+                kinds = [m for m in MODEL_KINDS if cell_keys[(t.name, m, c)] not in done]
+                for m in kinds:
                     results[(t.name, m, c)] = {}
-                    npz, manifest = payloads[(t.name, m)]
-                    for s in range(seeds):
-                        # Plain ids: a Dask key must not depend on what a user put in a line name.
-                        task_id = f"{ti}-{mi}-{ci}-{s}"
-                        cell_of[task_id] = (t.name, m, c, s)
-                        tasks[task_id] = {
-                            "model_npz": npz,
-                            "model_manifest": manifest,
-                            "line": t.to_dict(),
-                            "condition": starts[ci][s].to_dict(),
-                            "seed": EPISODE_SEED_BASE + s,
-                            "config": config.to_dict(),
-                            "table": table.to_dict(),
-                        }
+                for s in range(seeds) if kinds else ():
+                    # Plain ids: a Dask key must not depend on what a user put in a line name.
+                    task_id = f"{ti}-{ci}-{s}"
+                    start_of[task_id] = (t.name, kinds, c, s)
+                    tasks[task_id] = {
+                        "models": [payloads[(t.name, m)] for m in kinds],
+                        "line": t.to_dict(),
+                        "condition": starts[ci][s].to_dict(),
+                        "seed": EPISODE_SEED_BASE + s,
+                        "config": config.to_dict(),
+                        "table": table.to_dict(),
+                    }
         total = len(cell_keys) * seeds
-        finished = total - len(tasks)
+        finished = total - sum(len(kinds) for _, kinds, _, _ in start_of.values())
         progress("insert", finished, total)
-        for task_id, summary in map_tasks(insertion_task, tasks):
-            target, model_kind, cond, seed = cell_of[task_id]
-            per_seed = results[(target, model_kind, cond)]
-            per_seed[seed] = {k: summary[k] for k in ("success", "event", "insertion_time_s", "max_force_N")}
-            finished += 1
+        for task_id, runs in map_tasks(_insert_start_task, tasks):
+            target, kinds, cond, seed = start_of[task_id]
+            for model_kind, run in zip(kinds, runs, strict=True):
+                per_seed = results[(target, model_kind, cond)]
+                per_seed[seed] = run
+                finished += 1
+                if len(per_seed) == seeds:
+                    entry: dict[str, Any] = {
+                        "key": cell_keys[(target, model_kind, cond)],
+                        "runs": [per_seed[s] for s in range(seeds)],
+                    }
+                    cache.add_cell(entry)
+                    done[entry["key"]] = entry
             progress("insert", finished, total)
-            if len(per_seed) == seeds:
-                runs = [per_seed[s] for s in range(seeds)]
-                entry: dict[str, Any] = {"key": cell_keys[(target, model_kind, cond)], "runs": runs}
-                cache.add_cell(entry)
-                done[entry["key"]] = entry
     return [StudyCell(t, m, c, summarize(done[key]["runs"])) for (t, m, c), key in cell_keys.items()]
 
 

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
-from server.workflows.study import MODEL_KINDS, in_process_map, run_study
+from learning.lvq import LVQClassifier
+from learning.model_file import save_model
+from server.workflows.insertion import insertion_task
+from server.workflows.study import MODEL_KINDS, RUN_FIELDS, _insert_start_task, in_process_map, run_study
 from sim.conditions import PAPER_CONDITIONS
 from sim.contact_state import N_CLASSES
+from sim.controller_config import ControllerConfig
+from sim.correction_table import CorrectionTable
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
@@ -53,8 +59,9 @@ def _run(tmp_path, mapper, **kw):
 def test_study_fills_every_cell_sorted_by_stiffness_and_writes_its_files(tmp_path):
     mapper = CountingMap()
     report = _run(tmp_path, mapper, figure=True)
-    # Source + its own independent probe + the stiffer target, 18 cases each; 2 targets × 4 models insertions.
-    assert len(mapper.calls) == 3 * N_CLASSES + 2 * len(MODEL_KINDS)
+    # Source + its own independent probe + the stiffer target, 18 cases each; one insertion task per start
+    # (2 targets × 1 condition × 1 seed), each running the 4 models.
+    assert len(mapper.calls) == 3 * N_CLASSES + 2
     assert [t["name"] for t in report.targets] == ["short", "stiffer"]
     assert [t["stiffness_ratio"] for t in report.targets] == [1.0, 2.0]
     assert len(report.cells) == 2 * len(MODEL_KINDS)
@@ -70,15 +77,15 @@ def test_study_fills_every_cell_sorted_by_stiffness_and_writes_its_files(tmp_pat
 
 
 def test_an_interrupted_study_resumes_without_redoing_finished_probes_or_cells(tmp_path):
-    first = CountingMap(fail_after=3 * N_CLASSES + 3)
+    first = CountingMap(fail_after=3 * N_CLASSES + 1)
     with pytest.raises(KeyboardInterrupt):
         _run(tmp_path, first)
     lines = (tmp_path / "cache" / "cells.jsonl").read_text().splitlines()
-    assert len(lines) == 3  # one seed per cell: every finished insertion is a stored cell
+    assert len(lines) == len(MODEL_KINDS)  # one seed per cell: the finished start stored its 4 cells
 
     second = CountingMap()
     resumed = _run(tmp_path, second)
-    assert len(second.calls) == 2 * len(MODEL_KINDS) - 3  # no probe case and no finished cell again
+    assert len(second.calls) == 1  # no probe case and no finished cell again: only the other target's start
 
     third = CountingMap()
     again = _run(tmp_path, third)
@@ -90,7 +97,31 @@ def test_a_changed_setting_does_not_reuse_cached_cells(tmp_path):
     _run(tmp_path, CountingMap())
     mapper = CountingMap()
     _run(tmp_path, mapper, jitter_offset_mm=0.25)
-    assert len(mapper.calls) == 2 * len(MODEL_KINDS)  # probes reused, every insertion redone
+    assert len(mapper.calls) == 2  # probes reused, every start (2 targets) inserted again
+
+
+def _model_files(tmp_path, seed):
+    rng = np.random.default_rng(seed)
+    model = LVQClassifier(n_prototypes=36, max_epochs=3, random_state=seed).fit(
+        rng.standard_normal((360, 5)), np.repeat(np.arange(1, 19), 20)
+    )
+    path = save_model(model, tmp_path / f"model{seed}")
+    return path.read_bytes(), path.with_suffix(".json").read_text()
+
+
+def test_models_sharing_one_settled_episode_give_the_runs_of_separate_insertions(tmp_path):
+    models = [_model_files(tmp_path, 0), _model_files(tmp_path, 1), _model_files(tmp_path, 0)]
+    common = {
+        "line": SHORT.to_dict(),
+        "condition": PAPER_CONDITIONS[3].to_dict(),
+        "seed": 5,
+        "config": ControllerConfig().to_dict(),
+        "table": CorrectionTable.restoring().to_dict(),
+    }
+    shared = _insert_start_task(models=models, **common)
+    alone = [insertion_task(model_npz=npz, model_manifest=manifest, **common) for npz, manifest in models]
+    assert shared == [{k: run[k] for k in RUN_FIELDS} for run in alone]
+    assert shared[0] == shared[2]  # a later run on the reused episode is the first one again
 
 
 @pytest.mark.parametrize(
