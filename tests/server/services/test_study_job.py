@@ -80,7 +80,7 @@ def test_a_study_job_interrupted_at_its_insertions_resumes_from_its_folder(servi
         for executor in attempts:
             executor.close()
     assert attempts[0].fanouts == [2 * N_CLASSES]  # the source's probe and the target's own
-    assert attempts[1].fanouts == [0, len(MODEL_KINDS)]  # probes from the folder, only the insertions
+    assert attempts[1].fanouts == [0, 1]  # probes from the folder, only the insertions (one start, 4 models)
     assert attempts[2].fanouts == [0, 0]
     assert context.fractions[-1] == 1.0 and context.fractions == sorted(context.fractions)
 
@@ -174,5 +174,5 @@ def test_a_study_interrupted_by_a_server_shutdown_resumes_on_the_next_start(sett
     assert ended.state == JobState.SUCCEEDED, ended.error
     assert ended.attempts == 2
     assert executor.fanouts[0] == 0  # both probes came from the study's folder
-    assert executor.fanouts[1] <= 3 * len(MODEL_KINDS)
+    assert executor.fanouts[1] <= 3  # at most one task per start (seed), each running the 4 models
     assert all(c["n"] == 3 for c in ended.result["report"]["cells"])
