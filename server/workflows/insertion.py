@@ -8,7 +8,7 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -223,24 +223,58 @@ def insertion_task(
     table: dict[str, Any] | None = None,
     trace_every: int = 0,
 ) -> dict[str, Any]:
+    """One insertion from plain data: :func:`insertions_from_one_start` with one model."""
+    (record,) = insertions_from_one_start(
+        models=[(model_npz, model_manifest)],
+        line=line,
+        condition=condition,
+        seed=seed,
+        config=config,
+        table=table,
+        trace_every=trace_every,
+    )
+    return record
+
+
+def insertions_from_one_start(
+    *,
+    models: Sequence[tuple[bytes, str]],
+    line: dict[str, Any],
+    condition: dict[str, Any],
+    seed: int,
+    config: dict[str, Any] | None = None,
+    table: dict[str, Any] | None = None,
+    trace_every: int = 0,
+) -> list[dict[str, Any]]:
     """The one insertion runner of every fan-out (CLI process pool, Dask worker, job thread).
 
-    Rebuilds model (``.npz`` bytes + JSON manifest, loaded without pickle), line (``LineType`` dict) and
-    condition (``InitialCondition`` dict) from plain data and runs one headless insertion with episode
-    ``seed``. ``config`` / ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None:
-    defaults). Returns :meth:`InsertionResult.record`: the summary and ``seed``, plus ``decisions`` and
+    Rebuilds each model (``.npz`` bytes + JSON manifest, loaded without pickle), the line (``LineType``
+    dict) and the condition (``InitialCondition`` dict) from plain data, and runs one headless insertion per
+    model with episode ``seed``. The episode is built and settled once and reset for each model (a reset
+    episode is bit-identical to a fresh one), so several models from one start cost one settle. ``config`` /
+    ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None: defaults). Returns
+    :meth:`InsertionResult.record` per model, in order: the summary and ``seed``, plus ``decisions`` and
     ``trace`` when ``trace_every`` > 0. Raises the cores' parameter errors for bad dicts.
     """
     from learning.model_file import load_model_bytes
 
-    model, _ = load_model_bytes(model_npz, model_manifest)
-    result = run_insertion(
-        model,
-        LineType.from_dict(line),
-        InitialCondition.from_dict(condition),
-        seed=int(seed),
-        config=None if config is None else ControllerConfig.from_dict(config),
-        table=None if table is None else CorrectionTable.from_dict(table),
-        trace_every=trace_every,
-    )
-    return result.record(seed=seed, with_trace=trace_every > 0)
+    line_type = LineType.from_dict(line)
+    start = InitialCondition.from_dict(condition)
+    controller = None if config is None else ControllerConfig.from_dict(config)
+    corrections = None if table is None else CorrectionTable.from_dict(table)
+    episode = Episode(line_type, start, seed=int(seed))
+    records = []
+    for npz, manifest in models:
+        model, _ = load_model_bytes(npz, manifest)
+        result = run_insertion(
+            model,
+            line_type,
+            start,
+            seed=int(seed),
+            episode=episode,
+            config=controller,
+            table=corrections,
+            trace_every=trace_every,
+        )
+        records.append(result.record(seed=seed, with_trace=trace_every > 0))
+    return records

@@ -36,7 +36,7 @@ from learning.dataset import Dataset
 from learning.metrics import axis_accuracy
 from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
-from server.workflows.insertion import run_insertion
+from server.workflows.insertion import insertions_from_one_start
 from server.workflows.probe import record_case, recordings_to_dataset
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import SuccessSummary, summarize
@@ -45,7 +45,6 @@ from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.contact_state import N_CLASSES
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
-from sim.episode import Episode
 from sim.errors import InvalidParameterError
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
@@ -167,44 +166,9 @@ def _record_case_task(*, line: dict[str, Any], case: int, seed: int, protocol: d
 RUN_FIELDS = ("success", "event", "insertion_time_s", "max_force_N")
 
 
-def _insert_start_task(
-    *,
-    models: Sequence[tuple[bytes, str]],
-    line: dict[str, Any],
-    condition: dict[str, Any],
-    seed: int,
-    config: dict[str, Any],
-    table: dict[str, Any],
-) -> list[dict[str, Any]]:
-    """Worker: one headless insertion per model (``.npz`` bytes, JSON manifest) from the same start.
-
-    ``line`` / ``condition`` / ``config`` / ``table`` are LineType, InitialCondition, ControllerConfig and
-    CorrectionTable dicts; ``seed`` is the episode seed. The episode is built and settled once and reset for
-    each model. Returns the :data:`RUN_FIELDS` of each run, in the order of ``models``.
-    """
-    from learning.model_file import load_model_bytes
-
-    line_type = LineType.from_dict(line)
-    start = InitialCondition.from_dict(condition)
-    controller = ControllerConfig.from_dict(config)
-    corrections = CorrectionTable.from_dict(table)
-    episode = Episode(line_type, start, seed=int(seed))
-    runs = []
-    for npz, manifest in models:
-        model, _ = load_model_bytes(npz, manifest)
-        result = run_insertion(
-            model,
-            line_type,
-            start,
-            seed=int(seed),
-            episode=episode,
-            config=controller,
-            table=corrections,
-            trace_every=0,
-        )
-        summary = result.summary()
-        runs.append({name: summary[name] for name in RUN_FIELDS})
-    return runs
+def _insert_start_task(**kwargs: Any) -> list[dict[str, Any]]:
+    """Worker: :func:`~server.workflows.insertion.insertions_from_one_start`, keeping the :data:`RUN_FIELDS`."""
+    return [{name: run[name] for name in RUN_FIELDS} for run in insertions_from_one_start(**kwargs)]
 
 
 class _Cache:
