@@ -123,8 +123,9 @@ def aim_at_gizmo(studio: Studio, client: Any) -> None:
 
 def gizmo_arrow_px(studio: Studio, client: Any, page: Page, axis: str) -> tuple[np.ndarray, np.ndarray, float]:
     """Where the mouse grabs the gizmo's ``axis`` ("x"/"z") arrow in ``page``: (pixel, unit screen direction of
-    +axis, pixels per mm along it), from the camera ``client`` last reported and the 3D canvas's box."""
-    from web.probe_gizmo import GIZMO_SCALE_M
+    +axis, pixels per mm of commanded offset along it), from the camera ``client`` last reported and the 3D
+    canvas's box (the gizmo draws its travel ``GIZMO_DRAWN_PER_COMMANDED`` times the commanded offset)."""
+    from web.probe_gizmo import GIZMO_DRAWN_PER_COMMANDED, GIZMO_SCALE_M
 
     probe, _ = _started(studio)
     box = page.evaluate(
@@ -136,7 +137,7 @@ def gizmo_arrow_px(studio: Studio, client: Any, page: Page, axis: str) -> tuple[
     centre = probe.gizmo.origin_m + np.asarray(probe.gizmo.controls.position, dtype=float)
     grab = centre + GIZMO_GRAB_SHARE * GIZMO_SCALE_M * unit
     grab_px = screen_px(client.camera, grab, size)
-    one_mm_px = screen_px(client.camera, grab + 0.001 * unit, size) - grab_px
+    one_mm_px = screen_px(client.camera, grab + 0.001 * GIZMO_DRAWN_PER_COMMANDED * unit, size) - grab_px
     per_mm = float(np.linalg.norm(one_mm_px))
     return corner + grab_px, one_mm_px / per_mm, per_mm
 

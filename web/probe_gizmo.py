@@ -2,11 +2,13 @@
 
 The gizmo hangs under a frame at the *offset origin*: where the clamp (``left/gripper``) would be with a
 zero commanded offset, i.e. the clamp's world position minus the applied line offset x_d (world frame =
-paper frame, metres). The gizmo's position in that frame is the operator's target offset (x, 0, z) in
-metres, so it shows the same target as the offset sliders and the push keys, and dragging it along an
-arrow sets that target. Only the axes the case pushes are active (a case holding x moves only in z; a
-case holding both axes has no gizmo); y and rotation never are. Travel is the push amplitude, ± the
-sliders' range. Only the control holder's browser shows it: every other browser gets a hidden
+paper frame, metres). The gizmo's position in that frame is the operator's target offset (x, 0, z)
+drawn :data:`GIZMO_DRAWN_PER_COMMANDED` times larger (1 mm of push = 1 cm of gizmo travel: ± 3 mm at
+true scale is 10-30 px at the default framing, too little for a hand), so it shows the same target as the
+offset sliders and the push keys, and dragging it along an arrow sets that target; what is commanded and
+recorded is the operator's offset in mm, never the drawn travel. Only the axes the case pushes are active (a case holding x moves only in z; a
+case holding both axes has no gizmo); y and rotation never are. Travel is the push amplitude (± the
+sliders' range) times the drawing scale. Only the control holder's browser shows it: every other browser gets a hidden
 client-scoped node of the same name, which viser renders instead of the shared one (so a watcher has
 nothing to drag; the GUI gate and the guard drop a crafted drag anyway).
 
@@ -38,6 +40,10 @@ GIZMO_ROOT = "/probe_gizmo"
 CLAMP_BODY = "left/gripper"
 #: Arrow length of the gizmo, m (world units: it scales with the view like the cell does).
 GIZMO_SCALE_M = 0.05
+#: Drawn gizmo travel per commanded offset (m per m): the drag is this much longer than the push it sets.
+GIZMO_DRAWN_PER_COMMANDED = 10.0
+#: What the drawn travel means, for the panel.
+GIZMO_SCALE_TEXT = f"gizmo travel drawn {GIZMO_DRAWN_PER_COMMANDED:g}× (1 mm of push = 1 cm of drag)"
 #: Axes the gizmo may ever move along: x and z of the line-centre offset (never y, never rotation).
 OFFSET_AXES = ("x", "z")
 _AXIS_INDEX = {"x": 0, "z": 2}
@@ -68,18 +74,20 @@ def gizmo_axes(case: ProbeCase) -> tuple[bool, bool, bool]:
 
 
 def gizmo_limits_m(case: ProbeCase, limit_mm: float) -> tuple[tuple[float, float], ...]:
-    """viser's ``translation_limits`` ((lo, hi) per x, y, z, m): ± ``limit_mm`` on pushed axes, 0 elsewhere.
+    """viser's ``translation_limits`` ((lo, hi) per x, y, z, drawn m): ± ``limit_mm`` of push on pushed axes
+    (times :data:`GIZMO_DRAWN_PER_COMMANDED`), 0 elsewhere.
 
     Raises:
         GizmoError: ``limit_mm`` is not a finite positive travel.
     """
-    limit_m = _check_limit(limit_mm) / 1000.0
+    limit_m = _check_limit(limit_mm) / 1000.0 * GIZMO_DRAWN_PER_COMMANDED
     active = gizmo_axes(case)
     return tuple((-limit_m, limit_m) if on else (0.0, 0.0) for on in active)
 
 
 def offsets_from_gizmo_mm(position_m: Any, case: ProbeCase, limit_mm: float) -> dict[str, float]:
-    """The target offsets (mm) a gizmo at ``position_m`` (x, y, z in the origin frame, m) asks for.
+    """The target offsets (mm) a gizmo drawn at ``position_m`` (x, y, z in the origin frame, m) asks for:
+    the drawn travel divided by :data:`GIZMO_DRAWN_PER_COMMANDED`.
 
     Only ``case``'s pushed axes are in the result (a held axis keeps whatever the sliders or keys set);
     each value is clipped to ± ``limit_mm``, so a browser that overshoots the travel gets the limit.
@@ -91,13 +99,16 @@ def offsets_from_gizmo_mm(position_m: Any, case: ProbeCase, limit_mm: float) -> 
     position = np.asarray(position_m, dtype=float)
     if position.shape != (3,) or not np.isfinite(position).all():
         raise GizmoError("position_m", f"{position_m!r} is not three finite numbers", allowed="finite (x, y, z) in m")
-    return {axis: float(np.clip(position[_AXIS_INDEX[axis]] * 1000.0, -limit, limit)) for axis in allowed_axes(case)}
+    per_mm = 1000.0 / GIZMO_DRAWN_PER_COMMANDED
+    return {axis: float(np.clip(position[_AXIS_INDEX[axis]] * per_mm, -limit, limit)) for axis in allowed_axes(case)}
 
 
 def gizmo_position_m(target_mm: tuple[float, float]) -> tuple[float, float, float]:
-    """Where the gizmo shows a target offset (x, z) in mm: (x, 0, z) in m in the origin frame."""
+    """Where the gizmo shows a target offset (x, z) in mm: (x, 0, z) in m in the origin frame, drawn
+    :data:`GIZMO_DRAWN_PER_COMMANDED` times larger."""
     x_mm, z_mm = target_mm
-    return (float(x_mm) / 1000.0, 0.0, float(z_mm) / 1000.0)
+    m_per_mm = GIZMO_DRAWN_PER_COMMANDED / 1000.0
+    return (float(x_mm) * m_per_mm, 0.0, float(z_mm) * m_per_mm)
 
 
 def offset_origin_m(clamp_pos_m: Any, line_offset_m: Any) -> np.ndarray:
@@ -116,6 +127,8 @@ class ProbeGizmo:
         set_offset_mm: called as ``set_offset_mm(axis, offset_mm)`` for each pushed axis of a drag (the
             tab's one input path of the sliders and the gizmo).
         guarded: wraps the drag callback so only the control holder's drags run it (``context.guarded``).
+        live_clients: the browsers connected now (``server.get_clients``): a per-browser hide is only ever
+            written to one of them, never to a browser that closed after the caller looked.
     """
 
     def __init__(
@@ -124,6 +137,7 @@ class ProbeGizmo:
         *,
         set_offset_mm: Callable[[str, float], None],
         guarded: Callable[[Callable[[Any], object]], Callable[[Any], None]],
+        live_clients: Callable[[], Mapping[int, viser.ClientHandle]],
     ) -> None:
         self._origin = scene.add_frame(GIZMO_ROOT, show_axes=False)
         self.controls = scene.add_transform_controls(
@@ -143,6 +157,7 @@ class ProbeGizmo:
         self._last_origin: np.ndarray | None = None
         self._hidden: dict[int, viser.FrameHandle] = {}
         self._hidden_lock = threading.Lock()
+        self._live_clients = live_clients
 
     @property
     def visible(self) -> bool:
@@ -164,17 +179,29 @@ class ProbeGizmo:
 
     def show_only_to(self, clients: Mapping[int, viser.ClientHandle], holder: int | None) -> None:
         """Hide the gizmo in every browser of ``clients`` but the ``holder``'s (call on connect and on every
-        change of holder)."""
+        change of holder).
+
+        ``clients`` may be a snapshot that a browser left since: only browsers still connected (read under
+        the same lock as the per-browser handles) get a hide; the handles of closed browsers are dropped.
+        """
         with self._hidden_lock:
-            for client_id in [c for c in self._hidden if c not in clients]:
+            live = self._live_clients()
+            for client_id in [c for c in self._hidden if c not in live]:
                 del self._hidden[client_id]  # that browser closed: its scene went with it
             for client_id, client in clients.items():
+                if client_id not in live:
+                    continue
                 hidden = self._hidden.get(client_id)
                 if client_id == holder and hidden is not None:
                     hidden.remove()
                     del self._hidden[client_id]
                 elif client_id != holder and hidden is None:
                     self._hidden[client_id] = client.scene.add_frame(self.controls.name, show_axes=False, visible=False)
+
+    def forget(self, client_id: int) -> None:
+        """A browser disconnected: drop its per-browser handle (its scene went with the connection)."""
+        with self._hidden_lock:
+            self._hidden.pop(client_id, None)
 
     @property
     def hidden_for(self) -> frozenset[int]:

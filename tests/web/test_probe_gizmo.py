@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from sim.protocol import ProbeProtocol
 from tests.wait import wait_until
 from tests.web.raw_client import RawClient
 from web.probe_gizmo import (
+    GIZMO_DRAWN_PER_COMMANDED,
     GIZMO_ROOT,
     GizmoError,
     allowed_axes,
@@ -49,7 +52,8 @@ def test_active_axes_and_limits_never_free_y_or_a_held_axis(case, limit_mm):
     assert active[1] is False and limits[1] == (0.0, 0.0)
     for index, axis in ((0, "x"), (2, "z")):
         assert active[index] == (axis in allowed_axes(case))
-        expected = (-limit_mm / 1000.0, limit_mm / 1000.0) if active[index] else (0.0, 0.0)
+        drawn_m = limit_mm / 1000.0 * GIZMO_DRAWN_PER_COMMANDED
+        expected = (-drawn_m, drawn_m) if active[index] else (0.0, 0.0)
         assert limits[index] == pytest.approx(expected, abs=1e-15)
 
 
@@ -58,7 +62,7 @@ def test_a_drag_sets_only_pushed_axes_clipped_to_the_travel(case, limit_mm, x_m,
     offsets = offsets_from_gizmo_mm((x_m, y_m, z_m), case, limit_mm)
     assert tuple(offsets) == allowed_axes(case), "held axes and y are never set by a drag"
     for axis, value in offsets.items():
-        raw_mm = 1000.0 * (x_m if axis == "x" else z_m)
+        raw_mm = 1000.0 * (x_m if axis == "x" else z_m) / GIZMO_DRAWN_PER_COMMANDED
         assert -limit_mm <= value <= limit_mm
         assert value == pytest.approx(min(max(raw_mm, -limit_mm), limit_mm), abs=1e-9)
 
@@ -68,6 +72,7 @@ def test_the_gizmo_shows_the_target_it_would_set(case, limit_mm, fx, fz):
     target = (fx * limit_mm, fz * limit_mm)
     position = gizmo_position_m(target)
     assert position[1] == 0.0
+    assert position[0] == pytest.approx(target[0] / 1000.0 * GIZMO_DRAWN_PER_COMMANDED), "drawn larger than pushed"
     back = offsets_from_gizmo_mm(position, case, limit_mm)
     for axis, value in back.items():
         assert value == pytest.approx(target[0] if axis == "x" else target[1], abs=1e-9)
@@ -124,7 +129,7 @@ def test_the_gizmo_is_hidden_without_an_operator_or_a_pushed_axis(studio):
     try:
         choose_case(probe, 3)
         assert probe.gizmo.visible and tuple(probe.gizmo.controls.active_axes) == (True, False, False)
-        limit_m = probe.protocol.push_amplitude_mm / 1000.0
+        limit_m = probe.protocol.push_amplitude_mm / 1000.0 * GIZMO_DRAWN_PER_COMMANDED
         assert tuple(map(tuple, probe.gizmo.controls.translation_limits)) == (
             (-limit_m, limit_m),
             (0.0, 0.0),
@@ -148,21 +153,22 @@ def test_the_holders_drag_sets_the_target_and_the_sliders_follow(studio):
         lock.take(operator_id)
         try:
             choose_case(probe, 3)  # push −x, hold z: a drag in z is ignored
-            drag(operator, (-0.0015, 0.004, 0.001))
+            drag(operator, (-0.0015 * GIZMO_DRAWN_PER_COMMANDED, 0.004, 0.001))
             wait_until(lambda: probe.operator.target_mm[0] != 0.0, timeout_s=30, what="the drag")
             assert probe.operator.target_mm == pytest.approx((-1.5, 0.0), abs=1e-9), "x only, as dragged"
             assert probe.x_slider.value == -1.5 and probe.z_slider.value == 0.0, "the sliders follow the drag"
-            assert tuple(probe.gizmo.controls.position) == pytest.approx((-0.0015, 0.0, 0.0)), "held z, y snap back"
-            drag(operator, (-0.02, 0.0, 0.0))  # beyond the travel: the limit
+            drawn = GIZMO_DRAWN_PER_COMMANDED
+            assert tuple(probe.gizmo.controls.position) == pytest.approx((-0.0015 * drawn, 0.0, 0.0)), "held z, y back"
+            drag(operator, (-0.02 * drawn, 0.0, 0.0))  # beyond the travel: the limit
             wait_until(lambda: probe.operator.target_mm[0] != -1.5, timeout_s=30, what="the second drag")
             limit = probe.protocol.push_amplitude_mm
             assert probe.operator.target_mm == pytest.approx((-limit, 0.0)) and probe.x_slider.value == -limit
-            assert tuple(probe.gizmo.controls.position) == pytest.approx((-limit / 1000.0, 0.0, 0.0))
+            assert tuple(probe.gizmo.controls.position) == pytest.approx((-limit / 1000.0 * drawn, 0.0, 0.0))
             # The sliders (and the keys, through the same target) move the gizmo.
             probe.set_offset_mm("x", 1.0)
-            assert tuple(probe.gizmo.controls.position) == pytest.approx((0.001, 0.0, 0.0))
+            assert tuple(probe.gizmo.controls.position) == pytest.approx((0.001 * drawn, 0.0, 0.0))
             probe._hotkey("z", 1)
-            assert tuple(probe.gizmo.controls.position) == pytest.approx((0.001, 0.0, limit / 1000.0))
+            assert tuple(probe.gizmo.controls.position) == pytest.approx((0.001 * drawn, 0.0, limit / 1000.0 * drawn))
         finally:
             probe._zero_push()
             lock.release(operator_id)
@@ -230,3 +236,19 @@ def test_the_holder_closing_the_browser_hides_the_gizmo(studio):
         with again:
             wait_until(lambda: again_id in probe.gizmo.hidden_for, timeout_s=30, what="a new browser hidden")
             assert holder_id not in probe.gizmo.hidden_for, "a closed browser is forgotten"
+
+
+def test_a_browser_that_closed_after_the_snapshot_gets_no_hide(studio):
+    """A caller's client snapshot can outlive a browser: the hide must not be queued on its closed connection."""
+    probe, lock = studio.probe, studio.context.control.lock
+    holder, holder_id = connect(studio)
+    lock.take(holder_id)
+    assert holder_id not in probe.gizmo.hidden_for, "the holder's browser shows the gizmo"
+    snapshot = studio.server.get_clients()
+    holder.close()
+    wait_until(lambda: holder_id not in studio.server.get_clients(), timeout_s=30, what="the browser gone")
+    wait_until(lambda: lock.holder is None, timeout_s=30, what="control released on close")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="Queued a .* on a closed connection")
+        probe.gizmo.show_only_to(snapshot, None)
+    assert holder_id not in probe.gizmo.hidden_for, "no handle kept for a closed browser"
