@@ -12,6 +12,7 @@ scrubs it with a timeline slider (plots, the cell's pose when the trace has ``qp
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from collections.abc import Callable
@@ -37,6 +38,7 @@ from web.live_plot import LivePlot, force_plot_series
 from web.scene import ARROW_SCALE_TEXT, CellFrame, CellScene, arrow_vector_m
 from web.services_port import InsertionResult, RunsPort
 from web.text import as_text
+from web.text_rate import RateLimitedText
 
 #: Speed choices: label → rate factor (None = as fast as possible).
 SPEEDS: dict[str, float | None] = {
@@ -205,8 +207,10 @@ class AutonomousTab:
             self.run_button = gui.add_button("Run insertion", color="green")
             self.stop_button = gui.add_button("Stop run", color="red", visible=False)
             self.banner = gui.add_markdown("")
-            self.live = gui.add_markdown("")
-            self.bore = gui.add_html("")
+            self.live, self.bore = gui.add_markdown(""), gui.add_html("")
+            self._live_text, self._bore_text = (
+                RateLimitedText(functools.partial(setattr, handle, "content")) for handle in (self.live, self.bore)
+            )
             self.arrow_scale = gui.add_markdown(f"<small>{ARROW_SCALE_TEXT}; green sphere: commanded tip</small>")
             self.force_plot = LivePlot(
                 gui.add_uplot(
@@ -373,12 +377,14 @@ class AutonomousTab:
             self.depth_plot.add(frame.time_s, np.array([frame.insertion_depth_m * 1e3, frame.sleeve_length_m * 1e3]))
         line = task.line if task is not None else None
         if line is not None:
-            self.bore.content = bore_svg(
-                frame.tip_pos_m,
-                frame.commanded_tip_m,
-                bore_radius_m=line.sleeve_inner_radius_m,
-                line_radius_m=line.radius_m,
-                insertion_depth_m=frame.insertion_depth_m,
+            self._bore_text.offer(
+                bore_svg(
+                    frame.tip_pos_m,
+                    frame.commanded_tip_m,
+                    bore_radius_m=line.sleeve_inner_radius_m,
+                    line_radius_m=line.radius_m,
+                    insertion_depth_m=frame.insertion_depth_m,
+                )
             )
         decision = frame.decision
         if decision is None:
@@ -390,7 +396,7 @@ class AutonomousTab:
                 f"roll {math.degrees(decision.sleeve_roll_rad):+.2f}° ({decision.state}) · moment about the "
                 f"entrance {decision.entrance_moment_Nm:+.3f} N·m"
             )
-        self.live.content = (
+        self._live_text.offer(
             f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
             f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}"
         )

@@ -35,11 +35,12 @@ from sim.protocol import ProbeProtocol
 from web.camera import frame_contact
 from web.context import StudioContext
 from web.live_plot import LivePlot, force_plot_series
-from web.probe_gizmo import ProbeGizmo
+from web.probe_gizmo import GIZMO_SCALE_TEXT, ProbeGizmo
 from web.probe_take import FLAGGED_SHARE, OperatorInput, ProbeTake, ScriptedFill, TakeResult
 from web.recording_sink import ServicesTakeSink
 from web.scene import CellFrame
 from web.text import as_text
+from web.text_rate import RateLimitedText
 
 #: Push hotkeys: (label, key, axis, sign). Not W/A/S/D/Q/E or the arrows: viser's viewer flies the camera
 #: with those keys whatever else they are bound to.
@@ -126,6 +127,8 @@ class ProbeTab:
             self.x_slider = gui.add_slider("Offset x [mm]", min=-limit_mm, max=limit_mm, step=0.1, initial_value=0.0)
             self.z_slider = gui.add_slider("Offset z [mm]", min=-limit_mm, max=limit_mm, step=0.1, initial_value=0.0)
             self.push_status = gui.add_markdown("")
+            self._take_status_text = RateLimitedText(functools.partial(setattr, self.take_status, "content"))
+            self._push_status_text = RateLimitedText(functools.partial(setattr, self.push_status, "content"))
             self.live_plot = LivePlot(
                 gui.add_uplot(
                     data=tuple(np.zeros(2) for _ in range(6)),
@@ -153,7 +156,12 @@ class ProbeTab:
             self.build_button = gui.add_button("Build dataset", disabled=True, color="blue")
             self.dataset_text = gui.add_markdown("No dataset built yet.")
             self.case_table = gui.add_markdown("")
-        self.gizmo = ProbeGizmo(context.server.scene, set_offset_mm=self.set_offset_mm, guarded=context.guarded)
+        self.gizmo = ProbeGizmo(
+            context.server.scene,
+            set_offset_mm=self.set_offset_mm,
+            guarded=context.guarded,
+            live_clients=context.server.get_clients,
+        )
         self._wire(context)
         self._resume()
         self._refresh()
@@ -182,6 +190,7 @@ class ProbeTab:
             command.on_trigger(context.guarded(functools.partial(self._review_event, choice)))
         context.control.lock.on_change(self._on_control_change)
         context.server.on_client_connect(lambda _client: self._show_gizmo_to_holder())
+        context.server.on_client_disconnect(lambda client: self.gizmo.forget(client.client_id))
 
     def set_take_duration(self, duration_s: float) -> None:
         """Recorded seconds per case for the next takes (the paper's 20 s by default)."""
@@ -214,7 +223,7 @@ class ProbeTab:
             f"(set by the case), push {self.protocol.push_amplitude_mm:g} mm, "
             f"{self.protocol.duration_s:g} s at {self.protocol.insertion_speed_m_s * 1000:g} "
             "mm/s in −y. Keys: L/J ±x, I/K ±z (again = hold), the offset sliders, or drag the gizmo at the "
-            "line clamp."
+            f"line clamp ({GIZMO_SCALE_TEXT})."
         )
 
     def _show_case(self) -> None:
@@ -320,7 +329,7 @@ class ProbeTab:
         self.live_plot.clear()
         self.record_button.visible, self.stop_button.visible = False, True
         self.review_buttons.visible = False
-        self.push_status.content = "The push starts from zero at the entrance."
+        self._push_status_text.show_now("The push starts from zero at the entrance.")
         self.take_done = self.context.runner.submit(take)
         self._refresh()
         return take
@@ -510,7 +519,7 @@ class ProbeTab:
     def _take_over(self, status: str) -> None:
         with self._status_lock:
             self._take_ended = True
-            self.take_status.content = status
+            self._take_status_text.show_now(status)
         self.record_button.visible, self.stop_button.visible = True, False
         self._zero_push()
         self._refresh()
@@ -536,19 +545,19 @@ class ProbeTab:
             if self._take_ended:
                 return
             if take.phase == "countdown":
-                self.take_status.content = f"## Starting in {max(take.countdown_left_s, 0.0):.0f} s…"
+                self._take_status_text.offer(f"## Starting in {max(take.countdown_left_s, 0.0):.0f} s…")
             else:
-                self.take_status.content = (
+                self._take_status_text.offer(
                     f"## ● Recording case {take.case}: {take.recorded_s:.1f} s (of ≥ {self.protocol.duration_s:g} s)"
                 )
         if self.take is None:  # the scripted operator pushes
-            self.push_status.content = f"scripted operator: case {take.case}"
+            self._push_status_text.offer(f"scripted operator: case {take.case}")
             return
         dx, dz = self.operator.direction
         word = {-1: "−", 0: "hold", 1: "+"}
         x_mm, z_mm = self.operator.offset_mm
         fx, fz = float(frame.wrench[0]), float(frame.wrench[2])
-        self.push_status.content = (
+        self._push_status_text.offer(
             f"push x: **{word[dx]}**  z: **{word[dz]}** — commanded x {x_mm:+.2f} mm, z {z_mm:+.2f} mm · "
             f"measured Fx {fx:+.2f} N, Fz {fz:+.2f} N"
         )

@@ -18,6 +18,7 @@ import viser
 
 from sim.discrete_event import Decision
 from web.geometry import geom_mesh, geom_rgba
+from web.text_rate import RateLimitedText
 
 #: The force arrow is logarithmic so that 1 N and 60 N both read: its length is
 #: ``ARROW_M_PER_DECADE * log10(1 + |F| / 1 N)`` (1 N → 0.9 cm, 10 N → 3.1 cm, 100 N → 6.0 cm).
@@ -146,10 +147,20 @@ def _line_end_near(vertices: np.ndarray, target: np.ndarray) -> int:
 
 
 class CellScene:
-    """Scene nodes for one MjModel under ``root`` (e.g. ``/cell``)."""
+    """Scene nodes for one MjModel under ``root`` (e.g. ``/cell``).
+
+    ``text_rate_hz`` limits how often the two labels' text is sent (:class:`web.text_rate.RateLimitedText`;
+    the live cell, drawn every frame); None sends it with every update (a replay, moved one scrub at a time).
+    """
 
     def __init__(
-        self, scene: viser.SceneApi, model: mujoco.MjModel, *, line_radius_m: float | None = None, root: str = "/cell"
+        self,
+        scene: viser.SceneApi,
+        model: mujoco.MjModel,
+        *,
+        line_radius_m: float | None = None,
+        root: str = "/cell",
+        text_rate_hz: float | None = None,
     ) -> None:
         if line_radius_m is None:
             line_radius_m = float(model.flex_radius[0]) if model.nflex else 0.005
@@ -182,9 +193,18 @@ class CellScene:
             f"{root}/distance", "tip → sleeve end: —", position=(0.0, 0.0, 0.0), anchor="bottom-right"
         )
         self._contact = scene.add_label(f"{root}/contact", "contact: —", position=(0.0, 0.0, 0.0), anchor="top-right")
+        self._distance_text = self._label_text(self._distance, text_rate_hz)
+        self._contact_text = self._label_text(self._contact, text_rate_hz)
         self._commanded = scene.add_icosphere(
             f"{root}/commanded_tip", radius=0.6 * line_radius_m, color=(40, 160, 60), opacity=0.6
         )
+
+    @staticmethod
+    def _label_text(label: viser.LabelHandle, rate_hz: float | None) -> RateLimitedText:
+        def show(text: str) -> None:
+            label.text = text
+
+        return RateLimitedText(show, rate_hz=rate_hz)
 
     def _build_geoms(self, model: mujoco.MjModel) -> None:
         for geom_id in range(model.ngeom):
@@ -262,8 +282,8 @@ class CellScene:
             tip = np.zeros(3)
         self._arrow.points = np.stack([tip, tip + arrow_vector_m(frame.wrench)])[None].astype(np.float32)
         self._commanded.position = entrance_to_world(frame.commanded_tip_m, frame.sleeve_roll_rad)
-        self._distance.text = overlay_text(frame)
+        self._distance_text.offer(overlay_text(frame))
         # Right-anchored above and below the tip: the text runs over the sleeve, not under the panel.
         self._distance.position = tip + np.array([0.0, 0.0, 0.02])
-        self._contact.text = f"contact: {frame.contact_label}"
+        self._contact_text.offer(f"contact: {frame.contact_label}")
         self._contact.position = tip + np.array([0.0, 0.0, -0.02])

@@ -33,6 +33,7 @@ from web.list_watch import ListWatcher
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
 from web.services_port import StudioServices
+from web.text_rate import TEXT_RATE_HZ
 from web.train_tab import TrainTab
 
 
@@ -107,6 +108,9 @@ class Studio:
         )
         frame_contact(server.initial_camera)
         server.scene.set_up_direction("+z")
+        # No geom casts a shadow (``CellScene``), but viser's default light still renders its cascaded shadow
+        # maps with every frame: several extra scene passes in each browser's software WebGL.
+        server.scene.configure_default_lights(cast_shadow=False)
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, lock)
@@ -172,12 +176,15 @@ class Studio:
         server, probe, autonomous = self.server, self.probe, self.autonomous
         if server is None or probe is None or autonomous is None:
             return  # stopping: the display thread may deliver one last frame
-        with self._scene_lock:
-            if self._scene is None or self._scene.model is not model:
-                if self._scene is not None:
-                    self._scene.remove()
-                self._scene = CellScene(server.scene, model)
-                self._scene.visible = self._live_visible
-            self._scene.update(frame)
-        for tab in (probe, autonomous):
-            tab.on_frame(frame)
+        # One frame's poses, texts and plots go out as one message window: a browser applies them with one
+        # render instead of one render per window the frame happened to straddle.
+        with server.atomic():
+            with self._scene_lock:
+                if self._scene is None or self._scene.model is not model:
+                    if self._scene is not None:
+                        self._scene.remove()
+                    self._scene = CellScene(server.scene, model, text_rate_hz=TEXT_RATE_HZ)
+                    self._scene.visible = self._live_visible
+                self._scene.update(frame)
+            for tab in (probe, autonomous):
+                tab.on_frame(frame)
