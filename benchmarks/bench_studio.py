@@ -7,16 +7,21 @@ One process runs Services (temporary SQLite, in-process jobs), the studio (cell 
 time, scene at 30 Hz) and Debian's chromium through Playwright with one page open and holding control.
 
 * Recording: ``--repeats`` probe takes of ``--take-s`` seconds; for each, the simulated time over wall
-  time while recording (real-time factor, target >= 1.0), the scene updates per wall second (target
+  time while recording (real-time factor, target >= 1.0: ``realtime_factor`` from the polls that saw the
+  phase start and end, so it includes the take's end-of-take bookkeeping; ``recording_realtime_factor``
+  over the recording alone), the scene updates per wall second (target
   >= 30 Hz) and the CPU cores used by the studio process and by the browser. Baseline in the same run:
   the same take run unpaced with no server and no browser (the cell's own headroom on this machine now;
   pushing the line into the sleeve makes every MuJoCo step several times dearer than free motion).
 * Latency: ``--presses`` hotkey presses (the push +x key, ``L``) in the page during a take; time from the Playwright
   key press to the first physics step applying the new push (same process, same clock), and the
-  server-side part (command received → applied). The drawn motion follows within one frame period.
+  server-side part (command received → applied), and the legs before it: Playwright call → the page's own
+  capture listener (``call_to_page_handler``), page → server callback (``page_handler_to_server``). The
+  drawn motion follows within one frame period.
 * Gizmo latency: ``--drags`` real mouse drags of the probe gizmo's x arrow (camera aimed at the gizmo,
   the arrow's pixel projected from the camera the page reported) during a take; time from the Playwright
-  mouse move to the first physics step applying the dragged offset, measured like the key latency.
+  mouse move to the first physics step applying the dragged offset, measured (with its legs) like the key
+  latency.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
   (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
 
@@ -155,6 +160,28 @@ def drag_gizmo(studio: Studio, client: Any, page: Page, axis: str, offset_mm: fl
     page.mouse.up()
 
 
+#: Page-side input clock: the epoch ms at which the page's capture listener saw each keydown/pointermove.
+_INPUT_CLOCK_JS = """() => {
+  window.__inputClock = [];
+  for (const type of ['keydown', 'pointermove']) {
+    window.addEventListener(type, () => window.__inputClock.push([type, performance.timeOrigin + performance.now()]), true);
+  }
+}"""
+#: ``time.time() - time.perf_counter()``: turns the studio's perf_counter stamps into the page's epoch clock.
+_EPOCH_MINUS_PERF_S = time.time() - time.perf_counter()
+
+
+def _page_event_s(page: Page, event_type: str) -> float | None:
+    """perf_counter time (s) at which the page first handled ``event_type`` since the last call; None if never."""
+    events = page.evaluate("() => window.__inputClock.splice(0)")
+    first = next((stamp for kind, stamp in events if kind == event_type), None)
+    return None if first is None else first / 1000.0 - _EPOCH_MINUS_PERF_S
+
+
+def _legs_ms(legs: dict[str, list[float]]) -> dict[str, float]:
+    return {f"{name}_ms_median": 1e3 * statistics.median(values) for name, values in legs.items() if values}
+
+
 def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():
@@ -261,19 +288,35 @@ def _run_finished(tab: AutonomousTab, run: InsertionTask) -> bool:
 
 
 def measure_take(studio: Studio, case: int) -> dict[str, float]:
-    """Real-time factor, scene rate and CPU shares over the recording phase of one take."""
+    """Real-time factor, scene rate and CPU shares over the recording phase of one take.
+
+    Two real-time factors: ``realtime_factor`` (simulated time over the wall time from the poll that saw
+    recording start to the poll that saw it end: it includes the end-of-take bookkeeping, the result
+    built and stored before the phase changes, and up to two poll periods) and ``recording_realtime_factor``
+    (the take's recorded simulated time over the wall time between the first and the last poll at which it
+    still advanced: recording only).
+    """
     probe, _ = _started(studio)
     assert studio.runner is not None, "Studio.start builds the runner"
     job = probe.start_take(case)
     _wait(lambda: job.phase == "recording", 60, "recording")
     stats = studio.runner.stats
     sim0, wall0, frames0 = stats.sim_time_s, time.perf_counter(), stats.frames
+    recorded0 = job.recorded_s
     cpu0, browser0 = _cpu_s()
-    _wait(lambda: job.phase != "recording", 600, "the end of the take")
+    advanced = (wall0, recorded0)  # (wall, recorded_s) at the last poll that saw the recorded time advance
+    while job.phase == "recording":
+        time.sleep(0.01)
+        recorded = job.recorded_s
+        if recorded > advanced[1]:
+            advanced = (time.perf_counter(), recorded)
+        if time.perf_counter() - wall0 > 600:
+            raise TimeoutError("timed out waiting for the end of the take")
     wall = time.perf_counter() - wall0
     cpu1, browser1 = _cpu_s()
     result = {
         "realtime_factor": (stats.sim_time_s - sim0) / wall,
+        "recording_realtime_factor": (advanced[1] - recorded0) / (advanced[0] - wall0),
         "scene_hz": (stats.frames - frames0) / wall,
         "studio_cpu_cores": (cpu1 - cpu0) / wall,
         "browser_cpu_cores": (browser1 - browser0) / wall,
@@ -292,11 +335,14 @@ def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float
     assert studio.runner is not None and studio.context is not None, "Studio.start builds runner and context"
     job = probe.start_take(9)
     _wait(lambda: job.phase == "recording", 60, "recording")
+    page.evaluate(_INPUT_CLOCK_JS)
     total: list[float] = []
     server_side: list[float] = []
+    legs: dict[str, list[float]] = {"call_to_page_handler": [], "page_handler_to_server": []}
     for _ in range(presses):
         op = probe.operator
         before = op.changed_at
+        _page_event_s(page, "keydown")
         t0 = time.perf_counter()
         page.keyboard.press(key)
         _wait(partial(_push_applied, op, before), 30, "the push to apply")
@@ -304,6 +350,10 @@ def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float
         assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
         total.append(moved_at - t0)
         server_side.append(moved_at - changed_at)
+        handled = _page_event_s(page, "keydown")
+        if handled is not None:
+            legs["call_to_page_handler"].append(handled - t0)
+            legs["page_handler_to_server"].append(changed_at - handled)
         time.sleep(0.2)
     studio.context.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
@@ -311,6 +361,7 @@ def measure_latency(studio: Studio, page: Page, presses: int) -> dict[str, float
         "keypress_to_motion_ms_median": 1e3 * statistics.median(total),
         "keypress_to_motion_ms_max": 1e3 * max(total),
         "server_side_ms_median": 1e3 * statistics.median(server_side),
+        **_legs_ms(legs),
         "frame_period_ms": 1e3 / studio.runner.frame_rate_hz,
     }
 
@@ -332,8 +383,10 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
     case = next(k for k in range(1, 19) if probe.protocol.case(k).dx and not probe.protocol.case(k).dz)
     job = probe.start_take(case)
     _wait(lambda: job.phase == "recording", 60, "recording")
+    page.evaluate(_INPUT_CLOCK_JS)
     total: list[float] = []
     server_side: list[float] = []
+    legs: dict[str, list[float]] = {"call_to_page_handler": [], "page_handler_to_server": []}
     missed = 0
     for i in range(drags):
         aim_at_gizmo(studio, client)
@@ -343,6 +396,7 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
         page.wait_for_timeout(200)
         page.mouse.down()
         before = op.changed_at
+        _page_event_s(page, "pointermove")
         t0 = time.perf_counter()
         page.mouse.move(*(start + direction * per_mm * (-1.0 if i % 2 == 0 else 1.0)))
         try:
@@ -356,6 +410,10 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
         assert moved_at is not None and changed_at is not None, "_push_applied waited for both"
         total.append(moved_at - t0)
         server_side.append(moved_at - changed_at)
+        handled = _page_event_s(page, "pointermove")
+        if handled is not None:
+            legs["call_to_page_handler"].append(handled - t0)
+            legs["page_handler_to_server"].append(changed_at - handled)
         time.sleep(0.2)
     studio.context.back_to_idle()
     _wait(lambda: job.phase not in ("countdown", "recording"), 30, "the take to stop")
@@ -366,6 +424,7 @@ def measure_gizmo_latency(studio: Studio, page: Page, drags: int) -> dict[str, f
         "gizmo_drag_to_motion_ms_median": 1e3 * statistics.median(total),
         "gizmo_drag_to_motion_ms_max": 1e3 * max(total),
         "server_side_ms_median": 1e3 * statistics.median(server_side),
+        **_legs_ms(legs),
         "drags": drags,
         "missed_drags": missed,
     }
@@ -446,6 +505,8 @@ def run(
         "recording": {
             "realtime_factor_median": rtf,
             "realtime_factor_min": min(t["realtime_factor"] for t in takes),
+            "recording_realtime_factor_median": statistics.median(t["recording_realtime_factor"] for t in takes),
+            "recording_realtime_factor_min": min(t["recording_realtime_factor"] for t in takes),
             "scene_hz_median": hz,
             "scene_hz_min": min(t["scene_hz"] for t in takes),
             "headless_realtime_factor_baseline": baseline,
@@ -465,6 +526,8 @@ def run(
         "targets": TARGETS,
         "meets": {
             "realtime_factor": min(t["realtime_factor"] for t in takes) >= TARGETS["realtime_factor_min"],
+            "recording_realtime_factor": min(t["recording_realtime_factor"] for t in takes)
+            >= TARGETS["realtime_factor_min"],
             "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
             "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"],
         },
