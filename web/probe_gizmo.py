@@ -43,7 +43,7 @@ GIZMO_SCALE_M = 0.05
 #: Drawn gizmo travel per commanded offset (m per m): the drag is this much longer than the push it sets.
 GIZMO_DRAWN_PER_COMMANDED = 10.0
 #: What the drawn travel means, for the panel.
-GIZMO_SCALE_TEXT = f"gizmo travel drawn {GIZMO_DRAWN_PER_COMMANDED:g}× (1 mm of push = 1 cm of drag)"
+GIZMO_SCALE_TEXT = f"gizmo travel drawn {GIZMO_DRAWN_PER_COMMANDED:g}×: 1 mm of push = 1 cm of drag"
 #: Axes the gizmo may ever move along: x and z of the line-centre offset (never y, never rotation).
 OFFSET_AXES = ("x", "z")
 _AXIS_INDEX = {"x": 0, "z": 2}

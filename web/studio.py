@@ -36,6 +36,11 @@ from web.services_port import StudioServices
 from web.text_rate import TEXT_RATE_HZ
 from web.train_tab import TrainTab
 
+#: Hemisphere fill light in place of the environment map (colours 0-255, three.js intensity).
+FILL_SKY_RGB = (255, 255, 255)
+FILL_GROUND_RGB = (110, 110, 120)
+FILL_INTENSITY = 1.6
+
 
 class Studio:
     """The browser studio.
@@ -108,9 +113,15 @@ class Studio:
         )
         frame_contact(server.initial_camera)
         server.scene.set_up_direction("+z")
-        # No geom casts a shadow (``CellScene``), but viser's default light still renders its cascaded shadow
-        # maps with every frame: several extra scene passes in each browser's software WebGL.
+        # Lighting a browser without a GPU can draw at the frame rate and still read keys and drags: no geom
+        # casts a shadow (``CellScene``), so viser's cascaded shadow maps were extra passes for nothing, and
+        # the image-based environment light cost every pixel a texture lookup (with it, a software-WebGL page
+        # was busy rendering while keys waited; a hemisphere light gives the same soft fill without one).
         server.scene.configure_default_lights(cast_shadow=False)
+        server.scene.configure_environment_map(hdri=None)
+        server.scene.add_light_hemisphere(
+            "/lights/fill", sky_color=FILL_SKY_RGB, ground_color=FILL_GROUND_RGB, intensity=FILL_INTENSITY
+        )
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, lock)
