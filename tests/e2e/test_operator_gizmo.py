@@ -65,7 +65,7 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     aim_at_gizmo(studio, watcher)
     shot(watcher_page, "gizmo_watcher_view")
     watcher_view = pose(watcher)
-    drag_gizmo(studio, watcher, watcher_page, "x", 4 * DRAG_MM)
+    drag_gizmo(studio, watcher, watcher_page, "x", 2 * DRAG_MM)
     wait_until(
         lambda: not np.allclose(pose(watcher), watcher_view, atol=1e-6), timeout_s=30, what="the watcher's view to turn"
     )

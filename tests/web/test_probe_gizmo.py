@@ -156,12 +156,16 @@ def test_the_holders_drag_sets_the_target_and_the_sliders_follow(studio):
             drag(operator, (-0.0015 * GIZMO_DRAWN_PER_COMMANDED, 0.004, 0.001))
             wait_until(lambda: probe.operator.target_mm[0] != 0.0, timeout_s=30, what="the drag")
             assert probe.operator.target_mm == pytest.approx((-1.5, 0.0), abs=1e-9), "x only, as dragged"
+            # The callback sets the target, then the controls that show it: wait for the last of them.
+            wait_until(lambda: probe.gizmo.controls.position[1] == 0.0, timeout_s=30, what="the gizmo re-shown")
             assert probe.x_slider.value == -1.5 and probe.z_slider.value == 0.0, "the sliders follow the drag"
             drawn = GIZMO_DRAWN_PER_COMMANDED
             assert tuple(probe.gizmo.controls.position) == pytest.approx((-0.0015 * drawn, 0.0, 0.0)), "held z, y back"
             drag(operator, (-0.02 * drawn, 0.0, 0.0))  # beyond the travel: the limit
             wait_until(lambda: probe.operator.target_mm[0] != -1.5, timeout_s=30, what="the second drag")
             limit = probe.protocol.push_amplitude_mm
+            shown_m = -limit / 1000.0 * drawn
+            wait_until(lambda: abs(probe.gizmo.controls.position[0] - shown_m) < 1e-12, timeout_s=30, what="re-shown")
             assert probe.operator.target_mm == pytest.approx((-limit, 0.0)) and probe.x_slider.value == -limit
             assert tuple(probe.gizmo.controls.position) == pytest.approx((-limit / 1000.0 * drawn, 0.0, 0.0))
             # The sliders (and the keys, through the same target) move the gizmo.
