@@ -9,7 +9,8 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
 * Recording: ``--repeats`` probe takes of ``--take-s`` seconds; for each, the simulated time over wall
   time while recording (real-time factor, target >= 1.0: ``realtime_factor`` from the polls that saw the
   phase start and end, so it includes the take's end-of-take bookkeeping; ``recording_realtime_factor``
-  over the recording alone), the scene updates per wall second (target
+  over the recording alone; ``pace_dropped_s``: wall seconds the pacer gave up after stalls longer than its
+  lag limit), the scene updates per wall second (target
   >= 30 Hz) and the CPU cores used by the studio process and by the browser. Baseline in the same run:
   the same take run unpaced with no server and no browser (the cell's own headroom on this machine now;
   pushing the line into the sleeve makes every MuJoCo step several times dearer than free motion).
@@ -302,7 +303,7 @@ def measure_take(studio: Studio, case: int) -> dict[str, float]:
     _wait(lambda: job.phase == "recording", 60, "recording")
     stats = studio.runner.stats
     sim0, wall0, frames0 = stats.sim_time_s, time.perf_counter(), stats.frames
-    recorded0 = job.recorded_s
+    recorded0, dropped0 = job.recorded_s, stats.pace_dropped_s
     cpu0, browser0 = _cpu_s()
     advanced = (wall0, recorded0)  # (wall, recorded_s) at the last poll that saw the recorded time advance
     while job.phase == "recording":
@@ -317,6 +318,7 @@ def measure_take(studio: Studio, case: int) -> dict[str, float]:
     result = {
         "realtime_factor": (stats.sim_time_s - sim0) / wall,
         "recording_realtime_factor": (advanced[1] - recorded0) / (advanced[0] - wall0),
+        "pace_dropped_s": stats.pace_dropped_s - dropped0,
         "scene_hz": (stats.frames - frames0) / wall,
         "studio_cpu_cores": (cpu1 - cpu0) / wall,
         "browser_cpu_cores": (browser1 - browser0) / wall,
@@ -507,6 +509,7 @@ def run(
             "realtime_factor_min": min(t["realtime_factor"] for t in takes),
             "recording_realtime_factor_median": statistics.median(t["recording_realtime_factor"] for t in takes),
             "recording_realtime_factor_min": min(t["recording_realtime_factor"] for t in takes),
+            "pace_dropped_s_max": max(t["pace_dropped_s"] for t in takes),
             "scene_hz_median": hz,
             "scene_hz_min": min(t["scene_hz"] for t in takes),
             "headless_realtime_factor_baseline": baseline,

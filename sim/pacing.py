@@ -17,7 +17,8 @@ class RealtimePacer:
     ``rate_factor`` = 1.0 is real time, 2.0 twice as fast, 0.5 slow motion. Call :meth:`wait` with the
     current simulation time (s) after each step or batch of steps; it returns immediately when the
     simulation is behind. If it falls behind by more than ``max_lag_s`` (a pause, a slow frame), the clock
-    re-anchors instead of racing to catch up.
+    re-anchors instead of racing to catch up; :attr:`dropped_s` adds up the wall seconds given up that way
+    (the real-time factor of a paced run falls short of ``rate_factor`` by them).
     """
 
     def __init__(self, rate_factor: float = 1.0, *, max_lag_s: float = 0.25) -> None:
@@ -29,6 +30,7 @@ class RealtimePacer:
         self.max_lag_s = float(max_lag_s)
         self._wall0: float | None = None
         self._sim0 = 0.0
+        self.dropped_s = 0.0
 
     def reset(self) -> None:
         """Forget the anchor; the next :meth:`wait` starts a new pacing run."""
@@ -46,5 +48,6 @@ class RealtimePacer:
             time.sleep(ahead)
             return ahead
         if -ahead > self.max_lag_s:
+            self.dropped_s += -ahead
             self._wall0, self._sim0 = now, sim_time_s
         return 0.0

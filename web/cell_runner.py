@@ -59,11 +59,13 @@ class RunnerStats:
     Attributes:
         sim_time_s: simulated time stepped by all tasks, s.
         steps: control steps; frames: frames handed to the display listeners (scene updates).
+        pace_dropped_s: wall seconds the pacer gave up after stalls (``RealtimePacer.dropped_s``).
     """
 
     sim_time_s: float = 0.0
     steps: int = 0
     frames: int = 0
+    pace_dropped_s: float = 0.0
 
 
 class CellContext:
@@ -102,7 +104,9 @@ class CellContext:
         self._unpaced_steps += 1
         if self._pacer is not None and self._unpaced_steps >= PACE_EVERY_STEPS:
             self._unpaced_steps = 0
+            dropped_s = self._pacer.dropped_s
             self._pacer.wait(self._task_time_s)
+            runner.stats.pace_dropped_s += self._pacer.dropped_s - dropped_s
         return not runner._stop_task.is_set()
 
     def remember(self, observation: Observation) -> None:

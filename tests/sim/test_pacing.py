@@ -41,6 +41,16 @@ def test_reanchors_after_a_long_stall(clock):
     clock.now += 5.0
     assert pacer.wait(0.1) == 0.0
     assert pacer.wait(0.2) == pytest.approx(0.1)  # paced from the new anchor, not racing 4.9 s
+    assert pacer.dropped_s == pytest.approx(4.9), "the lag given up is counted"
+
+
+def test_a_lag_within_the_limit_is_caught_up_and_not_dropped(clock):
+    pacer = pacing.RealtimePacer(1.0, max_lag_s=0.25)
+    pacer.wait(0.0)
+    clock.now += 0.2  # 0.1 s of sim took 0.2 s: 0.1 s behind
+    assert pacer.wait(0.1) == 0.0
+    assert pacer.wait(0.35) == pytest.approx(0.15), "due at the original anchor: the lag is made up"
+    assert pacer.dropped_s == 0.0
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf")])
