@@ -165,6 +165,10 @@ class Studio:
             self.train.stop()
         if self.runner is not None:
             self.runner.stop()
+        if self.context is not None and (holder := self.context.control.lock.holder) is not None:
+            # Nobody operates a closed studio: release now, while the browsers still listen, so the operator's
+            # controls are hidden on live connections, not by the disconnects the server's stop causes.
+            self.context.control.lock.release(holder)
         if self.server is not None:
             self.server.stop()
         self.server = self.runner = None

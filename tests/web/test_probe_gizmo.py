@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import mujoco
@@ -256,3 +257,24 @@ def test_a_browser_that_closed_after_the_snapshot_gets_no_hide(studio):
         warnings.filterwarnings("error", message="Queued a .* on a closed connection")
         probe.gizmo.show_only_to(snapshot, None)
     assert holder_id not in probe.gizmo.hidden_for, "no handle kept for a closed browser"
+
+
+def test_stopping_the_studio_queues_nothing_on_its_closed_connections(services):
+    """The studio stops while a browser operates: the operator's gizmo is hidden before the server closes,
+    not by the disconnect that the server's stop causes (that would queue it on a stopped server)."""
+    from web.studio import Studio
+
+    studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=1.0, countdown_s=0.2).start()
+    lock = studio.context.control.lock
+    holder, holder_id = connect(studio)
+    with holder, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # the filter is process-wide: viser's callback threads record too
+        lock.take(holder_id)
+        choose_case(studio.probe, 3)
+        assert studio.probe.gizmo.visible
+        studio.stop()
+        wait_until(lambda: lock.holder is None, timeout_s=30, what="control released")
+        time.sleep(0.5)  # the disconnect callbacks run on viser's pool after the stop
+    closed = [str(w.message) for w in caught if "closed connection" in str(w.message)]
+    assert not closed, closed
+    assert not studio.probe.gizmo.visible
