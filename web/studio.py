@@ -113,10 +113,10 @@ class Studio:
         )
         frame_contact(server.initial_camera)
         server.scene.set_up_direction("+z")
-        # Lighting a browser without a GPU can draw at the frame rate and still read keys and drags: no geom
-        # casts a shadow (``CellScene``), so viser's cascaded shadow maps were extra passes for nothing, and
-        # the image-based environment light cost every pixel a texture lookup (with it, a software-WebGL page
-        # was busy rendering while keys waited; a hemisphere light gives the same soft fill without one).
+        # Lighting that a browser without a GPU draws at the frame rate with time left for keys and drags (the
+        # page handles input between renders): no geom casts a shadow (``CellScene``), so viser's cascaded
+        # shadow maps would be passes for nothing, and the image-based environment light costs every pixel
+        # texture lookups; a hemisphere light gives the same soft fill without them.
         server.scene.configure_default_lights(cast_shadow=False)
         server.scene.configure_environment_map(hdri=None)
         server.scene.add_light_hemisphere(
