@@ -33,7 +33,13 @@ from web.list_watch import ListWatcher
 from web.probe_tab import ProbeTab
 from web.scene import CellFrame, CellScene
 from web.services_port import StudioServices
+from web.text_rate import TEXT_RATE_HZ
 from web.train_tab import TrainTab
+
+#: Hemisphere fill light in place of the environment map (colours 0-255, three.js intensity).
+FILL_SKY_RGB = (255, 255, 255)
+FILL_GROUND_RGB = (110, 110, 120)
+FILL_INTENSITY = 1.6
 
 
 class Studio:
@@ -107,6 +113,15 @@ class Studio:
         )
         frame_contact(server.initial_camera)
         server.scene.set_up_direction("+z")
+        # Lighting that a browser without a GPU draws at the frame rate with time left for keys and drags (the
+        # page handles input between renders): no geom casts a shadow (``CellScene``), so viser's cascaded
+        # shadow maps would be passes for nothing, and the image-based environment light costs every pixel
+        # texture lookups; a hemisphere light gives the same soft fill without them.
+        server.scene.configure_default_lights(cast_shadow=False)
+        server.scene.configure_environment_map(hdri=None)
+        server.scene.add_light_hemisphere(
+            "/lights/fill", sky_color=FILL_SKY_RGB, ground_color=FILL_GROUND_RGB, intensity=FILL_INTENSITY
+        )
         self.server = server
         self.runner = CellRunner(episode, frame_rate_hz=self._frame_rate_hz)
         control = ControlPanel(server, lock)
@@ -150,6 +165,10 @@ class Studio:
             self.train.stop()
         if self.runner is not None:
             self.runner.stop()
+        if self.context is not None and (holder := self.context.control.lock.holder) is not None:
+            # Nobody operates a closed studio: release now, while the browsers still listen, so the operator's
+            # controls are hidden on live connections, not by the disconnects the server's stop causes.
+            self.context.control.lock.release(holder)
         if self.server is not None:
             self.server.stop()
         self.server = self.runner = None
@@ -172,12 +191,15 @@ class Studio:
         server, probe, autonomous = self.server, self.probe, self.autonomous
         if server is None or probe is None or autonomous is None:
             return  # stopping: the display thread may deliver one last frame
-        with self._scene_lock:
-            if self._scene is None or self._scene.model is not model:
-                if self._scene is not None:
-                    self._scene.remove()
-                self._scene = CellScene(server.scene, model)
-                self._scene.visible = self._live_visible
-            self._scene.update(frame)
-        for tab in (probe, autonomous):
-            tab.on_frame(frame)
+        # One frame's poses, texts and plots go out as one message window: a browser applies them with one
+        # render instead of one render per window the frame happened to straddle.
+        with server.atomic():
+            with self._scene_lock:
+                if self._scene is None or self._scene.model is not model:
+                    if self._scene is not None:
+                        self._scene.remove()
+                    self._scene = CellScene(server.scene, model, text_rate_hz=TEXT_RATE_HZ)
+                    self._scene.visible = self._live_visible
+                self._scene.update(frame)
+            for tab in (probe, autonomous):
+                tab.on_frame(frame)
