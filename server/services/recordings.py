@@ -29,6 +29,9 @@ from sim.contact_state import N_CLASSES
 from sim.label_audit import audit_labels, window_take
 from sim.protocol import ProbeProtocol
 
+#: A take's ``meta`` key and value while the operator has not yet kept it.
+REVIEW_KEY, REVIEW_PENDING = "review", "pending"
+
 #: Arrays of a live chunk: name -> trailing shape (the leading axis is the step).
 STREAM_FIELDS: dict[str, tuple[int, ...]] = {
     "time_s": (),
@@ -98,8 +101,12 @@ class RecordingService:
         meta: Mapping[str, Any] | None = None,
         job_id: str | None = None,
         group_id: str | None = None,
+        awaiting_review: bool = False,
     ) -> Recording:
         """Open a take of ``case`` (1..18) on ``line`` (a line-type name or LineType object).
+
+        ``awaiting_review``: the operator still has to keep the take (:meth:`keep`); until then it does not
+        count among the :meth:`kept` takes, whatever happens to the studio meanwhile.
 
         ``meta`` is stored with the take; its ``protocol`` (a :meth:`ProbeProtocol.to_dict`) defaults to the
         default protocol and ``code_version`` to this code's, so every take says how it was recorded.
@@ -116,7 +123,12 @@ class RecordingService:
                 operator=operator,
                 seed=seed,
                 status="recording",
-                meta={"protocol": ProbeProtocol().to_dict(), "code_version": code_version(), **(meta or {})},
+                meta={
+                    "protocol": ProbeProtocol().to_dict(),
+                    "code_version": code_version(),
+                    **(meta or {}),
+                    **({REVIEW_KEY: REVIEW_PENDING} if awaiting_review else {}),
+                },
                 job_id=job_id,
                 group_id=group_id,
                 owner=self._context.jobs.owner,
@@ -261,18 +273,45 @@ class RecordingService:
     def discard(self, recording_id: str) -> None:
         """Delete a take, its samples and its files (datasets built from it keep their own copy)."""
         with self._context.db.write() as session:
-            row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
-            artifact_ids = [c.artifact_id for c in row.chunks]
-            if row.trace_artifact_id:
-                artifact_ids.append(row.trace_artifact_id)
-            session.execute(delete(FeatureSample).where(FeatureSample.recording_id == recording_id))
-            session.execute(delete(RecordingChunk).where(RecordingChunk.recording_id == recording_id))
-            session.delete(row)
+            self._delete(session, recording_id)
+
+    def keep(self, recording_id: str, *, replacing: str | None = None) -> Recording:
+        """The operator keeps a complete take: it counts in :meth:`kept` from now on. ``replacing`` (the
+        case's previous kept take) is deleted in the same transaction, so the case never has none or two.
+
+        Raises NotFound (``recording_id`` / ``replacing``), Conflict when the take is not complete or
+        ``replacing`` is another case's or line's take.
+        """
+        with self._context.db.write() as session:
+            row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id", lock=True)
+            if row.status != "complete":
+                raise Conflict(f"recording {recording_id} is {row.status}", field="recording_id", allowed="complete")
+            if replacing is not None and replacing != recording_id:
+                old = fetch_or_not_found(session, Recording, replacing, "recording", field="replacing", lock=True)
+                if (old.line_name, old.case) != (row.line_name, row.case):
+                    raise Conflict(
+                        f"recording {replacing} is case {old.case} of {old.line_name}",
+                        field="replacing",
+                        allowed=f"a take of case {row.case} of {row.line_name}",
+                    )
+                self._delete(session, replacing)
+            row.meta = {key: value for key, value in (row.meta or {}).items() if key != REVIEW_KEY}
             session.flush()
-            for artifact_id in artifact_ids:
-                artifact = session.get(Artifact, artifact_id)
-                if artifact is not None:
-                    self._context.store.delete(session, artifact)
+            return row
+
+    def _delete(self, session: Session, recording_id: str) -> None:
+        row = fetch_or_not_found(session, Recording, recording_id, "recording", field="recording_id")
+        artifact_ids = [c.artifact_id for c in row.chunks]
+        if row.trace_artifact_id:
+            artifact_ids.append(row.trace_artifact_id)
+        session.execute(delete(FeatureSample).where(FeatureSample.recording_id == recording_id))
+        session.execute(delete(RecordingChunk).where(RecordingChunk.recording_id == recording_id))
+        session.delete(row)
+        session.flush()
+        for artifact_id in artifact_ids:
+            artifact = session.get(Artifact, artifact_id)
+            if artifact is not None:
+                self._context.store.delete(session, artifact)
 
     def mark_abandoned(self, reason: str = "the server stopped during the take") -> int:
         """Mark takes still ``recording`` incomplete when nothing can finish them any more.
@@ -323,7 +362,8 @@ class RecordingService:
         return newest_first_page(self._context.db, Recording, limit=limit, offset=offset, where=where)
 
     def kept(self, line: str, *, protocol: Mapping[str, Any] | None = None) -> dict[int, Recording]:
-        """The complete takes of line type ``line`` (a name), newest per case: case (1..18) -> row.
+        """The complete takes of line type ``line`` (a name), newest per case: case (1..18) -> row. Takes
+        still awaiting the operator's review (:meth:`start` ``awaiting_review``) do not count.
 
         With ``protocol`` (a :meth:`sim.protocol.ProbeProtocol.to_dict`) only takes recorded under that
         protocol count; a take stored without one was recorded under the default protocol. This is what
@@ -339,7 +379,10 @@ class RecordingService:
             ).all()
         kept: dict[int, Recording] = {}
         for row in rows:
-            if wanted is not None and (row.meta or {}).get("protocol", default) != wanted:
+            meta = row.meta or {}
+            if meta.get(REVIEW_KEY) == REVIEW_PENDING:
+                continue
+            if wanted is not None and meta.get("protocol", default) != wanted:
                 continue
             kept.setdefault(row.case, row)
         return dict(sorted(kept.items()))

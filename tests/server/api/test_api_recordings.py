@@ -157,3 +157,35 @@ def test_finish_takes_samples_windowed_by_the_caller(services):
     )
     assert done.n_samples == 2 and done.n_flagged == 1 and done.meta["audit_reasons"] == ["ramp"]
     assert np.array_equal(services.recordings.samples(take.id)["X"], X)
+
+
+def _finished_take(services, line: str, case: int, *, awaiting_review: bool) -> str:
+    take = services.recordings.start(line, case, awaiting_review=awaiting_review)
+    services.recordings.append_chunk(take.id, _stream(2000, case))
+    return services.recordings.finish(take.id).id
+
+
+def test_a_take_awaiting_review_counts_only_once_kept_and_keep_replaces_atomically(services):
+    first = _finished_take(services, "A", 7, awaiting_review=True)
+    assert 7 not in services.recordings.kept("A")  # a reload or restart now does not resume an unkept take
+    services.recordings.keep(first)
+    assert services.recordings.kept("A")[7].id == first
+
+    second = _finished_take(services, "A", 7, awaiting_review=True)
+    assert services.recordings.kept("A")[7].id == first  # the newer take is not the case's until kept
+    services.recordings.keep(second, replacing=first)
+    assert services.recordings.kept("A")[7].id == second
+    assert all(r.id != first for r in services.recordings.list(limit=500).items)
+
+
+def test_keep_refuses_a_replacement_of_another_case_and_changes_nothing(services):
+    other = _finished_take(services, "A", 3, awaiting_review=False)
+    take = _finished_take(services, "A", 7, awaiting_review=True)
+    with pytest.raises(Conflict) as error:
+        services.recordings.keep(take, replacing=other)
+    assert error.value.field == "replacing" and "case 7" in (error.value.allowed or "")
+    assert services.recordings.kept("A")[3].id == other and 7 not in services.recordings.kept("A")
+    open_take = services.recordings.start("A", 5)
+    with pytest.raises(Conflict) as error:
+        services.recordings.keep(open_take.id)
+    assert error.value.field == "recording_id"
