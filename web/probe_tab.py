@@ -452,7 +452,7 @@ class ProbeTab:
         """Ask the operator's browser before a kept take is deleted."""
         with client.gui.add_modal(f"Replace the kept take of case {case}?") as modal:
             client.gui.add_markdown(
-                f"Case {case} already has kept recording `{as_text(previous)}`. Keeping the new take "
+                f"Case {case} already has kept recording {as_text(previous)}. Keeping the new take "
                 "**deletes** it from storage for good."
             )
             yes = client.gui.add_button("Delete the old take and keep the new one", color="red")
