@@ -92,3 +92,31 @@ def test_replacing_a_kept_take_asks_and_deletes_the_old_recording_only_when_conf
     kept = services.recordings.kept(probe.line.name, protocol=probe.protocol.to_dict())
     assert kept[CASE].id == new and services.recordings.get(new).status == "complete"
     page.get_by_text("Progress 1/18").first.wait_for(timeout=30_000)
+
+
+@pytest.mark.xfail(
+    reason="known bug: a take under review is already 'complete' in storage, and kept() (what the studio "
+    "resumes from) takes the newest complete take per case, so a cancelled replace is undone by a restart",
+    raises=AssertionError,
+    strict=True,
+)
+def test_after_a_cancelled_replace_storage_still_names_the_kept_take_as_the_cases(stack: dict[str, Any]) -> None:
+    """The storage side of the cancel above, without a browser: what a restart would resume."""
+    services, probe = stack["services"], stack["studio"].probe
+    case = CASE + 1
+    takes = []
+    for _ in range(2):
+        probe.start_take(case)
+        probe.take_done.result(timeout=120)
+        takes.append(probe.pending_review[1])
+        if len(takes) == 1:
+            probe.review("Keep")
+    old, new = takes
+    with pytest.raises(RuntimeError, match="confirm replacing"):
+        probe.review("Keep")  # no browser to confirm in: the same as a cancel
+    try:
+        assert probe.slots[case].recording_id == old
+        kept = services.recordings.kept(probe.line.name, protocol=probe.protocol.to_dict())
+        assert kept[case].id == old, "storage resumes the unconfirmed take"
+    finally:
+        probe.review("Discard")
