@@ -441,8 +441,7 @@ class ProbeTab:
         self.pending_review = None
         self.review_buttons.visible = False
         if choice == "Keep":
-            if replaces:
-                self.context.services.recordings.discard(str(previous))
+            self.context.services.recordings.keep(recording_id, replacing=str(previous) if replaces else None)
             self.slots[case] = CaseSlot(
                 result.status, recording_id, result.flagged_share, "human", int(result.flagged.sum())
             )

@@ -63,6 +63,7 @@ class ServicesTakeSink:
                     operator=self.operator,
                     seed=self._seed,
                     meta={"source": "studio", "protocol": self._protocol.to_dict()},
+                    awaiting_review=True,  # counts as the case's take only once the operator keeps it
                 )
                 self.recording_id = row.id
             self._recordings.append_chunk(self.recording_id, {name: chunk[name] for name in STREAM_FIELDS})

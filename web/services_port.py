@@ -76,6 +76,10 @@ class RecordingsPort(Protocol):
 
     def discard(self, recording_id: str) -> None: ...
 
+    def keep(self, recording_id: str, *, replacing: str | None = ...) -> Recording:
+        """Count a reviewed take as its case's; ``replacing`` is deleted in the same transaction."""
+        ...
+
     def kept(self, line: str, *, protocol: Mapping[str, Any] | None = ...) -> dict[int, Recording]:
         """The complete takes of ``line``, newest per case (under ``protocol`` when given)."""
         ...
@@ -88,6 +92,7 @@ class RecordingsPort(Protocol):
         operator: str = ...,
         seed: int | None = ...,
         meta: Mapping[str, Any] | None = ...,
+        awaiting_review: bool = ...,
     ) -> Recording: ...
 
     def append_chunk(self, recording_id: str, arrays: Mapping[str, Any]) -> int:

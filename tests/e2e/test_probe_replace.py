@@ -94,12 +94,6 @@ def test_replacing_a_kept_take_asks_and_deletes_the_old_recording_only_when_conf
     page.get_by_text("Progress 1/18").first.wait_for(timeout=30_000)
 
 
-@pytest.mark.xfail(
-    reason="known bug: a take under review is already 'complete' in storage, and kept() (what the studio "
-    "resumes from) takes the newest complete take per case, so a cancelled replace is undone by a restart",
-    raises=AssertionError,
-    strict=True,
-)
 def test_after_a_cancelled_replace_storage_still_names_the_kept_take_as_the_cases(stack: dict[str, Any]) -> None:
     """The storage side of the cancel above, without a browser: what a restart would resume."""
     services, probe = stack["services"], stack["studio"].probe
