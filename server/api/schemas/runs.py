@@ -86,6 +86,18 @@ class RunDetail(RunPublic):
     has_trace: bool
 
 
+def distinct_specs(values: list[Any]) -> list[Any]:
+    """``values`` unchanged if no two are the same (line types by name, other specs by value); else a
+    ``repeated`` validation error naming the repeat."""
+    seen: list[Any] = []
+    for value in values:
+        key = value.name if isinstance(value, LineTypeCreate) else spec_value(value)
+        if key in seen:
+            raise PydanticCustomError("repeated", "repeats {value}", {"value": repr(key), "allowed": "distinct values"})
+        seen.append(key)
+    return values
+
+
 class SweepCreate(StrictModel):
     model_ids: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(min_length=1, max_length=20)
     lines: list[LineSpec] = Field(min_length=1, max_length=50)
@@ -97,15 +109,7 @@ class SweepCreate(StrictModel):
     @classmethod
     def _distinct(cls, values: list[Any]) -> list[Any]:
         """The grid must not repeat a task: every axis holds distinct values (lines by name)."""
-        seen: list[Any] = []
-        for value in values:
-            key = value.name if isinstance(value, LineTypeCreate) else spec_value(value)
-            if key in seen:
-                raise PydanticCustomError(
-                    "repeated", "repeats {value}", {"value": repr(key), "allowed": "distinct values"}
-                )
-            seen.append(key)
-        return values
+        return distinct_specs(values)
 
 
 class SweepPublic(ORMModel):

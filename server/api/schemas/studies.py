@@ -7,11 +7,9 @@ from datetime import datetime
 from typing import Any
 
 from pydantic import BaseModel, Field, create_model, field_validator
-from pydantic_core import PydanticCustomError
 
 from server.api.schemas.common import SeedField, StrictModel
-from server.api.schemas.line_types import LineTypeCreate
-from server.api.schemas.runs import ConditionSpec, LineSpec, spec_value
+from server.api.schemas.runs import ConditionSpec, LineSpec, distinct_specs
 from server.services.studies import MAX_STUDY_CONDITIONS, MAX_STUDY_SEEDS, MAX_STUDY_TARGETS
 from sim.protocol import PROTOCOL_RANGES, ProbeProtocol
 
@@ -41,15 +39,7 @@ class StudyCreate(StrictModel):
     @classmethod
     def _distinct(cls, values: list[Any] | None) -> list[Any] | None:
         """Targets are distinct by name, conditions by value: a repeat would run the same cells twice."""
-        seen: list[Any] = []
-        for value in values or []:
-            key = value.name if isinstance(value, LineTypeCreate) else spec_value(value)
-            if key in seen:
-                raise PydanticCustomError(
-                    "repeated", "repeats {value}", {"value": repr(key), "allowed": "distinct values"}
-                )
-            seen.append(key)
-        return values
+        return None if values is None else distinct_specs(values)
 
     def protocol_overrides(self) -> dict[str, float]:
         """The protocol fields the request sets (the rest keep ProbeProtocol's defaults)."""
