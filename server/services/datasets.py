@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session
 
 from learning.dataset import Dataset
 from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
-from server.db.models import Artifact, DatasetRow, FeatureSample, Recording
+from server.db.models import SAMPLE_COLUMNS, Artifact, DatasetRow, FeatureSample, Recording
 from server.errors import Invalid, NotFound
 from server.services.common import (
     Page,
@@ -94,17 +94,7 @@ class DatasetService:
                         allowed="complete recordings",
                     )
             samples = session.execute(
-                select(
-                    FeatureSample.recording_id,
-                    FeatureSample.time_s,
-                    FeatureSample.fx_N,
-                    FeatureSample.fy_N,
-                    FeatureSample.fz_N,
-                    FeatureSample.mx_Nm,
-                    FeatureSample.mz_Nm,
-                    FeatureSample.label,
-                    FeatureSample.flagged,
-                )
+                select(FeatureSample.recording_id, *SAMPLE_COLUMNS)
                 .where(FeatureSample.recording_id.in_(ids))
                 .order_by(FeatureSample.recording_id, FeatureSample.index)
             ).all()

@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 
 from learning.model_file import code_version
 from server.db.base import utcnow
-from server.db.models import Artifact, FeatureSample, Job, Recording, RecordingChunk
+from server.db.models import SAMPLE_COLUMNS, Artifact, FeatureSample, Job, Recording, RecordingChunk
 from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
@@ -397,18 +397,7 @@ class RecordingService:
         self.get(recording_id)
         with self._context.db.read() as session:
             rows = session.execute(
-                select(
-                    FeatureSample.time_s,
-                    FeatureSample.fx_N,
-                    FeatureSample.fy_N,
-                    FeatureSample.fz_N,
-                    FeatureSample.mx_Nm,
-                    FeatureSample.mz_Nm,
-                    FeatureSample.label,
-                    FeatureSample.flagged,
-                )
-                .where(FeatureSample.recording_id == recording_id)
-                .order_by(FeatureSample.index)
+                select(*SAMPLE_COLUMNS).where(FeatureSample.recording_id == recording_id).order_by(FeatureSample.index)
             ).all()
         return {
             "X": np.array([r[1:6] for r in rows], dtype=np.float64).reshape(-1, 5),

@@ -6,7 +6,7 @@ from server.db.models.dataset import DatasetRow
 from server.db.models.job import Job, JobTaskResult
 from server.db.models.line_type import LineTypeRow
 from server.db.models.model import ModelRow
-from server.db.models.recording import FeatureSample, Recording, RecordingChunk
+from server.db.models.recording import SAMPLE_COLUMNS, FeatureSample, Recording, RecordingChunk
 from server.db.models.run import Run
 from server.db.models.sweep import Sweep
 
@@ -21,6 +21,7 @@ __all__ = [
     "ModelRow",
     "Recording",
     "RecordingChunk",
+    "SAMPLE_COLUMNS",
     "Run",
     "Sweep",
 ]

@@ -104,3 +104,16 @@ class FeatureSample(Base):
     flagged: Mapped[bool] = mapped_column(Boolean, nullable=False, default=False)
 
     recording: Mapped[Recording] = relationship(back_populates="samples")
+
+
+#: What a feature sample holds (time s, the wrench window mean N / N·m, label, flagged), in this order.
+SAMPLE_COLUMNS = (
+    FeatureSample.time_s,
+    FeatureSample.fx_N,
+    FeatureSample.fy_N,
+    FeatureSample.fz_N,
+    FeatureSample.mx_Nm,
+    FeatureSample.mz_Nm,
+    FeatureSample.label,
+    FeatureSample.flagged,
+)
