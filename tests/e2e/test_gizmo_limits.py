@@ -25,7 +25,7 @@ from tests.e2e.conftest import shot
 from tests.e2e.test_operator_gizmo import choose_case, newest_client, pose
 from tests.e2e.test_operator_probe import take_control
 from tests.wait import wait_until
-from web.probe_gizmo import GIZMO_ROOT, GIZMO_SCALE_M, gizmo_limits_m
+from web.probe_gizmo import GIZMO_DRAWN_PER_COMMANDED, GIZMO_ROOT, GIZMO_SCALE_M, gizmo_limits_m
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 CASE = 3
@@ -37,7 +37,7 @@ ARROW_FOV_RAD = 0.25
 #: Where the camera looks: this share of the arrow's length from the gizmo's centre.
 AIM_SHARE = 0.6
 #: Wider limits a page could have, m (the server's clip must hold anyway).
-WIDE_LIMITS_M = ((-0.02, 0.02), (0.0, 0.0), (0.0, 0.0))
+WIDE_LIMITS_M = ((-0.02 * GIZMO_DRAWN_PER_COMMANDED, 0.02 * GIZMO_DRAWN_PER_COMMANDED), (0.0, 0.0), (0.0, 0.0))
 CONTROLS = f"{GIZMO_ROOT}/controls"
 #: Tracks the page's gizmo transform (local translation, m) every animation frame: min, max and last.
 TRACK_JS = """(name) => {
@@ -100,6 +100,11 @@ def page_track(page: Any) -> dict[str, Any]:
     return track
 
 
+def commanded_mm(drawn_m: float) -> float:
+    """The commanded offset (mm) that a gizmo drawn at ``drawn_m`` (m) stands for."""
+    return drawn_m * 1000.0 / GIZMO_DRAWN_PER_COMMANDED
+
+
 def drag_x_arrow(studio: Any, client: Any, page: Any, offset_mm: float, phases: list[str], attempts: int = 3) -> None:
     """Grab the x arrow and drag it ``offset_mm`` of travel; re-aimed and tried again when the mouse went down
     beside the arrow (the line moves on screen during a take), at most ``attempts`` times."""
@@ -158,7 +163,7 @@ def test_a_drag_past_the_travel_commands_at_most_the_travel_and_nothing_on_z(
     drag_x_arrow(studio, operator, page, -3.0 * limit_mm, phases)
     wait_until(lambda: probe.operator.target_mm[0] <= -limit_mm + 0.05, timeout_s=30, what="the push at the limit")
     assert probe.operator.target_mm[0] >= -limit_mm - 1e-9
-    assert probe.gizmo.controls.position[0] == pytest.approx(-limit_mm / 1000.0, abs=1e-9)
+    assert probe.gizmo.controls.position[0] == pytest.approx(-limit_mm / 1000.0 * GIZMO_DRAWN_PER_COMMANDED, abs=1e-9)
     shot(page, "gizmo_at_limit")
 
     # Where the z arrow would be there is none: the drag turns the view and pushes nothing on z.
@@ -196,11 +201,11 @@ def test_a_page_that_overshoots_the_travel_snaps_back_to_the_clipped_position(
     try:
         page.evaluate(RESET_TRACK_JS)
         drag_x_arrow(studio, operator, page, -2.0 * limit_mm, phases)
-        assert page_track(page)["min"][0] * 1000.0 < -limit_mm - 0.5, "the wider page did not overshoot"
+        assert commanded_mm(page_track(page)["min"][0]) < -limit_mm - 0.5, "the wider page did not overshoot"
         assert probe.operator.target_mm[0] == pytest.approx(-limit_mm, abs=1e-9), "the server clips the drag"
         try:
             wait_until(
-                lambda: abs(page_track(page)["last"][0] * 1000.0 + limit_mm) < 0.05,
+                lambda: abs(commanded_mm(page_track(page)["last"][0]) + limit_mm) < 0.05,
                 timeout_s=15,
                 what="the page's gizmo to snap back to the clipped position",
             )
