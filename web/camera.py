@@ -5,7 +5,10 @@ The sleeve entrance is the world origin (``sim.cell``); the line comes in from +
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
+
+import numpy as np
 
 #: Whole cell: both arms in view, from the +x side, slightly above.
 CELL_POSITION_M = (1.6, 0.4, 0.35)
@@ -14,6 +17,11 @@ CELL_LOOK_AT_M = (0.0, 0.4, -0.15)
 #: 2 cm up the line from the mouth so that the sleeve sits in the middle of the canvas left of the panel.
 CONTACT_POSITION_M = (0.17, 0.068, 0.07)
 CONTACT_LOOK_AT_M = (0.0, 0.02, -0.005)
+
+
+#: The probe gizmo at the line clamp: from between the clamp and the sleeve (−y), a little to +x and above, at
+#: 0.15 m with viser's default field of view, so that 1 mm of commanded push (10 mm drawn) is ~25 px of drag.
+GIZMO_VIEW_OFFSET_M = (0.022, -0.139, 0.05)
 
 
 class CameraLike(Protocol):
@@ -40,3 +48,17 @@ def frame_cell(camera: CameraLike) -> None:
     """Point ``camera`` at the whole cell (both arms)."""
     camera.position = CELL_POSITION_M
     camera.look_at = CELL_LOOK_AT_M
+
+
+def frame_gizmo(camera: CameraLike, origin_m: Sequence[float] | np.ndarray) -> None:
+    """Point ``camera`` at the probe gizmo whose origin (the clamp's zero-offset position) is ``origin_m``
+    (world, m), from :data:`GIZMO_VIEW_OFFSET_M` away."""
+    origin = tuple(float(v) for v in origin_m)
+    if len(origin) != 3:
+        raise ValueError(f"origin_m must hold 3 coordinates, got {len(origin)}")
+    camera.position = (
+        origin[0] + GIZMO_VIEW_OFFSET_M[0],
+        origin[1] + GIZMO_VIEW_OFFSET_M[1],
+        origin[2] + GIZMO_VIEW_OFFSET_M[2],
+    )
+    camera.look_at = origin

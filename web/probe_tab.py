@@ -32,7 +32,7 @@ from sim.contact_state import FEATURE_COLUMNS
 from sim.contact_state import N_CLASSES as N_CASES
 from sim.line_type import LineType
 from sim.protocol import ProbeProtocol
-from web.camera import frame_contact
+from web.camera import frame_contact, frame_gizmo
 from web.context import StudioContext
 from web.live_plot import LivePlot, force_plot_series
 from web.probe_gizmo import GIZMO_SCALE_TEXT, ProbeGizmo
@@ -116,6 +116,9 @@ class ProbeTab:
             self.load_button = gui.add_button("Load line (reset cell)")
             self.progress = gui.add_markdown("")
             self.frame_button = gui.add_button("Frame the contact", hint="point your view at the sleeve entrance")
+            self.frame_gizmo_button = gui.add_button(
+                "Frame the gizmo", hint="point your view at the line clamp, where the gizmo drags the push"
+            )
             self.case_dropdown = gui.add_dropdown("Case", [self._case_option(k) for k in self.slots])
             self.instruction = gui.add_markdown("")
             self.record_button = gui.add_button("Record case", color="green")
@@ -173,6 +176,7 @@ class ProbeTab:
         self.load_button.on_click(context.guarded(lambda e: self.load_line(self.line_dropdown.value)))
         self.case_dropdown.on_update(lambda _e: self._show_case())
         self.frame_button.on_click(context.guarded(lambda e: frame_contact(e.client.camera)))
+        self.frame_gizmo_button.on_click(context.guarded(lambda e: frame_gizmo(e.client.camera, self.gizmo.origin_m)))
         self.x_slider.on_update(context.guarded(lambda e: self.set_offset_mm("x", float(e.target.value))))
         self.z_slider.on_update(context.guarded(lambda e: self.set_offset_mm("z", float(e.target.value))))
         self.scripted_button.on_click(context.guarded(lambda _e: None if self.fill_scripted() else None))

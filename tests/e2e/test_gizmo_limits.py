@@ -214,3 +214,30 @@ def test_a_page_that_overshoots_the_travel_snaps_back_to_the_clipped_position(
     finally:
         probe.gizmo.controls.translation_limits = gizmo_limits_m(probe.protocol.case(CASE), limit_mm)
         probe.set_offset_mm("x", 0.0)
+
+
+def test_frame_the_gizmo_brings_the_arrow_into_view_with_a_drag_long_enough_to_aim(
+    open_studio: Any, stack: dict[str, Any]
+) -> None:
+    """The default view frames the sleeve, where the clamp (and so the gizmo) is out of sight; one click on
+    "Frame the gizmo" puts the x arrow on the canvas, 1 mm of commanded push at least 15 px of drag."""
+    from benchmarks.bench_studio import gizmo_arrow_px
+    from web.camera import GIZMO_VIEW_OFFSET_M
+
+    studio = stack["studio"]
+    probe = studio.probe
+    page, client, _ = start_operating(open_studio, studio)
+    page.get_by_role("button", name="Frame the gizmo").click()
+    expected = probe.gizmo.origin_m + np.array(GIZMO_VIEW_OFFSET_M)
+    wait_until(
+        lambda: np.allclose(client.camera.position, expected, atol=1e-3),
+        timeout_s=30,
+        what="the browser's camera at the gizmo preset",
+    )
+    shot(page, "gizmo_framed")
+    start_px, _, per_mm = gizmo_arrow_px(studio, client, page, "x")
+    box = page.locator("canvas").first.bounding_box()
+    assert box is not None
+    inside = box["x"] <= start_px[0] <= box["x"] + box["width"] and box["y"] <= start_px[1] <= box["y"] + box["height"]
+    assert inside, f"the x arrow is drawn at {start_px} px, outside the canvas {box}"
+    assert per_mm >= 15.0, f"1 mm of commanded push is only {per_mm:.1f} px of drag"
