@@ -59,6 +59,8 @@ if TYPE_CHECKING:
 #: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
 VIEWPORT = (1024, 640)
 TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "memory_growth_mb_max": 50.0}
+#: Poll period of the take's recorded time, s: each end of the recording-only interval is known to this.
+RECORDING_POLL_S = 0.01
 #: Debian's chromium and the flags it needs headless on this machine (software WebGL, no background network);
 #: the e2e tests launch it the same way.
 CHROMIUM = "/usr/bin/chromium"
@@ -288,6 +290,14 @@ def _run_finished(tab: AutonomousTab, run: InsertionTask) -> bool:
     return tab.task is run and (run.result is not None or run.error is not None)
 
 
+def _rtf_resolution(take_s: float) -> float:
+    """How far below 1 a paced take's recording-only real-time factor can read from measurement alone: one
+    poll period and one pacing batch (``web.cell_runner.PACE_EVERY_STEPS`` 1 ms steps) over ``take_s``."""
+    from web.cell_runner import PACE_EVERY_STEPS
+
+    return (RECORDING_POLL_S + PACE_EVERY_STEPS * 1e-3) / take_s
+
+
 def measure_take(studio: Studio, case: int) -> dict[str, float]:
     """Real-time factor, scene rate and CPU shares over the recording phase of one take.
 
@@ -307,7 +317,7 @@ def measure_take(studio: Studio, case: int) -> dict[str, float]:
     cpu0, browser0 = _cpu_s()
     advanced = (wall0, recorded0)  # (wall, recorded_s) at the last poll that saw the recorded time advance
     while job.phase == "recording":
-        time.sleep(0.01)
+        time.sleep(RECORDING_POLL_S)
         recorded = job.recorded_s
         if recorded > advanced[1]:
             advanced = (time.perf_counter(), recorded)
@@ -510,6 +520,7 @@ def run(
             "recording_realtime_factor_median": statistics.median(t["recording_realtime_factor"] for t in takes),
             "recording_realtime_factor_min": min(t["recording_realtime_factor"] for t in takes),
             "pace_dropped_s_max": max(t["pace_dropped_s"] for t in takes),
+            "recording_realtime_factor_resolution": _rtf_resolution(take_s),
             "scene_hz_median": hz,
             "scene_hz_min": min(t["scene_hz"] for t in takes),
             "headless_realtime_factor_baseline": baseline,
@@ -531,6 +542,10 @@ def run(
             "realtime_factor": min(t["realtime_factor"] for t in takes) >= TARGETS["realtime_factor_min"],
             "recording_realtime_factor": min(t["recording_realtime_factor"] for t in takes)
             >= TARGETS["realtime_factor_min"],
+            # A paced cell runs at most at real time: it keeps real time when no stall was given up and the
+            # recording-only factor is 1 within what the interval's ends are known to (a poll and a pacing batch).
+            "keeps_real_time": max(t["pace_dropped_s"] for t in takes) == 0.0
+            and min(t["recording_realtime_factor"] for t in takes) >= 1.0 - _rtf_resolution(take_s),
             "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
             "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"],
         },
