@@ -157,7 +157,10 @@ def test_a_drag_past_the_travel_commands_at_most_the_travel_and_nothing_on_z(
     probe.operator.command = commands
 
     page.get_by_role("button", name="Record case").click()
-    wait_until(lambda: probe.take.phase == "recording", timeout_s=60, what="the take to record")
+    # the click reaches the studio's callback a moment later: until then there is no take
+    wait_until(
+        lambda: probe.take is not None and probe.take.phase == "recording", timeout_s=60, what="the take to record"
+    )
 
     # 3x the travel toward −x: the target and the server's gizmo stop at the limit.
     drag_x_arrow(studio, operator, page, -3.0 * limit_mm, phases)

@@ -85,9 +85,15 @@ def test_a_case_recorded_with_the_gizmo_follows_the_mouse(open_studio: Any, stac
     assert np.allclose(pose(operator), view, atol=1e-6), "the gizmo drag moved the camera"
 
     # Record with that push (it carries into the take); once the hand is near it, drag halfway back.
+    before = probe.take
     page.get_by_role("button", name="Record case").click()
-    wait_until(
-        lambda: probe.take.phase == "recording" and probe.operator.offset_mm[0] < 0.8 * target_x_mm,
+    wait_until(  # the click reaches the studio a moment later: wait for its new take
+        lambda: (
+            probe.take is not None
+            and probe.take is not before
+            and probe.take.phase == "recording"
+            and probe.operator.offset_mm[0] < 0.8 * target_x_mm
+        ),
         timeout_s=60,
         what="the recorded push to approach the dragged offset",
     )

@@ -106,8 +106,13 @@ def test_operator_probe_keeps_its_work_and_never_flies_the_camera(open_studio, s
     set_offset(page, probe.z_slider, 2.5 * spec.dz)
     page.evaluate("document.activeElement && document.activeElement.blur()")
     wait_until(lambda: probe.operator.target_mm == (2.5 * spec.dx, 2.5 * spec.dz), timeout_s=30, what="the sliders")
+    before = probe.take
     page.get_by_role("button", name="Record case").click()
-    wait_until(lambda: probe.take.phase != "countdown", timeout_s=30, what="the recording to start")
+    wait_until(  # the click reaches the studio a moment later: the previous take must not count
+        lambda: probe.take is not None and probe.take is not before and probe.take.phase != "countdown",
+        timeout_s=30,
+        what="the recording to start",
+    )
     # The page shows the recording (or, on a loaded machine, already its review): the picture is taken then.
     recording = page.get_by_text("Recording case 3").or_(page.get_by_text("Keep, discard or re-record?"))
     recording.first.wait_for(timeout=30_000)
