@@ -96,12 +96,16 @@ def test_replacing_a_kept_take_asks_and_deletes_the_old_recording_only_when_conf
 
 def test_after_a_cancelled_replace_storage_still_names_the_kept_take_as_the_cases(stack: dict[str, Any]) -> None:
     """The storage side of the cancel above, without a browser: what a restart would resume."""
-    services, probe = stack["services"], stack["studio"].probe
+    services, studio = stack["services"], stack["studio"]
+    probe = studio.probe
     case = CASE + 1
+    # The previous test's page closes as this one starts; its control release would stop a take begun before.
+    wait_until(lambda: studio.context.control.lock.holder is None, timeout_s=30, what="the last browser to let go")
     takes = []
     for _ in range(2):
-        probe.start_take(case)
+        take = probe.start_take(case)
         probe.take_done.result(timeout=120)
+        assert take.phase == "done" and probe.pending_review is not None, (take.phase, take.error)
         takes.append(probe.pending_review[1])
         if len(takes) == 1:
             probe.review("Keep")
