@@ -360,6 +360,7 @@ class ProbeTab:
                 protocol=self.protocol,
                 seed=self.seed + case,
                 operator="scripted",
+                awaiting_review=False,  # the fill keeps every take it records
                 on_finish=self._scripted_finished,
                 on_abort=self._take_aborted,
             )

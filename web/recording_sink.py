@@ -28,6 +28,8 @@ class ServicesTakeSink:
 
     Args:
         operator: who pushed, stored with the take ("human" at the keys or sliders, "scripted").
+        awaiting_review: the operator still keeps or discards the take (a hand take); a scripted fill's take is
+            kept as it is stored.
         on_finish: ``(recording_id, result)`` after the take is stored complete.
         on_abort: ``(recording_id or None, reason)`` after the take is marked incomplete.
     """
@@ -41,6 +43,7 @@ class ServicesTakeSink:
         protocol: ProbeProtocol,
         seed: int,
         operator: str = "human",
+        awaiting_review: bool = True,
         on_finish: Callable[[str, TakeResult], None],
         on_abort: Callable[[str | None, str], None],
     ) -> None:
@@ -48,6 +51,7 @@ class ServicesTakeSink:
         self._line, self._case, self._protocol, self._seed = line, case, protocol, seed
         self._on_finish, self._on_abort = on_finish, on_abort
         self.operator = operator
+        self._awaiting_review = awaiting_review
         self.recording_id: str | None = None
         self.error: str | None = None
         self.chunks = 0
@@ -63,7 +67,7 @@ class ServicesTakeSink:
                     operator=self.operator,
                     seed=self._seed,
                     meta={"source": "studio", "protocol": self._protocol.to_dict()},
-                    awaiting_review=True,  # counts as the case's take only once the operator keeps it
+                    awaiting_review=self._awaiting_review,  # a hand take counts once the operator keeps it
                 )
                 self.recording_id = row.id
             self._recordings.append_chunk(self.recording_id, {name: chunk[name] for name in STREAM_FIELDS})

@@ -96,6 +96,9 @@ def test_scripted_fill_completes_the_probe_and_the_dataset_names_who_pushed(stud
     assert {probe.slots[k].operator for k in fill.done_cases} == {"scripted"}
     for k in fill.done_cases:
         assert services.recordings.get(probe.slots[k].recording_id).operator == "scripted"
+    # the fill's takes are kept in storage too: a reload or restart resumes all 18
+    kept = services.recordings.kept(probe.line.name, protocol=probe.protocol.to_dict())
+    assert {k: r.id for k, r in kept.items()} == {k: probe.slots[k].recording_id for k in range(1, N_CASES + 1)}
     dataset_id = probe.build_dataset()
     row = services.datasets.get(dataset_id)
     operators = services.datasets.load(dataset_id).meta["operators"]
