@@ -188,7 +188,8 @@ class DiscreteEventController:
             self._transition(time_s, "failed", observation.event)
             return
         if self.state == "approach":
-            force = float(np.linalg.norm(np.asarray(observation.wrench, dtype=float)[:3]))
+            fx, fy, fz = np.asarray(observation.wrench, dtype=float)[:3].tolist()
+            force = math.sqrt(fx * fx + fy * fy + fz * fz)  # np.linalg.norm's value, without its overhead
             if force >= self.config.contact_force_N or observation.insertion_depth_m > 0.0:
                 self._transition(time_s, "contact", f"|F| = {force:.2f} N")
         if self.state == "contact" and observation.insertion_depth_m > 0.0:

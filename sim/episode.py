@@ -38,7 +38,7 @@ from sim.ft_sensor import FTSensor, clamp_constraint_rows, clamp_wrench
 from sim.hydraulics import torque_limits_Nm
 from sim.impedance import ArmBinding, ImpedanceController
 from sim.line_type import LineType
-from sim.readout import N_READOUT, all_finite, read_step
+from sim.readout import FORCE, N_READOUT, all_finite, read_step
 from sim.reference import ReferenceTrajectory
 from sim.sleeve import CHAMFER_DEPTH_M, CHAMFER_RADIAL_M
 
@@ -83,6 +83,14 @@ class Command:
             raise InvalidParameterError(
                 "sleeve_roll_rad", f"{self.sleeve_roll_rad!r} is not a finite number", allowed="finite rad"
             )
+
+    @classmethod
+    def unchecked(cls, line_offset_m: tuple[float, float, float], sleeve_roll_rad: float, advance: bool) -> Command:
+        """The same command without the checks, for a caller that builds it every 1 kHz step from finite
+        floats it computed itself (a frozen dataclass's checked ``__init__`` costs as much as its maths)."""
+        command = object.__new__(cls)
+        command.__dict__.update(line_offset_m=line_offset_m, sleeve_roll_rad=sleeve_roll_rad, advance=advance)
+        return command
 
 
 @dataclass(frozen=True)
@@ -447,6 +455,11 @@ class Episode:
         elif depth > CHAMFER_DEPTH_M + self._line.radius_m and not in_bore:
             return "escaped"  # past the mouth but not in the bore: the line slid along the outside
         return None
+
+    @property
+    def sensed_force_N(self) -> float:
+        """Magnitude of the sensed force |(Fx, Fy, Fz)| of the last observation, N (NaN if the state is)."""
+        return float(self._readout[FORCE])
 
     @property
     def end_cap_off_axis_m(self) -> float:

@@ -70,19 +70,23 @@ class ReferenceTrajectory:
         offset = self._offset_xyz
         rewrite = self._position_stale
         if not (type(line_offset_m) is tuple and line_offset_m == self._reached_goal):
-            lim, step, slewed, reached = self.max_offset_m, self._offset_step, [], True
-            for commanded, previous in zip(line_offset_m, offset, strict=False):
-                goal = min(max(float(commanded), -lim), lim)
-                current = previous
-                if goal != current:
-                    current += min(max(goal - current, -step), step)
-                    reached = reached and current == goal
-                slewed.append(current)
-            offset = tuple(slewed)
+            # Per component, unrolled (a loop over three costs more than its maths): clip the command to
+            # ±lim, then move at most one slew step towards it.
+            lim, step = self.max_offset_m, self._offset_step
+            (cx, cy, cz), (x, y, z) = line_offset_m, offset
+            gx, gy, gz = min(max(float(cx), -lim), lim), min(max(float(cy), -lim), lim), min(max(float(cz), -lim), lim)
+            if gx != x:
+                x += min(max(gx - x, -step), step)
+            if gy != y:
+                y += min(max(gy - y, -step), step)
+            if gz != z:
+                z += min(max(gz - z, -step), step)
+            offset = (x, y, z)
             if offset != self._offset_xyz:
                 self._offset_xyz = offset
                 self.offset[:] = offset
                 rewrite = True
+            reached = x == gx and y == gy and z == gz
             self._reached_goal = tuple(line_offset_m) if reached else None
         # x_r + x_d, x_r moving in −y. Only what changed is written: x and z move with the offset alone.
         if rewrite:

@@ -28,6 +28,7 @@ class ScriptedOperator:
         self._freq_hz = np.zeros((2, 3))
         self._phase = np.zeros((2, 3))
         self._jit_mm = np.zeros(2)
+        self._cache_floats()
 
     def begin_take(self, case: ProbeCase) -> None:
         """Draw this take's amplitude and jitter for ``case``."""
@@ -40,16 +41,40 @@ class ScriptedOperator:
         # Three unit sinusoids sum to at most 3; scale so the jitter peak is the stated amplitude.
         pushed = np.abs(self._amp_mm) * p.jitter_fraction
         self._jit_mm = np.where(np.array([case.dx, case.dz]) != 0, pushed, p.hold_jitter_mm) / 3.0
+        self._cache_floats()
+
+    def _cache_floats(self) -> None:
+        # The per-step maths runs on plain floats (three numpy calls on six numbers cost more than the
+        # step's own arithmetic); every operation is the one the array form did, in its order.
+        self._take: tuple[list[float], list[float], list[list[float]], list[list[float]]] = (
+            self._amp_mm.tolist(),
+            self._jit_mm.tolist(),
+            (2 * np.pi * self._freq_hz).tolist(),
+            self._phase.tolist(),
+        )
+
+    def _offset_xz_mm(self, take_time_s: float) -> tuple[float, float]:
+        tau = min(max(take_time_s / self.protocol.ramp_s, 0.0), 1.0)
+        ramp = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        amp, jit, omega, phase = self._take
+        x, z = (
+            amp[i] * ramp
+            + jit[i]
+            * (
+                math.sin(omega[i][0] * take_time_s + phase[i][0])
+                + math.sin(omega[i][1] * take_time_s + phase[i][1])
+                + math.sin(omega[i][2] * take_time_s + phase[i][2])
+            )
+            * ramp
+            for i in (0, 1)
+        )
+        return x, z
 
     def offset_mm(self, take_time_s: float) -> np.ndarray:
         """Commanded line-centre offset (x, z) at ``take_time_s`` into the take, mm."""
-        tau = min(max(take_time_s / self.protocol.ramp_s, 0.0), 1.0)
-        ramp = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        jitter = self._jit_mm * np.sin(2 * np.pi * self._freq_hz * take_time_s + self._phase).sum(axis=1)
-        result: np.ndarray = self._amp_mm * ramp + jitter * ramp
-        return result
+        return np.array(self._offset_xz_mm(take_time_s))
 
     def command(self, take_time_s: float, observation: Observation) -> Command:
         """The command at ``take_time_s`` into the take (line advancing in −y); the script ignores the cell."""
-        x_mm, z_mm = self.offset_mm(take_time_s)
-        return Command(line_offset_m=(x_mm / 1000.0, 0.0, z_mm / 1000.0), sleeve_roll_rad=self._roll_rad, advance=True)
+        x_mm, z_mm = self._offset_xz_mm(take_time_s)
+        return Command.unchecked((x_mm / 1000.0, 0.0, z_mm / 1000.0), self._roll_rad, True)

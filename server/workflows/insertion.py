@@ -8,6 +8,7 @@ is success; ``jammed``, ``escaped``, ``diverged`` are failures), on ``stop()``, 
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -157,9 +158,9 @@ def run_insertion(
         step += 1
         if decision is not None and decision.label is not None:
             label = decision.label
-        force = float(np.linalg.norm(obs.wrench[:3]))
-        if np.isfinite(force):
-            max_force = max(max_force, force)
+        force = episode.sensed_force_N
+        if max_force < force < math.inf:  # NaN and ±inf compare False
+            max_force = force
         if trace and step % trace_every == 0:
             moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
             for key, value in zip(
