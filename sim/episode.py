@@ -38,19 +38,18 @@ from sim.ft_sensor import FTSensor, clamp_constraint_rows, clamp_wrench
 from sim.hydraulics import torque_limits_Nm
 from sim.impedance import ArmBinding, ImpedanceController
 from sim.line_type import LineType
-from sim.readout import FORCE, N_READOUT, all_finite, read_step
+from sim.readout import FORCE, N_READOUT, read_step, sound_state
 from sim.reference import ReferenceTrajectory
 from sim.sleeve import CHAMFER_DEPTH_M, CHAMFER_RADIAL_M
 
 EVENTS = ("inserted", "jammed", "escaped", "diverged")
 #: Off-axis tolerance beyond half the clearance within which the tip still counts as in the bore, m.
 BORE_SLACK_M = 0.0015
-#: MuJoCo's warning counters are read every this many steps (reading them is slow in Python); MuJoCo
-#: resets a NaN state itself, so such a reset is still reported within 10 ms.
-WARNING_CHECK_STEPS = 10
-_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
-_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+#: MuJoCo's warnings that mean the state blew up (it resets the data on them).
+_INSTABILITY_WARNINGS = np.array(
+    [mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC],
+    dtype=np.intp,
+)
 
 
 @dataclass(frozen=True)
@@ -212,6 +211,7 @@ class Episode:
         self._sensor_pos = d.site_xpos[cell.left_site]
         self._sensor_y_axis = self._sensor_frame[:, 1]  # a view: the column is not re-sliced every step
         self._qpos, self._qacc = d.qpos, d.qacc
+        self._warnings = d.warning.number  # a live view of the per-warning counts
         self._line_speed = d.qvel[self._line_dofs]
         self._speed_sq_limit = 0.99 * cfg.diverge_speed_m_s**2
         self._mouth_radius = self._line.sleeve_inner_radius_m + CHAMFER_RADIAL_M
@@ -361,15 +361,14 @@ class Episode:
         self._time += self.timestep_s
         self._steps += 1
         # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero.
-        if (d.time <= time_before or not all_finite(self._qacc, self._qpos)) or (
-            self._steps % WARNING_CHECK_STEPS == 0 and self._instability_count() != self._instability_baseline
+        if d.time <= time_before or not sound_state(
+            self._qacc, self._qpos, self._warnings, _INSTABILITY_WARNINGS, self._instability_baseline
         ):
             self._finish("diverged")
 
     def _instability_count(self) -> int:
         """MuJoCo's count of bad qpos/qvel/qacc warnings (it resets the state itself when it sees NaN)."""
-        w = self.data.warning
-        return int(w[_BADQPOS].number + w[_BADQVEL].number + w[_BADQACC].number)
+        return int(self._warnings[_INSTABILITY_WARNINGS].sum())
 
     def _finish(self, event: str) -> None:
         self.done = True

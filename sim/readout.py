@@ -94,3 +94,15 @@ def all_finite(a: np.ndarray, b: np.ndarray) -> bool:
         if not math.isfinite(x):
             return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def sound_state(qacc: np.ndarray, qpos: np.ndarray, warnings: np.ndarray, watched: np.ndarray, baseline: int) -> bool:
+    """Whether the state is finite (:func:`all_finite`) and MuJoCo's ``watched`` warning counters (indices into
+    ``warnings``, the data's per-warning counts) still sum to ``baseline``: one call per step for both tests."""
+    if not all_finite(qacc, qpos):
+        return False
+    count = 0
+    for i in watched:
+        count += warnings[i]
+    return count == baseline

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim import readout
-from sim.readout import all_finite, read_step
+from sim.readout import all_finite, read_step, sound_state
 
 coord = st.floats(-0.2, 0.2, allow_nan=False)
 unit = st.floats(-1.0, 1.0, allow_nan=False)
@@ -71,3 +71,17 @@ def test_read_step_reports_a_nan_line_speed_as_nan():
 def test_all_finite_is_numpys_isfinite_of_both(a, b):
     x, y = np.array(a, dtype=float), np.array(b, dtype=float)
     assert all_finite(x, y) == bool(np.isfinite(x).all() and np.isfinite(y).all())
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=6),
+    st.lists(st.integers(0, 5), min_size=7, max_size=7),
+    st.integers(0, 12),
+)
+def test_sound_state_is_finite_and_the_watched_warnings_unchanged(values, counts, baseline):
+    state = np.array(values, dtype=float)
+    warnings = np.array(counts, dtype=np.int32)  # MuJoCo's counters are C ints
+    watched = np.array([1, 3, 4], dtype=np.intp)
+    expected = bool(np.isfinite(state).all()) and int(warnings[watched].sum()) == baseline
+    assert sound_state(state, np.zeros(2), warnings, watched, baseline) == expected

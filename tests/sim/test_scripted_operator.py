@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.protocol import ProbeProtocol
 from sim.scripted_operator import ScriptedOperator
@@ -56,3 +58,24 @@ def test_operator_amplitude_varies_between_takes_and_is_seeded():
     np.testing.assert_array_equal(a, amplitudes(7))
     assert np.ptp(a[:, 0]) > 0.05 * p.push_amplitude_mm
     assert not np.array_equal(a, amplitudes(8))
+
+
+def _array_offset_mm(op: ScriptedOperator, take_time_s: float) -> np.ndarray:
+    """The offset as the array formula of the class docstring (ramp × (amplitude + jitter)), the oracle."""
+    tau = min(max(take_time_s / op.protocol.ramp_s, 0.0), 1.0)
+    ramp = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    jitter = op._jit_mm * np.sin(2 * np.pi * op._freq_hz * take_time_s + op._phase).sum(axis=1)
+    return op._amp_mm * ramp + jitter * ramp
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 18),
+    st.integers(0, 2**32 - 1),
+    st.lists(st.floats(0.0, 8.0, allow_nan=False), min_size=1, max_size=20),
+)
+def test_the_per_step_offset_is_the_array_formula_to_the_last_bit(label, seed, times):
+    op = ScriptedOperator(rng=seed)
+    op.begin_take(op.protocol.case(label))
+    for t in times:
+        np.testing.assert_array_equal(op.offset_mm(t), _array_offset_mm(op, t))
