@@ -47,6 +47,8 @@ GIZMO_SCALE_TEXT = f"gizmo travel drawn {GIZMO_DRAWN_PER_COMMANDED:g}×: 1 mm of
 #: Axes the gizmo may ever move along: x and z of the line-centre offset (never y, never rotation).
 OFFSET_AXES = ("x", "z")
 _AXIS_INDEX = {"x": 0, "z": 2}
+#: Nudge along the gizmo's never-active y axis that makes viser send an unchanged position again, m (drawn).
+_RESEND_NUDGE_M = 1e-4
 
 
 class GizmoError(StudioInputError):
@@ -156,6 +158,7 @@ class ProbeGizmo:
         self._clamp_body: tuple[mujoco.MjModel, int] | None = None
         self._last_origin: np.ndarray | None = None
         self._hidden: dict[int, viser.FrameHandle] = {}
+        self._page_position: np.ndarray | None = None  # where the dragging page last put the gizmo, drawn m
         self._hidden_lock = threading.Lock()
         self._live_clients = live_clients
 
@@ -213,8 +216,27 @@ class ProbeGizmo:
         case = self._case
         if case is None:  # hidden: a late update of a drag that began before the gizmo was hidden
             return
-        for axis, offset_mm in offsets_from_gizmo_mm(event.target.position, case, self._limit_mm).items():
+        if event.phase == "end":  # at the pose of the last update, which was applied then
+            if self._page_position is not None and not np.allclose(self._page_position, self.controls.position):
+                self._resend_position()
+            self._page_position = None
+            return
+        self._page_position = np.array(event.target.position, dtype=float)
+        for axis, offset_mm in offsets_from_gizmo_mm(self._page_position, case, self._limit_mm).items():
             self._set_offset_mm(axis, offset_mm)
+
+    def _resend_position(self) -> None:
+        """Send the server's (clipped) position to every browser, the one that dragged included.
+
+        During a drag viser echoes the dragging page's pose to the other browsers with a message that skips
+        the dragging page and replaces, in its send buffer, the clipped position set by the drag callback:
+        a page that overshot the travel would keep the overshoot. After the drag no echo follows, but
+        viser drops a set that does not change the position, so it is set to a nudged value and back; the
+        buffer keeps only the last set of a node's position, so browsers receive the clipped one.
+        """
+        position = np.array(self.controls.position, dtype=float)
+        self.controls.position = position + np.array([0.0, _RESEND_NUDGE_M, 0.0])
+        self.controls.position = position
 
     def show_target(self, target_mm: tuple[float, float]) -> None:
         """Put the gizmo at the target (no message when it is there already, e.g. after its own drag)."""
