@@ -3,10 +3,13 @@
 Every text update re-lays out markdown or a label in every browser, on the page's main thread, where
 the operator's keys and mouse wait their turn: at the scene's 30 Hz the studio's live texts kept that
 thread busy and the input queued behind them. A person reads a few updates per second, so
-:class:`RateLimitedText` passes a new text on at most :data:`TEXT_RATE_HZ` times per wall second and
-never sends the text already shown. A text that arrives too early is dropped, not deferred: the display
-thread offers the newest text with every frame (32 Hz while a task runs, 10 Hz on a finished episode),
-so the shown text is at most one interval old, and a stale deferred text can never overwrite a newer one.
+:class:`RateLimitedText` passes a new text on at most once per slot of the wall clock, a slot being
+``1 / TEXT_RATE_HZ`` seconds (slot ``k`` is ``[k, k + 1) / rate``), and never sends the text already shown.
+The slots are the same for every text, so texts offered with the same frame (the overlay labels and the
+run panel) change together, on the first frame of a slot: one clock, whatever each text sent before.
+A text that arrives in a slot already used is dropped, not deferred: the display thread offers the newest
+text with every frame (32 Hz while a task runs, 10 Hz on a finished episode), so the shown text is at most
+one slot and a frame old, and a stale deferred text can never overwrite a newer one.
 """
 
 from __future__ import annotations
@@ -23,11 +26,12 @@ TEXT_RATE_HZ = 5.0
 
 
 class RateLimitedText:
-    """Sets ``setter(text)`` at most ``rate_hz`` times per second of ``clock`` (s), skipping repeats.
+    """Sets ``setter(text)`` at most once per wall-clock slot of ``1 / rate_hz`` s (module docstring),
+    skipping repeats.
 
     Args:
         setter: what shows the text (e.g. ``lambda t: setattr(handle, "content", t)``).
-        rate_hz: most updates per second, finite > 0; None: every new text (only repeats are skipped).
+        rate_hz: slots per second, finite > 0; None: every new text (only repeats are skipped).
         clock: monotonic seconds (tests pass their own).
 
     Raises:
@@ -46,24 +50,28 @@ class RateLimitedText:
                 "rate_hz", f"rate_hz: {rate_hz!r} is not a rate (allowed: finite > 0 Hz)", allowed="finite > 0 Hz"
             )
         self._setter = setter
-        self._interval_s = 0.0 if rate_hz is None else 1.0 / float(rate_hz)
+        self._rate_hz = rate_hz
         self._clock = clock
         self._shown: str | None = None
-        self._sent_at = -math.inf
+        self._sent_slot: float = -math.inf
         self._lock = threading.Lock()
 
+    def _slot(self) -> float:
+        now = self._clock()
+        return now if self._rate_hz is None else float(math.floor(now * self._rate_hz))
+
     def offer(self, text: str) -> bool:
-        """Show ``text`` if it differs from the shown one and the last update is an interval old; True if sent."""
+        """Show ``text`` if it differs from the shown one and this slot has sent nothing yet; True if sent."""
         with self._lock:
-            now = self._clock()
-            if text == self._shown or now - self._sent_at < self._interval_s:
+            slot = self._slot()
+            if text == self._shown or (self._rate_hz is not None and slot <= self._sent_slot):
                 return False
-            self._shown, self._sent_at = text, now
+            self._shown, self._sent_slot = text, slot
         self._setter(text)
         return True
 
     def show_now(self, text: str) -> None:
-        """Show ``text`` at once (a state change the operator must see, e.g. a take ending)."""
+        """Show ``text`` at once (a state change the operator must see, e.g. a take ending); it uses the slot."""
         with self._lock:
-            self._shown, self._sent_at = text, self._clock()
+            self._shown, self._sent_slot = text, self._slot()
         self._setter(text)

@@ -1,4 +1,4 @@
-"""The live-text rate limit: at most one update per interval, no repeats, and the newest text wins."""
+"""The live-text rate limit: at most one update per clock slot, no repeats, texts of a frame together."""
 
 from __future__ import annotations
 
@@ -23,19 +23,43 @@ class FakeClock:
 
 
 @given(OFFERS, st.floats(1.0, 60.0))
-def test_updates_are_an_interval_apart_never_repeat_and_an_on_time_new_text_goes_out(offers, rate_hz):
+def test_one_update_per_slot_never_a_repeat_and_a_new_text_in_a_fresh_slot_goes_out(offers, rate_hz):
     clock, shown = FakeClock(), []
     text = RateLimitedText(shown.append, rate_hz=rate_hz, clock=clock)
-    sent_at: list[float] = []
+    slots: list[int] = []
     for gap_s, value in offers:
         clock.now_s += gap_s
-        due = not sent_at or clock.now_s - sent_at[-1] >= 1.0 / rate_hz
+        slot = math.floor(clock.now_s * rate_hz)
+        fresh = not slots or slot > slots[-1]
         new = not shown or shown[-1] != value
-        assert text.offer(value) == (due and new)
-        if due and new:
-            sent_at.append(clock.now_s)
-    assert all(b - a >= 1.0 / rate_hz - 1e-12 for a, b in zip(sent_at, sent_at[1:], strict=False))
+        assert text.offer(value) == (fresh and new)
+        if fresh and new:
+            slots.append(slot)
+    assert len(slots) == len(set(slots)), "at most one update per slot"
     assert all(a != b for a, b in zip(shown, shown[1:], strict=False)), "the text already shown is never resent"
+
+
+@given(
+    st.lists(st.tuples(st.floats(0.0, 0.3), st.booleans(), st.booleans()), max_size=20),
+    st.lists(st.floats(0.001, 0.3), min_size=1, max_size=60),
+    st.floats(1.0, 30.0),
+)
+def test_texts_that_change_with_every_frame_change_on_the_same_frames(history, run_gaps, rate_hz):
+    """Whatever each text sent before (one repeated where the other changed, or was shown at once), once a
+    run makes both new on every frame (its time), both change on the same frames from the next slot on."""
+    clock = FakeClock()
+    overlay = RateLimitedText(lambda _t: None, rate_hz=rate_hz, clock=clock)
+    panel = RateLimitedText(lambda _t: None, rate_hz=rate_hz, clock=clock)
+    for i, (gap_s, overlay_changes, panel_changes) in enumerate(history):
+        clock.now_s += gap_s
+        overlay.offer(f"o{i}" if overlay_changes else "o")
+        (panel.show_now if panel_changes and i % 3 == 0 else panel.offer)(f"p{i}" if panel_changes else "p")
+    history_slot = math.floor(clock.now_s * rate_hz)
+    for i, gap_s in enumerate(run_gaps):
+        clock.now_s += gap_s
+        sent = overlay.offer(f"t{i}"), panel.offer(f"t{i}")
+        if math.floor(clock.now_s * rate_hz) > history_slot:
+            assert sent[0] == sent[1], f"run frame {i}: one text changed without the other"
 
 
 def test_without_a_rate_every_new_text_goes_out_and_show_now_overrides_the_interval():
@@ -43,11 +67,15 @@ def test_without_a_rate_every_new_text_goes_out_and_show_now_overrides_the_inter
     every = RateLimitedText(shown.append, rate_hz=None, clock=clock)
     assert [every.offer(t) for t in ("a", "a", "b", "c")] == [True, False, True, True]
     limited = RateLimitedText(shown.append, rate_hz=5.0, clock=clock)
-    assert limited.offer("x") and not limited.offer("y"), "0.2 s have not passed"
+    clock.now_s = 0.01
+    assert limited.offer("x") and not limited.offer("y"), "the slot [0, 0.2) s has sent"
+    clock.now_s = 0.25
     limited.show_now("done")
     assert shown[-1] == "done"
-    clock.now_s += 0.1
-    assert not limited.offer("z"), "show_now starts a new interval"
+    clock.now_s = 0.35
+    assert not limited.offer("z"), "show_now used the slot [0.2, 0.4) s"
+    clock.now_s = 0.4
+    assert limited.offer("z"), "a new slot"
 
 
 @pytest.mark.parametrize("rate_hz", [0.0, -1.0, math.nan, math.inf])
