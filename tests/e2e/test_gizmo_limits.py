@@ -186,13 +186,6 @@ def test_a_drag_past_the_travel_commands_at_most_the_travel_and_nothing_on_z(
     assert not offsets_mm[:, 1].any()
 
 
-@pytest.mark.xfail(
-    reason="known bug: the clipped position the gizmo's drag callback sets is coalesced in viser's message "
-    "buffer with viser's own pose echo, which excludes the dragging browser, so that page may keep the "
-    "overshoot (a race: it passes sometimes)",
-    raises=PageKeptTheOvershoot,
-    strict=False,
-)
 def test_a_page_that_overshoots_the_travel_snaps_back_to_the_clipped_position(
     open_studio: Any, stack: dict[str, Any]
 ) -> None:
