@@ -38,7 +38,7 @@ from web.live_plot import LivePlot, force_plot_series
 from web.scene import ARROW_SCALE_TEXT, CellFrame, CellScene, arrow_vector_m
 from web.services_port import MAX_SEED, InsertionResult, RunsPort
 from web.text import as_text
-from web.text_rate import RateLimitedText
+from web.text_rate import FRAME_TEXT_SLOTS, RateLimitedText
 
 #: Speed choices: label → rate factor (None = as fast as possible).
 SPEEDS: dict[str, float | None] = {
@@ -384,7 +384,9 @@ class AutonomousTab:
                     bore_radius_m=line.sleeve_inner_radius_m,
                     line_radius_m=line.radius_m,
                     insertion_depth_m=frame.insertion_depth_m,
-                )
+                ),
+                frame=frame,
+                slots=FRAME_TEXT_SLOTS,
             )
         decision = frame.decision
         if decision is None:
@@ -398,7 +400,9 @@ class AutonomousTab:
             )
         self._live_text.offer(
             f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
-            f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}"
+            f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}",
+            frame=frame,
+            slots=FRAME_TEXT_SLOTS,
         )
 
     # ---- replay ----------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import viser
 
 from sim.discrete_event import Decision
 from web.geometry import geom_mesh, geom_rgba
-from web.text_rate import RateLimitedText
+from web.text_rate import FRAME_TEXT_SLOTS, RateLimitedText
 
 #: The force arrow is logarithmic so that 1 N and 60 N both read: its length is
 #: ``ARROW_M_PER_DECADE * log10(1 + |F| / 1 N)`` (1 N → 0.9 cm, 10 N → 3.1 cm, 100 N → 6.0 cm).
@@ -282,8 +282,8 @@ class CellScene:
             tip = np.zeros(3)
         self._arrow.points = np.stack([tip, tip + arrow_vector_m(frame.wrench)])[None].astype(np.float32)
         self._commanded.position = entrance_to_world(frame.commanded_tip_m, frame.sleeve_roll_rad)
-        self._distance_text.offer(overlay_text(frame))
+        self._distance_text.offer(overlay_text(frame), frame=frame, slots=FRAME_TEXT_SLOTS)
         # Right-anchored above and below the tip: the text runs over the sleeve, not under the panel.
         self._distance.position = tip + np.array([0.0, 0.0, 0.02])
-        self._contact_text.offer(f"contact: {frame.contact_label}")
+        self._contact_text.offer(f"contact: {frame.contact_label}", frame=frame, slots=FRAME_TEXT_SLOTS)
         self._contact.position = tip + np.array([0.0, 0.0, -0.02])

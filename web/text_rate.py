@@ -5,8 +5,9 @@ the operator's keys and mouse wait their turn: at the scene's 30 Hz the studio's
 thread busy and the input queued behind them. A person reads a few updates per second, so
 :class:`RateLimitedText` passes a new text on at most once per slot of the wall clock, a slot being
 ``1 / TEXT_RATE_HZ`` seconds (slot ``k`` is ``[k, k + 1) / rate``), and never sends the text already shown.
-The slots are the same for every text, so texts offered with the same frame (the overlay labels and the
-run panel) change together, on the first frame of a slot: one clock, whatever each text sent before.
+Texts that show the same published frame (the overlay labels and the run panel) share
+:data:`FRAME_TEXT_SLOTS`, which decides once per frame whether that frame opens a slot, so they change on
+the same frames whatever each of them sent before: one clock.
 A text that arrives in a slot already used is dropped, not deferred: the display thread offers the newest
 text with every frame (32 Hz while a task runs, 10 Hz on a finished episode), so the shown text is at most
 one slot and a frame old, and a stale deferred text can never overwrite a newer one.
@@ -23,6 +24,46 @@ from web.errors import StudioInputError
 
 #: Updates per wall second of a live text, Hz.
 TEXT_RATE_HZ = 5.0
+
+
+class TextSlots:
+    """The wall-clock slots (``1 / rate_hz`` s) shared by the texts of one published frame.
+
+    :meth:`opens` answers once per frame object and gives every later caller with the same frame the same
+    answer, so the texts of a frame are all sent or all held.
+
+    Raises:
+        StudioInputError: ``rate_hz`` is not finite > 0 (field ``rate_hz``).
+    """
+
+    def __init__(self, rate_hz: float = TEXT_RATE_HZ, *, clock: Callable[[], float] = time.monotonic) -> None:
+        _check_rate(rate_hz)
+        self._rate_hz, self._clock = float(rate_hz), clock
+        self._slot = -math.inf
+        self._frame: object = None
+        self._opens = False
+        self._lock = threading.Lock()
+
+    def opens(self, frame: object) -> bool:
+        """Whether ``frame`` is the first frame offered in its slot (the same answer for every call with it)."""
+        with self._lock:
+            if frame is not self._frame:
+                slot = math.floor(self._clock() * self._rate_hz)
+                self._frame, self._opens = frame, slot > self._slot
+                if self._opens:
+                    self._slot = slot
+            return self._opens
+
+
+def _check_rate(rate_hz: float | None) -> None:
+    if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise StudioInputError(
+            "rate_hz", f"rate_hz: {rate_hz!r} is not a rate (allowed: finite > 0 Hz)", allowed="finite > 0 Hz"
+        )
+
+
+#: The slots of the texts that show the cell's published frames (overlay labels, run panel).
+FRAME_TEXT_SLOTS = TextSlots()
 
 
 class RateLimitedText:
@@ -45,10 +86,7 @@ class RateLimitedText:
         rate_hz: float | None = TEXT_RATE_HZ,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0.0):
-            raise StudioInputError(
-                "rate_hz", f"rate_hz: {rate_hz!r} is not a rate (allowed: finite > 0 Hz)", allowed="finite > 0 Hz"
-            )
+        _check_rate(rate_hz)
         self._setter = setter
         self._rate_hz = rate_hz
         self._clock = clock
@@ -60,13 +98,25 @@ class RateLimitedText:
         now = self._clock()
         return now if self._rate_hz is None else float(math.floor(now * self._rate_hz))
 
-    def offer(self, text: str) -> bool:
-        """Show ``text`` if it differs from the shown one and this slot has sent nothing yet; True if sent."""
+    def offer(self, text: str, *, frame: object = None, slots: TextSlots | None = None) -> bool:
+        """Show ``text`` if it differs from the shown one and this slot has sent nothing yet; True if sent.
+
+        With ``frame`` and ``slots`` (e.g. :data:`FRAME_TEXT_SLOTS`) the slot is the frame's, decided once for
+        every text of that frame, instead of this text's own (``rate_hz`` then only says whether to limit).
+        """
         with self._lock:
-            slot = self._slot()
-            if text == self._shown or (self._rate_hz is not None and slot <= self._sent_slot):
+            if text == self._shown:
                 return False
-            self._shown, self._sent_slot = text, slot
+            if self._rate_hz is not None:
+                if frame is not None and slots is not None:
+                    if not slots.opens(frame):
+                        return False
+                else:
+                    slot = self._slot()
+                    if slot <= self._sent_slot:
+                        return False
+                    self._sent_slot = slot
+            self._shown = text
         self._setter(text)
         return True
 

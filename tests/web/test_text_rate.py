@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from web.errors import StudioInputError
-from web.text_rate import RateLimitedText
+from web.text_rate import RateLimitedText, TextSlots
 
 OFFERS = st.lists(st.tuples(st.floats(0.0, 0.5), st.sampled_from(["a", "b", "c"])), min_size=1, max_size=60)
 
@@ -40,26 +40,33 @@ def test_one_update_per_slot_never_a_repeat_and_a_new_text_in_a_fresh_slot_goes_
 
 
 @given(
-    st.lists(st.tuples(st.floats(0.0, 0.3), st.booleans(), st.booleans()), max_size=20),
-    st.lists(st.floats(0.001, 0.3), min_size=1, max_size=60),
+    st.lists(st.tuples(st.floats(0.0, 0.3), st.booleans(), st.booleans()), min_size=1, max_size=80),
     st.floats(1.0, 30.0),
+    st.floats(0.0, 5.0),
 )
-def test_texts_that_change_with_every_frame_change_on_the_same_frames(history, run_gaps, rate_hz):
-    """Whatever each text sent before (one repeated where the other changed, or was shown at once), once a
-    run makes both new on every frame (its time), both change on the same frames from the next slot on."""
+def test_texts_of_the_same_frames_show_the_same_frame(frames, rate_hz, start_s):
+    """The overlay and the panel, on one frame's slots: whatever each sent before (one may repeat where the
+    other changes), after every frame whose both texts are new they show that frame or are both held."""
     clock = FakeClock()
-    overlay = RateLimitedText(lambda _t: None, rate_hz=rate_hz, clock=clock)
-    panel = RateLimitedText(lambda _t: None, rate_hz=rate_hz, clock=clock)
-    for i, (gap_s, overlay_changes, panel_changes) in enumerate(history):
+    clock.now_s = start_s
+    slots = TextSlots(rate_hz, clock=clock)
+    overlay_shown: list[str] = []
+    panel_shown: list[str] = []
+    overlay = RateLimitedText(overlay_shown.append, rate_hz=rate_hz, clock=clock)
+    panel = RateLimitedText(panel_shown.append, rate_hz=rate_hz, clock=clock)
+    sent_slots: list[int] = []
+    for i, (gap_s, overlay_changes, panel_changes) in enumerate(frames):
         clock.now_s += gap_s
-        overlay.offer(f"o{i}" if overlay_changes else "o")
-        (panel.show_now if panel_changes and i % 3 == 0 else panel.offer)(f"p{i}" if panel_changes else "p")
-    history_slot = math.floor(clock.now_s * rate_hz)
-    for i, gap_s in enumerate(run_gaps):
-        clock.now_s += gap_s
-        sent = overlay.offer(f"t{i}"), panel.offer(f"t{i}")
-        if math.floor(clock.now_s * rate_hz) > history_slot:
-            assert sent[0] == sent[1], f"run frame {i}: one text changed without the other"
+        frame = object()
+        sent = (
+            overlay.offer(f"o{i}" if overlay_changes else "o", frame=frame, slots=slots),
+            panel.offer(f"p{i}" if panel_changes else "p", frame=frame, slots=slots),
+        )
+        if overlay_changes and panel_changes and i > 0:
+            assert sent[0] == sent[1], f"frame {i}: one text changed without the other"
+        if any(sent):
+            sent_slots.append(math.floor(clock.now_s * rate_hz))
+    assert len(sent_slots) == len(set(sent_slots)), "the frames that send are a slot apart"
 
 
 def test_without_a_rate_every_new_text_goes_out_and_show_now_overrides_the_interval():
