@@ -88,15 +88,9 @@ class RateLimitedText:
     ) -> None:
         _check_rate(rate_hz)
         self._setter = setter
-        self._rate_hz = rate_hz
-        self._clock = clock
+        self._own_slots = None if rate_hz is None else TextSlots(rate_hz, clock=clock)
         self._shown: str | None = None
-        self._sent_slot: float = -math.inf
         self._lock = threading.Lock()
-
-    def _slot(self) -> float:
-        now = self._clock()
-        return now if self._rate_hz is None else float(math.floor(now * self._rate_hz))
 
     def offer(self, text: str, *, frame: object = None, slots: TextSlots | None = None) -> bool:
         """Show ``text`` if it differs from the shown one and this slot has sent nothing yet; True if sent.
@@ -107,15 +101,13 @@ class RateLimitedText:
         with self._lock:
             if text == self._shown:
                 return False
-            if self._rate_hz is not None:
+            if self._own_slots is not None:
                 if frame is not None and slots is not None:
-                    if not slots.opens(frame):
-                        return False
+                    opens = slots.opens(frame)
                 else:
-                    slot = self._slot()
-                    if slot <= self._sent_slot:
-                        return False
-                    self._sent_slot = slot
+                    opens = self._own_slots.opens(object())  # a key of its own: one answer per offer
+                if not opens:
+                    return False
             self._shown = text
         self._setter(text)
         return True
@@ -123,5 +115,7 @@ class RateLimitedText:
     def show_now(self, text: str) -> None:
         """Show ``text`` at once (a state change the operator must see, e.g. a take ending); it uses the slot."""
         with self._lock:
-            self._shown, self._sent_slot = text, self._slot()
+            self._shown = text
+            if self._own_slots is not None:
+                self._own_slots.opens(object())
         self._setter(text)
