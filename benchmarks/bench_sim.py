@@ -20,8 +20,9 @@ Targets (one core): real-time factor >= 5, overhead <= 25 %. Output is one JSON 
 
 ``--profile`` adds ``profile``: the same interleaved repeats once more with every stage of ``Episode.step``
 wrapped in a timer — ``reference``, ``controller`` (both impedance controllers), ``physics`` (``mj_step``
-inside the episode), ``ft_sensor`` (clamp wrench + sensor chain), ``observation`` (readout, events,
-``Observation``) and ``other`` (the rest of the step) — as µs per step, medians over the repeats, next
+inside the episode), ``ft_sensor`` (clamp wrench + sensor chain; in this tree one compiled call that also
+computes the readout and checks the state), ``observation`` (events, ``Observation``; the readout too in
+older trees) and ``other`` (the rest of the step) — as µs per step, medians over the repeats, next
 to ``bare_mj_step`` from the bare slices of the same repeats. The timers' own cost is measured on a no-op
 and taken out, so the stages add up to the un-instrumented step only roughly (about ±1 µs).
 
@@ -197,9 +198,11 @@ def _instrumented(ep: Episode, clock: _StageClock) -> Iterator[None]:
         (sim.episode, "clamp_wrench", "ft_sensor"),
         (ep._sensor, "update", "ft_sensor"),
         (ep._sensor, "update_from_clamp", "ft_sensor"),
+        (sim.episode, "sense_and_read", "ft_sensor"),
         (ep, "_observe", "observation"),
     ]
-    # The same benchmark profiles older trees too, whose sensor has no ``update_from_clamp``.
+    # The same benchmark profiles older trees too: their sensor has ``update_from_clamp`` and no episode
+    # ``sense_and_read`` (which also does the readout and the state checks, in the one compiled call).
     patches = [patch for patch in patches if hasattr(patch[0], patch[1])]
     saved = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
     for owner, name, stage in patches:

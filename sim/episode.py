@@ -38,7 +38,7 @@ from sim.ft_sensor import FTSensor, clamp_constraint_rows, clamp_wrench
 from sim.hydraulics import torque_limits_Nm
 from sim.impedance import ArmBinding, ImpedanceController
 from sim.line_type import LineType
-from sim.readout import FORCE, N_READOUT, read_step, sound_state
+from sim.readout import FORCE, N_READOUT, read_step, sense_and_read
 from sim.reference import ReferenceTrajectory
 from sim.sleeve import CHAMFER_DEPTH_M, CHAMFER_RADIAL_M
 
@@ -210,8 +210,7 @@ class Episode:
         self._sleeve_mat = d.site_xmat[cell.right_site]
         self._sensor_pos = d.site_xpos[cell.left_site]
         self._sensor_y_axis = self._sensor_frame[:, 1]  # a view: the column is not re-sliced every step
-        self._qpos, self._qacc = d.qpos, d.qacc
-        self._warnings = d.warning.number  # a live view of the per-warning counts
+        self._warnings = d.warning.number
         self._line_speed = d.qvel[self._line_dofs]
         self._speed_sq_limit = 0.99 * cfg.diverge_speed_m_s**2
         self._mouth_radius = self._line.sleeve_inner_radius_m + CHAMFER_RADIAL_M
@@ -219,6 +218,32 @@ class Episode:
         self._bore_radial_limit = self._line.sleeve_inner_radius_m - self._line.radius_m + BORE_SLACK_M
         self._true = np.zeros(6)
         self._readout = np.zeros(N_READOUT)
+        sensor = self._sensor
+        # The arguments of the per-step kernels that are arrays written only in place (and constants), bound
+        # once per build: gathering them per step would cost as much as the kernels' maths.
+        self._read_args = (
+            self._tip_pair,
+            self._sleeve_pos,
+            self._sleeve_mat,
+            self._sensor_pos,
+            self._sensor_y_axis,
+            self._line_speed,
+            sensor.output,
+            self._line.radius_m,
+            self._readout,
+        )
+        self._sense_args = (
+            self._clamp0,
+            self._clamp1,
+            self._sensor_frame,
+            self._true,
+            *sensor.sample_state,
+            d.qacc,
+            d.qpos,
+            d.warning.number,  # a live view of the per-warning counts
+            _INSTABILITY_WARNINGS,
+            *self._read_args,
+        )
         self._cap_radial = 0.0
         self._instability_baseline = 0
         self._settled: _Settled | None = None
@@ -275,6 +300,7 @@ class Episode:
             self._restore_settled(settled)
         self._time = 0.0
         self._push_clock = 0.0
+        read_step(*self._read_args)  # after the tare, which changed the sensor's output
         obs = self._observe()
         self._last_obs = obs
         return obs
@@ -342,7 +368,6 @@ class Episode:
 
     def _advance_physics(self, command: Command) -> None:
         m, d, ref, ctl = self.model, self.data, self._reference, self.controller
-        time_before = d.time
         ref.step(command.line_offset_m, command.sleeve_roll_rad, command.advance)
         half = 0.5 * ref.roll_rad
         if half != self._roll_half:  # the roll reference only moves while it slews
@@ -353,17 +378,17 @@ class Episode:
         try:
             mujoco.mj_step(m, d)
         except mujoco.FatalError:
+            read_step(*self._read_args)
             self._finish("diverged")
             return
-        self._sensor.update_from_clamp(
-            d.efc_force, self._clamp_rows, self._clamp0, self._clamp1, self._sensor_frame, self._true
+        sound = sense_and_read(
+            d.efc_force, self._clamp_rows, self._sensor.take_sample(), self._instability_baseline, *self._sense_args
         )
         self._time += self.timestep_s
         self._steps += 1
-        # MuJoCo answers a NaN/huge state by resetting the data, which sends its clock back to zero.
-        if d.time <= time_before or not sound_state(
-            self._qacc, self._qpos, self._warnings, _INSTABILITY_WARNINGS, self._instability_baseline
-        ):
+        # MuJoCo answers a NaN/huge state by resetting the data (finite again) and counting a bad-qpos/qvel/qacc
+        # warning, which the baseline (0 in a sound episode: a reset clears the counters) no longer matches.
+        if not sound:
             self._finish("diverged")
 
     def _instability_count(self) -> int:
@@ -387,18 +412,8 @@ class Episode:
 
     # ------------------------------------------------------------------ observation and events
     def _observe(self) -> Observation:
+        """The observation of the state :attr:`_readout` was last computed from (by :func:`sense_and_read`)."""
         readout = self._readout
-        read_step(
-            self._tip_pair,
-            self._sleeve_pos,
-            self._sleeve_mat,
-            self._sensor_pos,
-            self._sensor_y_axis,
-            self._line_speed,
-            self._sensor.output,
-            self._line.radius_m,
-            readout,
-        )
         tx, ty, tz, roll, entrance, cap_u, cap_w, speed_sq, speed_max, force = readout.tolist()
         self._cap_radial = math.hypot(cap_u, cap_w)
         depth = -ty
@@ -415,7 +430,7 @@ class Episode:
             insertion_depth_m=depth,
             sleeve_length_m=self._line.sleeve_length_m,
             sleeve_roll_rad=roll,
-            line_offset_m=self._reference.offset.copy(),
+            line_offset_m=self._reference.offset,  # read-only, replaced when it changes
             in_contact=contact,
             event=event,
             entrance_distance_m=entrance,

@@ -153,7 +153,7 @@ def _sensor_step(
 
 
 @njit(cache=True, nogil=True)
-def _clamp_sample(
+def clamp_sample(
     efc_force: np.ndarray,
     rows: np.ndarray,
     point0: np.ndarray,
@@ -170,7 +170,9 @@ def _clamp_sample(
     tare: np.ndarray,
     output: np.ndarray,
 ) -> None:
-    """:func:`clamp_wrench` into ``true_wrench``, then :func:`_sensor_step` on it: one call per 1 kHz step."""
+    """:func:`clamp_wrench` into ``true_wrench``, then one sample of the chain on it (``noise[sample]``; the
+    other arguments are :attr:`FTSensor.sample_state`): for a caller that compiles it into its own per-step
+    kernel, which then draws ``sample`` from :meth:`FTSensor.take_sample`."""
     clamp_wrench(efc_force, rows, point0, point1, frame, true_wrench)
     _sensor_step(true_wrench, noise, sample, alpha, lsb, top, filtered, reading, tare, output)
 
@@ -196,6 +198,18 @@ class FTSensor:
         self._tare_sum = np.zeros(6)
         self._tare_count = 0
         self.output = np.zeros(6)
+        #: What :func:`clamp_sample` takes after ``true_wrench``, sample index aside: (noise, alpha, lsb, top,
+        #: filtered, reading, tare, output). The arrays are only ever written in place, so it can be bound once.
+        self.sample_state = (
+            self._noise,
+            self._alpha,
+            self._lsb,
+            self._top,
+            self._filtered,
+            self._reading,
+            self._tare,
+            self.output,
+        )
 
     def reset(self, rng: np.random.Generator, true_wrench: np.ndarray) -> None:
         """Start from the filter at rest on ``true_wrench`` (6,) with no tare."""
@@ -209,55 +223,18 @@ class FTSensor:
 
     def update(self, true_wrench: np.ndarray) -> np.ndarray:
         """Process one sample of the true wrench (6,); returns the tared reading (a view, do not keep)."""
-        if self._next == _NOISE_BLOCK:
-            self._refill()
-        _sensor_step(
-            true_wrench,
-            self._noise,
-            self._next,
-            self._alpha,
-            self._lsb,
-            self._top,
-            self._filtered,
-            self._reading,
-            self._tare,
-            self.output,
-        )
-        self._next += 1
+        noise, *state = self.sample_state
+        _sensor_step(true_wrench, noise, self.take_sample(), *state)
         return self.output
 
-    def update_from_clamp(
-        self,
-        efc_force: np.ndarray,
-        rows: np.ndarray,
-        point0: np.ndarray,
-        point1: np.ndarray,
-        frame: np.ndarray,
-        true_wrench: np.ndarray,
-    ) -> np.ndarray:
-        """:meth:`update` with the true wrench computed by :func:`clamp_wrench` (same arguments), written to
-        ``true_wrench`` (6,); returns the tared reading (a view, do not keep)."""
+    def take_sample(self) -> int:
+        """The noise row of the next sample, drawing a new block when this one is used up; a caller running the
+        chain itself (:func:`clamp_sample` with :attr:`sample_state`) takes one per sample."""
         if self._next == _NOISE_BLOCK:
             self._refill()
-        _clamp_sample(
-            efc_force,
-            rows,
-            point0,
-            point1,
-            frame,
-            true_wrench,
-            self._noise,
-            self._next,
-            self._alpha,
-            self._lsb,
-            self._top,
-            self._filtered,
-            self._reading,
-            self._tare,
-            self.output,
-        )
-        self._next += 1
-        return self.output
+        sample = self._next
+        self._next = sample + 1
+        return sample
 
     def _refill(self) -> None:
         """Draw the next block of noise samples."""

@@ -338,28 +338,27 @@ class ImpedanceController:
     def _bind(self, data: mujoco.MjData) -> None:
         """Views into ``data`` used every step (``data``'s arrays never move)."""
         self._bound = data
-        self._qpos_view = data.qpos[self._q]
-        self._ctrl_view = data.ctrl[self._ctrl]
-        self._site_xpos, self._site_xmat, self._xquat = data.site_xpos, data.site_xmat, data.xquat
-        self._cdof, self._subtree_com = data.cdof, data.subtree_com
-
-    def step(self, data: mujoco.MjData) -> None:
-        """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
-        if data is not self._bound:
-            self._bind(data)
-        impedance_step(
-            self._qpos_view,
-            self._ctrl_view,
+        # Every argument of the kernel is an array that is only ever written in place, so the tuple is bound
+        # once: gathering fourteen attributes per call would cost a third of the kernel's own time.
+        self._kernel_args = (
+            data.qpos[self._q],
+            data.ctrl[self._ctrl],
             self.q_meas,
             self._qdot,
-            self._cdof,
-            self._subtree_com,
+            data.cdof,
+            data.subtree_com,
             self._indices,
-            self._site_xpos,
-            self._site_xmat,
-            self._xquat,
+            data.site_xpos,
+            data.site_xmat,
+            data.xquat,
             self.target_pos,
             self.target_quat,
             self._coefficients,
             self.feedforward,
         )
+
+    def step(self, data: mujoco.MjData) -> None:
+        """Read the encoders, compute the impedance torques and write the D/A-quantised valve commands."""
+        if data is not self._bound:
+            self._bind(data)
+        impedance_step(*self._kernel_args)

@@ -4,7 +4,9 @@
 need (positions in m, world frame unless stated; the sleeve-entrance frame is the sleeve site's frame:
 origin at the entrance centre, y its axis pointing out of the mouth). The arithmetic is term for term the
 plain-float formulas it replaced, so the observations are unchanged to the last bit.
-:func:`all_finite` is the NaN/Inf test of the state.
+:func:`all_finite` is the NaN/Inf test of the state, :func:`sound_state` adds MuJoCo's instability warnings, and
+:func:`sense_and_read` is everything an episode computes after ``mj_step``: the F/T sample, the soundness test
+and the readout, in one call (each Python-to-compiled call costs about as much as these kernels' maths).
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from sim.ft_sensor import clamp_sample
 
 #: Entries of the array :func:`read_step` writes.
 TIP_X, TIP_Y, TIP_Z = 0, 1, 2  # physical line end in the sleeve-entrance frame, m
@@ -106,3 +110,51 @@ def sound_state(qacc: np.ndarray, qpos: np.ndarray, warnings: np.ndarray, watche
     for i in watched:
         count += warnings[i]
     return count == baseline
+
+
+@njit(cache=True, nogil=True)
+def sense_and_read(
+    efc_force: np.ndarray,
+    clamp_rows: np.ndarray,
+    noise_row: int,
+    warning_baseline: int,
+    clamp0: np.ndarray,
+    clamp1: np.ndarray,
+    sensor_frame: np.ndarray,
+    true_wrench: np.ndarray,
+    noise: np.ndarray,
+    alpha: float,
+    lsb: np.ndarray,
+    top: np.ndarray,
+    filtered: np.ndarray,
+    reading: np.ndarray,
+    tare: np.ndarray,
+    output: np.ndarray,
+    qacc: np.ndarray,
+    qpos: np.ndarray,
+    warnings: np.ndarray,
+    watched: np.ndarray,
+    tip_pair: np.ndarray,
+    sleeve_pos: np.ndarray,
+    sleeve_mat: np.ndarray,
+    sensor_pos: np.ndarray,
+    sensor_y_axis: np.ndarray,
+    line_speed: np.ndarray,
+    wrench: np.ndarray,
+    radius_m: float,
+    out: np.ndarray,
+) -> bool:
+    """One step's sensing after ``mj_step``; returns :func:`sound_state` of ``qacc``, ``qpos``, ``warnings``,
+    ``watched`` and ``warning_baseline``.
+
+    First :func:`sim.ft_sensor.clamp_sample` (``efc_force`` … ``true_wrench`` and ``noise``, ``noise_row``,
+    ``alpha`` … ``output``, i.e. :attr:`sim.ft_sensor.FTSensor.sample_state`), then :func:`read_step` on
+    ``tip_pair`` … ``out`` with ``wrench`` the sensor's ``output``. The arguments after ``warning_baseline``
+    are arrays written only in place, so a caller binds them once.
+    """
+    clamp_sample(
+        efc_force, clamp_rows, clamp0, clamp1, sensor_frame, true_wrench, noise, noise_row, alpha, lsb, top,
+        filtered, reading, tare, output,
+    )  # fmt: skip
+    read_step(tip_pair, sleeve_pos, sleeve_mat, sensor_pos, sensor_y_axis, line_speed, wrench, radius_m, out)
+    return sound_state(qacc, qpos, warnings, watched, warning_baseline)

@@ -17,8 +17,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def _frozen(values: tuple[float, ...]) -> np.ndarray:
+    """A read-only array of ``values``: :attr:`ReferenceTrajectory.offset` is replaced, never written, so that
+    observations can share it instead of copying it every step."""
+    array = np.array(values)
+    array.flags.writeable = False
+    return array
+
+
 class ReferenceTrajectory:
-    """Stateful reference of both arms, advanced once per control period ``timestep_s``."""
+    """Stateful reference of both arms, advanced once per control period ``timestep_s``.
+
+    :attr:`offset` is the applied x_d, (3,) m, a read-only array replaced whenever it changes.
+    """
 
     def __init__(
         self,
@@ -40,7 +51,7 @@ class ReferenceTrajectory:
         self._roll_step = max_roll_rate_rad_s * timestep_s
         self.start = np.zeros(3)
         self.travel_m = 0.0
-        self.offset = np.zeros(3)
+        self.offset = _frozen((0.0, 0.0, 0.0))
         self.roll_rad = 0.0
         self.position = np.zeros(3) if position is None else position
         self._position_stale = True
@@ -49,7 +60,7 @@ class ReferenceTrajectory:
         """Begin at clamp position ``start`` (m, world) with sleeve roll ``roll_rad``, no offset."""
         self.start[:] = start
         self.travel_m = 0.0
-        self.offset[:] = 0.0
+        self.offset = _frozen((0.0, 0.0, 0.0))
         self.roll_rad = float(roll_rad)
         self.position[:] = start
         self._start_xyz = tuple(self.start.tolist())
@@ -84,7 +95,7 @@ class ReferenceTrajectory:
             offset = (x, y, z)
             if offset != self._offset_xyz:
                 self._offset_xyz = offset
-                self.offset[:] = offset
+                self.offset = _frozen(offset)
                 rewrite = True
             reached = x == gx and y == gy and z == gz
             self._reached_goal = tuple(line_offset_m) if reached else None

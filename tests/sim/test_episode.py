@@ -171,11 +171,12 @@ def test_line_sliding_past_the_sleeve_is_escaped_not_inserted():
     assert math.hypot(obs.tip_pos_m[0], obs.tip_pos_m[2]) > get_line("A").sleeve_inner_radius_m
 
 
-def test_nan_state_is_reported_as_diverged_not_raised():
+@pytest.mark.parametrize(("field", "index"), [("qvel", 20), ("qpos", 3), ("qpos", -1)])
+def test_nan_state_is_reported_as_diverged_not_raised(field, index):
     ep = Episode(get_line("A"), InitialCondition())
     ep.step()
-    ep.data.qvel[20] = np.nan
-    obs = ep.step()  # MuJoCo resets the data on a NaN velocity; the episode notices on this step
+    getattr(ep.data, field)[index] = np.nan
+    obs = ep.step()  # MuJoCo resets the data (finite again) on a NaN state; the episode notices on this step
     assert obs.event == "diverged" and ep.done
     assert ep.step().event == "diverged"
 

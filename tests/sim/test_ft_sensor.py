@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.ft_sensor import FTSensor, FTSensorConfig, clamp_wrench
+from sim.ft_sensor import FTSensor, FTSensorConfig, clamp_sample, clamp_wrench
 
 
 def _run(config, wrench, steps, seed=0, tare_steps=200):
@@ -121,7 +121,7 @@ def test_sensor_chain_matches_the_plain_numpy_chain_bit_for_bit(load, seed):
     assert np.array_equal(out, np.array(raw[20:]) - tare)
 
 
-def test_update_from_clamp_is_clamp_wrench_then_update():
+def test_clamp_sample_on_the_sensor_state_is_clamp_wrench_then_update():
     rng = np.random.default_rng(5)
     a = FTSensor(FTSensorConfig(), 0.001, np.random.default_rng(1))
     b = FTSensor(FTSensorConfig(), 0.001, np.random.default_rng(1))
@@ -129,8 +129,9 @@ def test_update_from_clamp_is_clamp_wrench_then_update():
     b.reset(np.random.default_rng(2), np.zeros(6))
     rows, frame = np.arange(6), np.eye(3)[[1, 0, 2]]
     true_a, true_b = np.zeros(6), np.zeros(6)
-    for _ in range(5000):  # more than one noise block
+    noise, *state = a.sample_state
+    for _ in range(5000):  # more than one noise block: take_sample must refill as update does
         efc, p0, p1 = rng.normal(size=6) * 20.0, rng.normal(size=3), rng.normal(size=3)
-        out_a = a.update_from_clamp(efc, rows, p0, p1, frame, true_a).copy()
-        out_b = b.update(clamp_wrench(efc, rows, p0, p1, frame, true_b)).copy()
-        assert np.array_equal(true_a, true_b) and np.array_equal(out_a, out_b)
+        clamp_sample(efc, rows, p0, p1, frame, true_a, noise, a.take_sample(), *state)
+        out_b = b.update(clamp_wrench(efc, rows, p0, p1, frame, true_b))
+        assert np.array_equal(true_a, true_b) and np.array_equal(a.output, out_b)

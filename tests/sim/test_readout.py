@@ -85,3 +85,42 @@ def test_sound_state_is_finite_and_the_watched_warnings_unchanged(values, counts
     watched = np.array([1, 3, 4], dtype=np.intp)
     expected = bool(np.isfinite(state).all()) and int(warnings[watched].sum()) == baseline
     assert sound_state(state, np.zeros(2), warnings, watched, baseline) == expected
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.floats(-50.0, 50.0, allow_nan=False), min_size=6, max_size=6),
+    st.lists(coord, min_size=12, max_size=12),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3),
+    st.integers(0, 3),
+)
+def test_sense_and_read_is_the_sensor_sample_then_the_readout_then_the_state_test(efc, points, state, baseline):
+    """The one fused call equals its three parts in order, with the readout's force from the sensor's output."""
+    from sim.ft_sensor import FTSensor, FTSensorConfig, clamp_sample
+
+    rows, frame = np.arange(6), np.eye(3)[[1, 0, 2]]
+    p = np.array(points)
+    warnings, watched = np.array([0, 1, 2, 0], dtype=np.int32), np.array([1, 2], dtype=np.intp)
+    speed, qpos = p[6:12] * 5.0, np.zeros(2)
+    results = []
+    for fused in (True, False):
+        sensor = FTSensor(FTSensorConfig(), 0.001, np.random.default_rng(4))
+        sensor.reset(np.random.default_rng(4), np.ones(6))
+        true, out = np.zeros(6), np.zeros(readout.N_READOUT)
+        noise, *chain = sensor.sample_state
+        geometry = (p[:6], p[6:9], np.eye(3).ravel(), p[9:12], np.eye(3)[:, 1], speed)
+        if fused:
+            sound = readout.sense_and_read(
+                np.array(efc), rows, sensor.take_sample(), baseline, p[:3], p[3:6], frame, true, noise, *chain,
+                np.array(state), qpos, warnings, watched, *geometry, sensor.output, 0.01, out,
+            )  # fmt: skip
+        else:
+            clamp_sample(np.array(efc), rows, p[:3], p[3:6], frame, true, noise, sensor.take_sample(), *chain)
+            read_step(*geometry, sensor.output, 0.01, out)
+            sound = sound_state(np.array(state), qpos, warnings, watched, baseline)
+        results.append((sound, true, sensor.output.copy(), out))
+    (sound_a, *arrays_a), (sound_b, *arrays_b) = results
+    assert sound_a == sound_b
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(arrays_a, arrays_b, strict=True))
+    force = results[0][3][readout.FORCE]  # the readout saw this step's sensor output, not the last one
+    assert math.isclose(force, float(np.linalg.norm(results[0][2][:3])), rel_tol=1e-12, abs_tol=1e-15)
