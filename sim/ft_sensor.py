@@ -223,8 +223,11 @@ class FTSensor:
 
     def update(self, true_wrench: np.ndarray) -> np.ndarray:
         """Process one sample of the true wrench (6,); returns the tared reading (a view, do not keep)."""
-        noise, *state = self.sample_state
-        _sensor_step(true_wrench, noise, self.take_sample(), *state)
+        sample = self.take_sample()
+        _sensor_step(
+            true_wrench, self._noise, sample, self._alpha, self._lsb, self._top, self._filtered, self._reading,
+            self._tare, self.output,
+        )  # fmt: skip
         return self.output
 
     def take_sample(self) -> int:
