@@ -138,6 +138,43 @@ def _new_observation(**fields: object) -> Observation:
     return obs
 
 
+@dataclass(frozen=True)
+class EpisodeSnapshot:
+    """An episode's whole state at one step (:meth:`Episode.snapshot`), to return to with :meth:`Episode.restore`."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    controller: dict[str, np.ndarray]
+    reference: dict[str, object]
+    sensor: dict[str, object]
+    readout: npt.NDArray[np.float64]
+    true_wrench: npt.NDArray[np.float64]
+    fields: dict[str, object]
+
+
+#: Episode attributes that change between (or are set at) resets: a snapshot keeps them, arrays copied.
+_EPISODE_STATE = (
+    "_line",
+    "_condition",
+    "_seed",
+    "_clamp_rows",
+    "_roll0",
+    "_roll_half",
+    "done",
+    "last_event",
+    "_time",
+    "_instability_baseline",
+    "_steps",
+    "_stall_depth",
+    "_stall_clock",
+    "_force_avg",
+    "_force_alpha",
+    "_push_clock",
+    "_last_obs",
+    "_cap_radial",
+)
+
+
 @dataclass
 class _Settled:
     """An episode's state at the end of settling, so that resets need not settle again."""
@@ -343,6 +380,41 @@ class Episode:
                 sensor.accumulate_tare()
         sensor.apply_tare()
         self._steps = settled.steps
+
+    def snapshot(self) -> EpisodeSnapshot:
+        """The whole state of this episode now: physics, both controllers, reference, sensor chain (noise
+        generator included) and event clocks. :meth:`restore` returns to it, after which the same commands give
+        the same observations to the last bit — so runs that share their first steps can share their physics."""
+        return EpisodeSnapshot(
+            model=self.model,
+            data=copy.copy(self.data),
+            controller=self.controller.snapshot(),
+            reference=self._reference.snapshot(),
+            sensor=self._sensor.snapshot(),
+            readout=self._readout.copy(),
+            true_wrench=self._true.copy(),
+            fields={name: getattr(self, name) for name in _EPISODE_STATE},
+        )
+
+    def restore(self, snapshot: EpisodeSnapshot) -> None:
+        """Return to a :meth:`snapshot` of this episode (it can be restored again later).
+
+        Raises:
+            InvalidParameterError: the snapshot is of another model (this episode was rebuilt since, or it is
+                another episode's).
+        """
+        if snapshot.model is not self.model:
+            raise InvalidParameterError(
+                "snapshot", "was taken of another model", allowed="a snapshot of this episode since its last rebuild"
+            )
+        mujoco.mj_copyData(self.data, self.model, snapshot.data)
+        self.controller.restore(snapshot.controller)
+        self._reference.restore(snapshot.reference)
+        self._sensor.restore(snapshot.sensor)
+        self._readout[:] = snapshot.readout
+        self._true[:] = snapshot.true_wrench
+        for name, value in snapshot.fields.items():
+            setattr(self, name, value.copy() if isinstance(value, np.ndarray) else value)
 
     def _payload_wrench(self) -> npt.NDArray[np.float64]:
         """Wrench (world, about the clamp) that carries the line's weight: the line arm's payload term."""

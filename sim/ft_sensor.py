@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -238,6 +239,27 @@ class FTSensor:
         sample = self._next
         self._next = sample + 1
         return sample
+
+    _STATE = ("_noise", "_filtered", "_reading", "_tare", "_tare_sum", "output")
+
+    def snapshot(self) -> dict[str, Any]:
+        """The chain's whole state (filter, readings, tare, the noise block and the generator's position), for
+        :meth:`restore`."""
+        state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._STATE}
+        state.update(
+            rng=self._rng, rng_state=self._rng.bit_generator.state, next=self._next, tare_count=self._tare_count
+        )
+        return state
+
+    def restore(self, snapshot: dict[str, Any]) -> None:
+        """Return to a :meth:`snapshot` of this sensor: the next samples are those that followed it (in place:
+        the arrays of :attr:`sample_state` keep their identity)."""
+        for name in self._STATE:
+            getattr(self, name)[...] = snapshot[name]
+        self._rng = snapshot["rng"]
+        self._rng.bit_generator.state = snapshot["rng_state"]
+        self._next = snapshot["next"]
+        self._tare_count = snapshot["tare_count"]
 
     def _refill(self) -> None:
         """Draw the next block of noise samples."""

@@ -14,6 +14,8 @@ The sleeve arm holds its pose; its roll reference slews towards the commanded ab
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
@@ -108,3 +110,19 @@ class ReferenceTrajectory:
             self.position[1] = (self._start_xyz[1] + offset[1]) - self.travel_m
         target = min(max(float(roll_rad), -self.max_roll_rad), self.max_roll_rad)
         self.roll_rad += min(max(target - self.roll_rad, -self._roll_step), self._roll_step)
+
+    def snapshot(self) -> dict[str, Any]:
+        """Everything :meth:`step` reads between calls, for :meth:`restore`; :attr:`position` is not in it (it
+        may be another object's array, e.g. a controller target, whose owner restores it)."""
+        return {
+            name: value.copy() if isinstance(value, np.ndarray) else value
+            for name, value in vars(self).items()
+            if name != "position"
+        }
+
+    def restore(self, snapshot: dict[str, Any]) -> None:
+        """Return to a :meth:`snapshot` of this reference (its arrays copied, so the snapshot can be reused)."""
+        vars(self).update(
+            {name: value.copy() if isinstance(value, np.ndarray) else value for name, value in snapshot.items()}
+        )
+        self.offset.flags.writeable = False

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -19,7 +20,7 @@ from sim.conditions import InitialCondition
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
 from sim.discrete_event import Classifier, Decision, DiscreteEventController, timeline_dicts
-from sim.episode import Episode, Observation
+from sim.episode import Command, Episode, Observation
 from sim.line_type import LineType
 
 #: The discrete-event controller's defaults and the restoring table's steps, as sim defines them (the CLI's
@@ -118,6 +119,106 @@ def default_max_time_s(line: LineType) -> float:
     return TIME_BUDGET_FACTOR * line.sleeve_length_m / NOMINAL_SPEED_M_S + TIME_BUDGET_EXTRA_S
 
 
+class _Run:
+    """One model's insertion in progress: its controller, the command it sends next and what its result keeps.
+
+    Fed one observation per 1 kHz step (:meth:`observe`); :meth:`result` once it has ended.
+    """
+
+    def __init__(
+        self,
+        model: Classifier,
+        first: Observation,
+        *,
+        table: CorrectionTable | None,
+        config: ControllerConfig | None,
+        budget_s: float,
+        trace_every: int,
+    ) -> None:
+        self.controller = DiscreteEventController(model, table=table, config=config)
+        self.command = self.controller.reset(first)
+        self.budget_s = budget_s
+        self.trace_every = trace_every
+        self.trace: dict[str, list[Any]] = {k: [] for k in TRACE_COLUMNS} if trace_every > 0 else {}
+        self.max_force = 0.0
+        self.label = 0
+        self.steps = 0
+        self.event = "timeout"
+        self.start_time = float(first.time_s)
+        self.last = first
+
+    def observe(self, obs: Observation, force_N: float) -> Decision | None:
+        """Take the observation of the step that :attr:`command` drove (``force_N`` its sensed |F|, N)."""
+        command, decision = self.controller.step(obs)
+        self.command, self.last = command, obs
+        self.steps += 1
+        if decision is not None and decision.label is not None:
+            self.label = decision.label
+        if self.max_force < force_N < math.inf:  # NaN and ±inf compare False
+            self.max_force = force_N
+        if self.trace and self.steps % self.trace_every == 0:
+            moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
+            for key, value in zip(
+                TRACE_COLUMNS,
+                (
+                    obs.time_s,
+                    obs.tip_pos_m,
+                    obs.insertion_depth_m,
+                    obs.wrench,
+                    obs.line_offset_m,
+                    obs.sleeve_roll_rad,
+                    self.label,
+                    moment,
+                    not command.advance,
+                ),
+                strict=True,
+            ):
+                self.trace[key].append(np.array(value, dtype=float, copy=True))
+        return decision
+
+    def ended(self) -> bool:
+        """Whether the last observation ended the run: an episode event or the controller's own end."""
+        if self.last.event is not None or self.controller.done:
+            self.event = self.last.event or self.controller.state
+            return True
+        return False
+
+    def out_of_time(self) -> bool:
+        """Whether the time budget is spent (then the run has failed)."""
+        time_s = self.last.time_s
+        if time_s - self.start_time >= self.budget_s:
+            self.controller.fail(time_s, f"no insertion within {self.budget_s:.1f} s")
+            return True
+        return False
+
+    def stop(self) -> None:
+        self.event = "stopped"
+        self.controller.fail(self.last.time_s, "stopped by the user")
+
+    def result(self) -> InsertionResult:
+        obs = self.last
+        decisions = [
+            {
+                "time_s": d.time_s,
+                "label": d.label,
+                "line_offset_m": d.line_offset_m.tolist(),
+                "sleeve_roll_rad": d.sleeve_roll_rad,
+            }
+            for d in self.controller.decisions
+        ]
+        return InsertionResult(
+            success=self.event == "inserted",
+            event=self.event,
+            insertion_time_s=float(obs.time_s - self.start_time),
+            final_depth_m=float(obs.insertion_depth_m),
+            max_force_N=self.max_force,
+            timeline=timeline_dicts(self.controller.timeline),
+            decisions=decisions,
+            trace={k: np.asarray(v) for k, v in self.trace.items()},
+            sleeve_length_m=float(obs.sleeve_length_m),
+        )
+
+
 def run_insertion(
     model: Classifier,
     line: LineType,
@@ -142,75 +243,79 @@ def run_insertion(
     """
     if episode is None:
         episode = Episode(line, condition, seed=seed)
-    obs = episode.reset(line, condition, seed=seed)
-    controller = DiscreteEventController(model, table=table, config=config)
-    command = controller.reset(obs)
+    first = episode.reset(line, condition, seed=seed)
     budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
-    trace: dict[str, list[Any]] = {k: [] for k in TRACE_COLUMNS} if trace_every > 0 else {}
-    max_force = 0.0
-    label = 0
-    step = 0
-    event = "timeout"
-    start_time = float(obs.time_s)
+    run = _Run(model, first, table=table, config=config, budget_s=budget, trace_every=trace_every)
     while True:
-        obs = episode.step(command)
-        command, decision = controller.step(obs)
-        step += 1
-        if decision is not None and decision.label is not None:
-            label = decision.label
-        force = episode.sensed_force_N
-        if max_force < force < math.inf:  # NaN and ±inf compare False
-            max_force = force
-        if trace and step % trace_every == 0:
-            moment = obs.wrench[3] + obs.entrance_distance_m * obs.wrench[2]
-            for key, value in zip(
-                TRACE_COLUMNS,
-                (
-                    obs.time_s,
-                    obs.tip_pos_m,
-                    obs.insertion_depth_m,
-                    obs.wrench,
-                    obs.line_offset_m,
-                    obs.sleeve_roll_rad,
-                    label,
-                    moment,
-                    not command.advance,
-                ),
-                strict=True,
-            ):
-                trace[key].append(np.array(value, dtype=float, copy=True))
+        obs = episode.step(run.command)
+        decision = run.observe(obs, episode.sensed_force_N)
         if on_tick is not None:
             on_tick(obs, decision)
-        if obs.event is not None or controller.done:
-            event = obs.event or controller.state
+        if run.ended():
             break
         if stop is not None and stop():
-            event = "stopped"
-            controller.fail(obs.time_s, "stopped by the user")
+            run.stop()
             break
-        if obs.time_s - start_time >= budget:
-            controller.fail(obs.time_s, f"no insertion within {budget:.1f} s")
+        if run.out_of_time():
             break
-    decisions = [
-        {
-            "time_s": d.time_s,
-            "label": d.label,
-            "line_offset_m": d.line_offset_m.tolist(),
-            "sleeve_roll_rad": d.sleeve_roll_rad,
-        }
-        for d in controller.decisions
+    return run.result()
+
+
+def run_insertions(
+    models: Sequence[Classifier],
+    line: LineType,
+    condition: InitialCondition,
+    *,
+    seed: int = 0,
+    episode: Episode | None = None,
+    table: CorrectionTable | None = None,
+    config: ControllerConfig | None = None,
+    max_time_s: float | None = None,
+    trace_every: int = 1,
+) -> list[InsertionResult]:
+    """:func:`run_insertion` of each model from one start, equal to the last bit to running them one by one.
+
+    The models' runs share one episode for as long as they send the same commands (they see the same
+    observations until then: from the same start, the physics depends only on the commands); where their
+    commands part, the episode is snapshotted and each group goes on from that state in turn
+    (:meth:`sim.episode.Episode.snapshot`). So the approach and every stretch where the models agree are
+    simulated once. Results in the order of ``models``.
+    """
+    if episode is None:
+        episode = Episode(line, condition, seed=seed)
+    first = episode.reset(line, condition, seed=seed)
+    budget = default_max_time_s(line) if max_time_s is None else float(max_time_s)
+    runs = [
+        _Run(model, first, table=table, config=config, budget_s=budget, trace_every=trace_every) for model in models
     ]
-    return InsertionResult(
-        success=event == "inserted",
-        event=event,
-        insertion_time_s=float(obs.time_s - start_time),
-        final_depth_m=float(obs.insertion_depth_m),
-        max_force_N=max_force,
-        timeline=timeline_dicts(controller.timeline),
-        decisions=decisions,
-        trace={k: np.asarray(v) for k, v in trace.items()},
-        sleeve_length_m=float(obs.sleeve_length_m),
-    )
+    _run_together(episode, runs)
+    return [run.result() for run in runs]
+
+
+def _command_key(command: Command) -> bytes:
+    """The command's exact bits (so that 0.0 and −0.0, equal as floats, still count as two commands)."""
+    x, y, z = command.line_offset_m
+    return struct.pack("<4d?", x, y, z, command.sleeve_roll_rad, command.advance)
+
+
+def _run_together(episode: Episode, runs: list[_Run]) -> None:
+    """Step ``runs`` (all at the episode's current state) until each has ended, forking where commands part."""
+    while runs:
+        groups: dict[bytes, list[_Run]] = {}
+        for run in runs:
+            groups.setdefault(_command_key(run.command), []).append(run)
+        if len(groups) > 1:
+            fork = episode.snapshot()
+            for i, group in enumerate(groups.values()):
+                if i:
+                    episode.restore(fork)
+                _run_together(episode, group)
+            return
+        obs = episode.step(runs[0].command)
+        force = episode.sensed_force_N
+        for run in runs:
+            run.observe(obs, force)
+        runs = [run for run in runs if not (run.ended() or run.out_of_time())]
 
 
 def insertion_task(
@@ -251,8 +356,8 @@ def insertions_from_one_start(
 
     Rebuilds each model (``.npz`` bytes + JSON manifest, loaded without pickle), the line (``LineType``
     dict) and the condition (``InitialCondition`` dict) from plain data, and runs one headless insertion per
-    model with episode ``seed``. The episode is built and settled once and reset for each model (a reset
-    episode is bit-identical to a fresh one), so several models from one start cost one settle. ``config`` /
+    model with episode ``seed``, through :func:`run_insertions`: one settle, and the steps where the models send
+    the same commands simulated once. ``config`` /
     ``table`` are :class:`ControllerConfig` / :class:`CorrectionTable` dicts (None: defaults). Returns
     :meth:`InsertionResult.record` per model, in order: the summary and ``seed``, plus ``decisions`` and
     ``trace`` when ``trace_every`` > 0. Raises the cores' parameter errors for bad dicts.
@@ -263,19 +368,8 @@ def insertions_from_one_start(
     start = InitialCondition.from_dict(condition)
     controller = None if config is None else ControllerConfig.from_dict(config)
     corrections = None if table is None else CorrectionTable.from_dict(table)
-    episode = Episode(line_type, start, seed=int(seed))
-    records = []
-    for npz, manifest in models:
-        model, _ = load_model_bytes(npz, manifest)
-        result = run_insertion(
-            model,
-            line_type,
-            start,
-            seed=int(seed),
-            episode=episode,
-            config=controller,
-            table=corrections,
-            trace_every=trace_every,
-        )
-        records.append(result.record(seed=seed, with_trace=trace_every > 0))
-    return records
+    loaded = [load_model_bytes(npz, manifest)[0] for npz, manifest in models]
+    results = run_insertions(
+        loaded, line_type, start, seed=int(seed), config=controller, table=corrections, trace_every=trace_every
+    )
+    return [result.record(seed=seed, with_trace=trace_every > 0) for result in results]
