@@ -35,6 +35,7 @@ from server.workflows.generation import generate_for_line, rescale_for_line
 from server.workflows.insertion import NO_CORRECTION, STEP_DEFAULTS, insertion_task, straight_push_config
 from server.workflows.parallel import run_tasks
 from server.workflows.probe import ProbeResult, record_probes
+from server.workflows.provenance import environment
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import summarize
 from server.workflows.training import TrainResult, evaluate, train_model
@@ -490,6 +491,7 @@ def run_paper(
             "correction_tables": {k: t.to_dict() for k, t in tables.items()},
             "n_virtual": n_virtual,
             "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg},
+            "environment": environment(),
         },
     )
     if figures:

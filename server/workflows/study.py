@@ -38,6 +38,7 @@ from learning.model_file import save_model
 from server.workflows.generation import generate_for_line, rescale_for_line
 from server.workflows.insertion import insertions_from_one_start
 from server.workflows.probe import record_case, recordings_to_dataset
+from server.workflows.provenance import environment
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import SuccessSummary, summarize
 from server.workflows.training import train_model
@@ -296,6 +297,7 @@ def run_study(
             "table": table.to_dict(),
             "conditions": {n: c.to_dict() for n, c in zip(names, conds, strict=True)},
             "jitter": {"offset_mm": jitter_offset_mm, "roll_deg": jitter_roll_deg},
+            "environment": environment(),  # not in the cache keys: it tells runs apart, it does not define them
         },
     )
     if figure:

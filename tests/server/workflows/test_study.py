@@ -72,6 +72,7 @@ def test_study_fills_every_cell_sorted_by_stiffness_and_writes_its_files(tmp_pat
             assert set(report.accuracy[target][model]) == {"x", "z", "roll"}
     data = json.loads((tmp_path / "study.json").read_text())
     assert len(data["cells"]) == len(report.cells)
+    assert data["settings"]["environment"]["packages"]["mujoco"]  # which build of the physics made the numbers
     assert "| short | 1.00 |" in (tmp_path / "study.md").read_text()
     assert (tmp_path / "study.png").stat().st_size > 1000
 
