@@ -23,6 +23,8 @@ time, scene at 30 Hz) and Debian's chromium through Playwright with one page ope
   the arrow's pixel projected from the camera the page reported) during a take; time from the Playwright
   mouse move to the first physics step applying the dragged offset, measured (with its legs) like the key
   latency.
+* Software compositing: the key and gizmo latency again with chromium's compositor in software
+  (``--disable-gpu``, :data:`SOFTWARE_COMPOSITING_FLAGS`), and the ratios of the default's medians to it.
 * Memory: repeated takes (discarded) and autonomous runs for ``--soak-s`` seconds; RSS of this process
   (server + studio, the browser excluded) after the first cycle and at the end (target growth <= 50 MB).
 
@@ -39,6 +41,7 @@ import statistics
 import sys
 import tempfile
 import time
+import weakref
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -58,15 +61,14 @@ if TYPE_CHECKING:
 
 #: Browser viewport; software WebGL cost grows with its area (this machine has no GPU).
 VIEWPORT = (1024, 640)
-TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "memory_growth_mb_max": 50.0}
+TARGETS = {"realtime_factor_min": 1.0, "scene_hz_min": 30.0, "latency_ms_max": 100.0, "memory_growth_mb_max": 50.0}
 #: Poll period of the take's recorded time, s: each end of the recording-only interval is known to this.
 RECORDING_POLL_S = 0.01
-#: Debian's chromium and the flags it needs headless on this machine (software WebGL, no background network);
-#: the e2e tests launch it the same way.
+#: Debian's chromium and the flags it needs headless on this machine (WebGL and compositing both on the
+#: SwiftShader software GPU, as a browser with a GPU composites; no background network).
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
     "--no-sandbox",
-    "--disable-gpu",
     "--enable-unsafe-swiftshader",
     "--use-angle=swiftshader",
     "--disable-quic",
@@ -75,6 +77,11 @@ CHROMIUM_FLAGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+#: The same browser with software compositing (``--disable-gpu``): the page's main thread reads the WebGL
+#: canvas back at every frame, so input waits behind the whole software draw (84 % of the main thread in
+#: that readback here). The latency baseline, and the e2e tests' browser: with the compositor on SwiftShader,
+#: a second page opened beside a drawing one once took over 60 s to load under the full suite's load.
+SOFTWARE_COMPOSITING_FLAGS = [*CHROMIUM_FLAGS, "--disable-gpu"]
 
 
 #: The camera that sees the probe gizmo (offsets from the gizmo's origin, m, and vertical field of view):
@@ -105,28 +112,65 @@ def screen_px(camera: Any, point_m: np.ndarray, size_px: tuple[float, float]) ->
     )
 
 
-def aim_at_gizmo(studio: Studio, client: Any) -> None:
-    """Point ``client``'s camera at the probe gizmo and wait until the browser reports that view.
+#: Per browser: the camera poses it reported itself, newest last (server-side sets are not reports).
+_CAMERA_REPORTS: weakref.WeakKeyDictionary[Any, list[tuple[np.ndarray, np.ndarray, float]]] = (
+    weakref.WeakKeyDictionary()
+)
 
-    The set is repeated: a browser drops a look-at that arrives while it is still settling its first view.
+
+def _camera_reports(client: Any) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The (look_at, position, fov) of every camera message ``client``'s browser sent since the first call."""
+    if client not in _CAMERA_REPORTS:
+        reports: list[tuple[np.ndarray, np.ndarray, float]] = []
+
+        async def on_report(camera: Any) -> None:  # async: runs on the event loop as the message lands
+            reports.append((camera.look_at, camera.position, camera.fov))
+
+        client.camera.on_update(on_report)
+        _CAMERA_REPORTS[client] = reports
+    return _CAMERA_REPORTS[client]
+
+
+def aim_camera(client: Any, look_at: np.ndarray, position: np.ndarray, fov_rad: float) -> None:
+    """Set ``client``'s camera (world frame, m; vertical fov in rad) and wait until the browser itself
+    reports that view.
+
+    viser's camera setters update the server's copy at once, so reading ``client.camera`` back proves
+    nothing: only a camera message from the browser after the set does (a loaded page may apply the set
+    after a drag that the set then undoes). The camera is first nudged off the target so the exact set
+    is always sent; the set is repeated, because a browser drops a look-at that arrives while it is still
+    settling its first view.
+
+    Raises:
+        TimeoutError: the browser has not reported the view within 60 s.
     """
-    probe, _ = _started(studio)
-    origin = probe.gizmo.origin_m
-    look_at, position = origin + np.array(GIZMO_LOOK_AT_OFFSET_M), origin + np.array(GIZMO_CAMERA_OFFSET_M)
+    reports = _camera_reports(client)
+    client.camera.position = tuple(position + np.array([0.0, 0.0, 0.01]))
+    since = len(reports)
 
     def aimed() -> bool:
-        client.camera.fov = GIZMO_CAMERA_FOV_RAD
+        client.camera.fov = fov_rad
         client.camera.look_at = tuple(look_at)
         client.camera.position = tuple(position)
         time.sleep(1.0)
-        camera = client.camera
+        if len(reports) == since:
+            return False
+        last_look_at, last_position, last_fov = reports[-1]
         return bool(
-            np.allclose(camera.look_at, look_at, atol=1e-4)
-            and np.allclose(camera.position, position, atol=1e-4)
-            and np.isclose(camera.fov, GIZMO_CAMERA_FOV_RAD, atol=1e-4)
+            np.allclose(last_look_at, look_at, atol=1e-4)
+            and np.allclose(last_position, position, atol=1e-4)
+            and np.isclose(last_fov, fov_rad, atol=1e-4)
         )
 
-    _wait(aimed, 60, "the camera on the gizmo")
+    _wait(aimed, 60, "the browser to report the camera set")
+
+
+def aim_at_gizmo(studio: Studio, client: Any) -> None:
+    """Point ``client``'s camera at the probe gizmo (:func:`aim_camera`)."""
+    probe, _ = _started(studio)
+    origin = probe.gizmo.origin_m
+    look_at, position = origin + np.array(GIZMO_LOOK_AT_OFFSET_M), origin + np.array(GIZMO_CAMERA_OFFSET_M)
+    aim_camera(client, look_at, position, GIZMO_CAMERA_FOV_RAD)
 
 
 def gizmo_arrow_px(studio: Studio, client: Any, page: Page, axis: str) -> tuple[np.ndarray, np.ndarray, float]:
@@ -478,6 +522,16 @@ def soak(studio: Studio, services: Services, model_id: str, soak_s: float) -> di
     }
 
 
+def _operator_page(playwright: Any, studio: Studio, flags: list[str]) -> tuple[Any, Page]:
+    """A chromium launched with ``flags``, its page on the studio holding control."""
+    browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=flags)
+    page = browser.new_page(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
+    page.goto(studio.url)
+    page.get_by_role("button", name="Take control").click(timeout=120_000)
+    page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
+    return browser, page
+
+
 def run(
     take_s: float, repeats: int, presses: int, soak_s: float, soak_take_s: float, seed: int, drags: int = 10
 ) -> dict[str, Any]:
@@ -493,14 +547,14 @@ def run(
         studio = Studio(services, host="127.0.0.1", port=0, take_duration_s=take_s, countdown_s=0.5).start()
         try:
             with sync_playwright() as p:
-                browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
-                page = browser.new_page(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
-                page.goto(studio.url)
-                page.get_by_role("button", name="Take control").click(timeout=120_000)
-                page.get_by_text("You operate the cell.").wait_for(timeout=60_000)
+                browser, page = _operator_page(p, studio, CHROMIUM_FLAGS)
                 takes = [measure_take(studio, case) for case in range(1, repeats + 1)]
                 latency = measure_latency(studio, page, presses)
                 gizmo_latency = measure_gizmo_latency(studio, page, drags)
+                browser.close()
+                browser, page = _operator_page(p, studio, SOFTWARE_COMPOSITING_FLAGS)
+                software_latency = measure_latency(studio, page, presses)
+                software_gizmo_latency = measure_gizmo_latency(studio, page, drags)
                 _started(studio)[0].set_take_duration(soak_take_s)
                 memory = soak(studio, services, model_id, soak_s)
                 browser.close()
@@ -536,6 +590,14 @@ def run(
         },
         "latency": latency,
         "gizmo_latency": gizmo_latency,
+        "software_compositing": {
+            "latency": software_latency,
+            "gizmo_latency": software_gizmo_latency,
+            "keypress_ratio": latency["keypress_to_motion_ms_median"]
+            / software_latency["keypress_to_motion_ms_median"],
+            "gizmo_ratio": gizmo_latency["gizmo_drag_to_motion_ms_median"]
+            / software_gizmo_latency["gizmo_drag_to_motion_ms_median"],
+        },
         "memory": memory,
         "targets": TARGETS,
         "meets": {
@@ -547,6 +609,8 @@ def run(
             "keeps_real_time": max(t["pace_dropped_s"] for t in takes) == 0.0
             and min(t["recording_realtime_factor"] for t in takes) >= 1.0 - _rtf_resolution(take_s),
             "scene_hz": min(t["scene_hz"] for t in takes) >= TARGETS["scene_hz_min"],
+            "keypress_latency": latency["keypress_to_motion_ms_median"] <= TARGETS["latency_ms_max"],
+            "gizmo_latency": gizmo_latency["gizmo_drag_to_motion_ms_median"] <= TARGETS["latency_ms_max"],
             "memory": memory["growth_mb"] <= TARGETS["memory_growth_mb_max"],
         },
     }

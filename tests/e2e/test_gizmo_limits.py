@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks.bench_studio import drag_gizmo
+from benchmarks.bench_studio import aim_camera, drag_gizmo
 from tests.e2e.conftest import shot
 from tests.e2e.test_operator_gizmo import choose_case, newest_client, pose
 from tests.e2e.test_operator_probe import take_control
@@ -78,21 +78,10 @@ class CommandLog:
 
 def aim_at_x_arrow(studio: Any, client: Any) -> None:
     """Point ``client``'s camera at the gizmo's x arrow from straight in front (−y) and wait for the browser
-    to report that view (re-sent: a browser can drop a set that arrives while it renders)."""
+    to report that view."""
     centre = studio.probe.gizmo.origin_m + np.asarray(studio.probe.gizmo.controls.position, dtype=float)
     look_at = centre + np.array([AIM_SHARE * GIZMO_SCALE_M, 0.0, 0.0])
-    position = look_at + np.array([0.0, -ARROW_DISTANCE_M, 0.0])
-
-    def aimed() -> bool:
-        client.camera.fov = ARROW_FOV_RAD
-        client.camera.look_at = tuple(look_at)
-        client.camera.position = tuple(position)
-        camera = client.camera
-        return bool(
-            np.allclose(camera.look_at, look_at, atol=1e-4) and np.allclose(camera.position, position, atol=1e-4)
-        )
-
-    wait_until(aimed, timeout_s=60, interval_s=0.5, what="the camera on the x arrow")
+    aim_camera(client, look_at, look_at + np.array([0.0, -ARROW_DISTANCE_M, 0.0]), ARROW_FOV_RAD)
 
 
 def page_track(page: Any) -> dict[str, Any]:
