@@ -117,3 +117,29 @@ def geom_rgba(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
     """RGBA in [0, 1]: the material's colour when the geom has one, else the geom's."""
     mat = int(model.geom_matid[geom_id])
     return np.array(model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[geom_id], dtype=float)
+
+
+def geom_mesh_in_body(model: mujoco.MjModel, geom_id: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Mesh of geom ``geom_id`` in its body's frame (m): :func:`geom_mesh` moved by the geom's pos/quat."""
+    mesh = geom_mesh(model, geom_id)
+    if mesh is None:
+        return None
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, model.geom_quat[geom_id])
+    vertices = mesh[0].astype(float) @ rotation.reshape(3, 3).T + model.geom_pos[geom_id]
+    return vertices.astype(np.float32), mesh[1]
+
+
+def merge_meshes(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh of all ``meshes`` ((V_i, 3) float32 vertices, (F_i, 3) uint32 faces, one frame): faces of
+    each part re-indexed past the vertices before it.
+
+    Raises:
+        ValueError: ``meshes`` is empty.
+    """
+    if not meshes:
+        raise ValueError("merge_meshes needs at least one mesh")
+    offsets = np.cumsum([0] + [len(vertices) for vertices, _ in meshes[:-1]])
+    vertices = np.concatenate([v for v, _ in meshes]).astype(np.float32)
+    faces = np.concatenate([f.astype(np.int64) + offset for (_, f), offset in zip(meshes, offsets, strict=True)])
+    return vertices, faces.astype(np.uint32)

@@ -11,13 +11,14 @@ and the one clock of the studio: the overlay label and the panels show its ``tim
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
 import viser
 
 from sim.discrete_event import Decision
-from web.geometry import geom_mesh, geom_rgba
+from web.geometry import geom_mesh_in_body, geom_rgba, merge_meshes
 from web.text_rate import FRAME_TEXT_SLOTS, RateLimitedText
 
 #: The force arrow is logarithmic so that 1 N and 60 N both read: its length is
@@ -34,6 +35,8 @@ SLEEVE_OPACITY = 0.35
 POSE_TOLERANCE = 1e-4
 #: Geoms hidden by MuJoCo convention (groups 3..5 are collision/debug in most models).
 _VISIBLE_GROUPS = 3
+#: Which faces of a mesh are drawn (viser's ``side``): a see-through sleeve shows its inner walls too.
+_Side = Literal["front", "double"]
 
 
 @dataclass(frozen=True)
@@ -207,6 +210,10 @@ class CellScene:
         return RateLimitedText(show, rate_hz=rate_hz)
 
     def _build_geoms(self, model: mujoco.MjModel) -> None:
+        """One mesh per body and look (colour, opacity, sides): the geoms of a body that look alike are
+        merged in the body's frame, so the sleeve's staves are one draw call instead of one each (a software
+        renderer pays per draw and per overdrawn pixel)."""
+        parts: dict[tuple[int, tuple[int, int, int], float | None, _Side], list[tuple[np.ndarray, np.ndarray]]] = {}
         for geom_id in range(model.ngeom):
             if int(model.geom_group[geom_id]) >= _VISIBLE_GROUPS:
                 continue
@@ -223,26 +230,29 @@ class CellScene:
                     wxyz=tuple(model.geom_quat[geom_id]),
                 )
                 continue
-            mesh = geom_mesh(model, geom_id)
+            mesh = geom_mesh_in_body(model, geom_id)
             if mesh is None:
                 continue
             body = int(model.geom_bodyid[geom_id])
             sleeve = _is_sleeve(model, geom_id)
             if sleeve and body not in self._sleeve_bodies:
                 self._sleeve_bodies.append(body)
-            parent = self._root if body == 0 else self._body_frame(body)
+            colour = (int(rgba[0] * 255), int(rgba[1] * 255), int(rgba[2] * 255))
             opacity = SLEEVE_OPACITY if sleeve else (float(rgba[3]) if rgba[3] < 1.0 else None)
+            side: _Side = "double" if sleeve else "front"
+            parts.setdefault((body, colour, opacity, side), []).append(mesh)
+        for index, ((body, colour, opacity, side), meshes) in enumerate(parts.items()):
+            parent = self._root if body == 0 else self._body_frame(body)
+            vertices, faces = merge_meshes(meshes)
             self._scene.add_mesh_simple(
-                f"{parent}/g{geom_id}",
-                mesh[0],
-                mesh[1],
-                color=(int(rgba[0] * 255), int(rgba[1] * 255), int(rgba[2] * 255)),
+                f"{parent}/m{index}",
+                vertices,
+                faces,
+                color=colour,
                 opacity=opacity,
-                side="double" if sleeve else "front",
+                side=side,
                 cast_shadow=False,
                 receive_shadow=False,
-                position=tuple(model.geom_pos[geom_id]),
-                wxyz=tuple(model.geom_quat[geom_id]),
             )
 
     def _body_frame(self, body: int) -> str:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import uvicorn
 
-from benchmarks.bench_studio import CHROMIUM, CHROMIUM_FLAGS
+from benchmarks.bench_studio import CHROMIUM, SOFTWARE_COMPOSITING_FLAGS
 from server.api import create_app
 from tests.web.support import make_services, store_model
 
@@ -65,7 +65,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=SOFTWARE_COMPOSITING_FLAGS)
         yield browser
         browser.close()
 

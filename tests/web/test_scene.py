@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
 from sim.episode import Command, Episode
+from web.geometry import geom_mesh
 from web.scene import (
     ARROW_M_PER_DECADE,
     ARROW_MAX_M,
@@ -51,22 +52,24 @@ def frame_of(episode: Episode, obs) -> CellFrame:
     )
 
 
-def test_every_moving_body_with_geoms_gets_one_frame_and_the_sleeve_is_transparent(server, episode):
+def test_every_moving_body_with_geoms_gets_one_frame_and_the_sleeve_is_one_transparent_mesh(server, episode):
     model = episode.model
     scene = CellScene(server.scene, model)
-    drawn_bodies = {
-        int(model.geom_bodyid[g])
+    drawn = [
+        g
         for g in range(model.ngeom)
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE and model.geom_group[g] < 3 and model.geom_rgba[g][3] > 0
-    } - {0}
-    assert set(scene._frames) == drawn_bodies
-    assert scene._sleeve_bodies, "the sleeve geoms were not recognised"
-    sleeve_meshes = [
-        h
-        for name, h in server.scene._handle_from_node_name.items()
-        if name.startswith(f"/cell/b{scene._sleeve_bodies[0]}/g")
     ]
-    assert sleeve_meshes and all(h.opacity == SLEEVE_OPACITY for h in sleeve_meshes)
+    assert set(scene._frames) == {int(model.geom_bodyid[g]) for g in drawn} - {0}
+    assert scene._sleeve_bodies, "the sleeve geoms were not recognised"
+    meshes = {name: h for name, h in server.scene._handle_from_node_name.items() if isinstance(h, viser.MeshHandle)}
+    sleeve_body = scene._sleeve_bodies[0]
+    sleeve_meshes = [h for name, h in meshes.items() if name.startswith(f"/cell/b{sleeve_body}/")]
+    staves = [g for g in drawn if int(model.geom_bodyid[g]) == sleeve_body]
+    assert len(staves) > 1 and len(sleeve_meshes) == 1, "the sleeve's staves are merged into one mesh"
+    assert sleeve_meshes[0].opacity == SLEEVE_OPACITY
+    # Nothing drawn is lost in the merge: every geom's triangles are in its body's meshes.
+    assert sum(len(h.faces) for h in meshes.values()) == sum(len(geom_mesh(model, g)[1]) for g in drawn)
 
 
 def test_update_moves_bodies_line_and_arrow(server, episode):
