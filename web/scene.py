@@ -1,7 +1,8 @@
 """The 3D cell in viser: arms, grippers, sleeve, the bending line, the F/T arrow, the tips and two labels.
 
 :class:`CellScene` builds one scene frame per moving MuJoCo body with that body's geoms as static
-children (so a frame update moves a whole link), draws static world geoms once, and each
+children, merged into one mesh per look (so a frame update moves a whole link), draws static world geoms
+once, and each
 :meth:`CellScene.update` moves the frames, the line spline (a world-space tube as thick as the line),
 the force arrow at the line tip, a marker at the commanded tip and the labels. Every pose is the MuJoCo
 world frame (metres); :class:`CellFrame` is the copy of the state it draws, taken by the physics thread,
