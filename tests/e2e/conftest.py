@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import uvicorn
 
-from benchmarks.bench_studio import CHROMIUM, SOFTWARE_COMPOSITING_FLAGS
+from benchmarks.browser import CHROMIUM, SOFTWARE_COMPOSITING_FLAGS
 from server.api import create_app
 from tests.web.support import make_services, store_model
 

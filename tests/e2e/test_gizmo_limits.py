@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks.bench_studio import aim_camera, drag_gizmo
+from benchmarks.browser import aim_camera, drag_gizmo
 from tests.e2e.conftest import shot
 from tests.e2e.test_operator_gizmo import choose_case, newest_client, pose
 from tests.e2e.test_operator_probe import take_control
@@ -206,7 +206,7 @@ def test_frame_the_gizmo_brings_the_arrow_into_view_with_a_drag_long_enough_to_a
 ) -> None:
     """The default view frames the sleeve, where the clamp (and so the gizmo) is out of sight; one click on
     "Frame the gizmo" puts the x arrow on the canvas, 1 mm of commanded push at least 15 px of drag."""
-    from benchmarks.bench_studio import gizmo_arrow_px
+    from benchmarks.browser import gizmo_arrow_px
     from web.camera import GIZMO_VIEW_OFFSET_M
 
     studio = stack["studio"]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks.bench_studio import aim_at_gizmo, drag_gizmo
+from benchmarks.browser import aim_at_gizmo, drag_gizmo
 from tests.e2e.conftest import shot
 from tests.e2e.test_operator_probe import take_control
 from tests.wait import wait_until
