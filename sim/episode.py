@@ -247,7 +247,7 @@ class Episode:
         self._sleeve_mat = d.site_xmat[cell.right_site]
         self._sensor_pos = d.site_xpos[cell.left_site]
         self._sensor_y_axis = self._sensor_frame[:, 1]  # a view: the column is not re-sliced every step
-        self._warnings = d.warning.number
+        self._warnings = d.warning.number  # a live view of the per-warning counts
         self._line_speed = d.qvel[self._line_dofs]
         self._speed_sq_limit = 0.99 * cfg.diverge_speed_m_s**2
         self._mouth_radius = self._line.sleeve_inner_radius_m + CHAMFER_RADIAL_M
@@ -277,7 +277,7 @@ class Episode:
             *sensor.sample_state,
             d.qacc,
             d.qpos,
-            d.warning.number,  # a live view of the per-warning counts
+            self._warnings,
             _INSTABILITY_WARNINGS,
             *self._read_args,
         )

@@ -209,7 +209,8 @@ class AutonomousTab:
             self.banner = gui.add_markdown("")
             self.live, self.bore = gui.add_markdown(""), gui.add_html("")
             self._live_text, self._bore_text = (
-                RateLimitedText(functools.partial(setattr, handle, "content")) for handle in (self.live, self.bore)
+                RateLimitedText(functools.partial(setattr, handle, "content"), slots=FRAME_TEXT_SLOTS)
+                for handle in (self.live, self.bore)
             )
             self.arrow_scale = gui.add_markdown(f"<small>{ARROW_SCALE_TEXT}; green sphere: commanded tip</small>")
             self.force_plot = LivePlot(
@@ -386,7 +387,6 @@ class AutonomousTab:
                     insertion_depth_m=frame.insertion_depth_m,
                 ),
                 frame=frame,
-                slots=FRAME_TEXT_SLOTS,
             )
         decision = frame.decision
         if decision is None:
@@ -402,7 +402,6 @@ class AutonomousTab:
             f"t = {frame.time_s:.2f} s · depth {frame.insertion_depth_m * 1e3:.1f} / "
             f"{frame.sleeve_length_m * 1e3:.0f} mm  \n{chosen}",
             frame=frame,
-            slots=FRAME_TEXT_SLOTS,
         )
 
     # ---- replay ----------------------------------------------------------------------------------

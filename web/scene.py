@@ -208,7 +208,7 @@ class CellScene:
         def show(text: str) -> None:
             label.text = text
 
-        return RateLimitedText(show, rate_hz=rate_hz)
+        return RateLimitedText(show, rate_hz=rate_hz, slots=FRAME_TEXT_SLOTS)
 
     def _build_geoms(self, model: mujoco.MjModel) -> None:
         """One mesh per body and look (colour, opacity, sides): the geoms of a body that look alike are
@@ -293,8 +293,8 @@ class CellScene:
             tip = np.zeros(3)
         self._arrow.points = np.stack([tip, tip + arrow_vector_m(frame.wrench)])[None].astype(np.float32)
         self._commanded.position = entrance_to_world(frame.commanded_tip_m, frame.sleeve_roll_rad)
-        self._distance_text.offer(overlay_text(frame), frame=frame, slots=FRAME_TEXT_SLOTS)
+        self._distance_text.offer(overlay_text(frame), frame=frame)
         # Right-anchored above and below the tip: the text runs over the sleeve, not under the panel.
         self._distance.position = tip + np.array([0.0, 0.0, 0.02])
-        self._contact_text.offer(f"contact: {frame.contact_label}", frame=frame, slots=FRAME_TEXT_SLOTS)
+        self._contact_text.offer(f"contact: {frame.contact_label}", frame=frame)
         self._contact.position = tip + np.array([0.0, 0.0, -0.02])

@@ -72,8 +72,12 @@ class RateLimitedText:
 
     Args:
         setter: what shows the text (e.g. ``lambda t: setattr(handle, "content", t)``).
-        rate_hz: slots per second, finite > 0; None: every new text (only repeats are skipped).
-        clock: monotonic seconds (tests pass their own).
+        rate_hz: slots per second of the text's own slots, finite > 0; None: every new text (only repeats
+            are skipped, ``slots`` unused).
+        clock: monotonic seconds of the own slots (tests pass their own).
+        slots: slots shared with the other texts of the same frames (e.g. :data:`FRAME_TEXT_SLOTS`) instead
+            of slots of its own: an offer with a ``frame`` is sent in that frame's slot, decided once for
+            every text of it.
 
     Raises:
         StudioInputError: ``rate_hz`` is not finite > 0 (field ``rate_hz``).
@@ -85,29 +89,25 @@ class RateLimitedText:
         *,
         rate_hz: float | None = TEXT_RATE_HZ,
         clock: Callable[[], float] = time.monotonic,
+        slots: TextSlots | None = None,
     ) -> None:
         _check_rate(rate_hz)
         self._setter = setter
-        self._own_slots = None if rate_hz is None else TextSlots(rate_hz, clock=clock)
+        self._slots = None if rate_hz is None else slots if slots is not None else TextSlots(rate_hz, clock=clock)
         self._shown: str | None = None
         self._lock = threading.Lock()
 
-    def offer(self, text: str, *, frame: object = None, slots: TextSlots | None = None) -> bool:
-        """Show ``text`` if it differs from the shown one and this slot has sent nothing yet; True if sent.
+    def offer(self, text: str, *, frame: object = None) -> bool:
+        """Show ``text`` if it differs from the shown one and its slot has sent nothing yet; True if sent.
 
-        With ``frame`` and ``slots`` (e.g. :data:`FRAME_TEXT_SLOTS`) the slot is the frame's, decided once for
-        every text of that frame, instead of this text's own (``rate_hz`` then only says whether to limit).
+        ``frame``: the published frame the text shows, so that the texts sharing its slots are sent or held
+        together; None: this offer alone.
         """
         with self._lock:
             if text == self._shown:
                 return False
-            if self._own_slots is not None:
-                if frame is not None and slots is not None:
-                    opens = slots.opens(frame)
-                else:
-                    opens = self._own_slots.opens(object())  # a key of its own: one answer per offer
-                if not opens:
-                    return False
+            if self._slots is not None and not self._slots.opens(object() if frame is None else frame):
+                return False
             self._shown = text
         self._setter(text)
         return True
@@ -116,6 +116,6 @@ class RateLimitedText:
         """Show ``text`` at once (a state change the operator must see, e.g. a take ending); it uses the slot."""
         with self._lock:
             self._shown = text
-            if self._own_slots is not None:
-                self._own_slots.opens(object())
+            if self._slots is not None:
+                self._slots.opens(object())
         self._setter(text)

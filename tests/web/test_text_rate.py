@@ -52,15 +52,15 @@ def test_texts_of_the_same_frames_show_the_same_frame(frames, rate_hz, start_s):
     slots = TextSlots(rate_hz, clock=clock)
     overlay_shown: list[str] = []
     panel_shown: list[str] = []
-    overlay = RateLimitedText(overlay_shown.append, rate_hz=rate_hz, clock=clock)
-    panel = RateLimitedText(panel_shown.append, rate_hz=rate_hz, clock=clock)
+    overlay = RateLimitedText(overlay_shown.append, rate_hz=rate_hz, clock=clock, slots=slots)
+    panel = RateLimitedText(panel_shown.append, rate_hz=rate_hz, clock=clock, slots=slots)
     sent_slots: list[int] = []
     for i, (gap_s, overlay_changes, panel_changes) in enumerate(frames):
         clock.now_s += gap_s
         frame = object()
         sent = (
-            overlay.offer(f"o{i}" if overlay_changes else "o", frame=frame, slots=slots),
-            panel.offer(f"p{i}" if panel_changes else "p", frame=frame, slots=slots),
+            overlay.offer(f"o{i}" if overlay_changes else "o", frame=frame),
+            panel.offer(f"p{i}" if panel_changes else "p", frame=frame),
         )
         if overlay_changes and panel_changes and i > 0:
             assert sent[0] == sent[1], f"frame {i}: one text changed without the other"
