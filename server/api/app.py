@@ -19,8 +19,10 @@ from server.api.deps import reject_unknown_query, require_token, require_writabl
 from server.api.errors import ERROR_RESPONSES, install_error_handlers
 from server.api.landing import router as landing_router
 from server.api.limits import BodyLimitMiddleware, JsonTextMiddleware
+from server.api.methods import SafeMethodsMiddleware
 from server.api.routes import datasets, jobs, line_types, models, recordings, runs, studies, system
 from server.api.security import install_security
+from server.api.token_gate import TokenGateMiddleware
 from server.services import Services
 from server.settings import Settings
 
@@ -65,6 +67,10 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     app.include_router(api)
     app.include_router(landing_router)
     install_error_handlers(app)
+    # Middlewares run last-added first. The token gate and HEAD/OPTIONS sit inside CORS (so a 401 or an
+    # OPTIONS answer carries the CORS headers) and in front of the router, which reads the body.
+    app.add_middleware(TokenGateMiddleware)
+    app.add_middleware(SafeMethodsMiddleware)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -1,6 +1,10 @@
 """FastAPI dependencies, all as ``Annotated`` aliases: the services, paging, and the guards every API
 request passes in this order: the bearer token (401), no unknown query parameters (422), and, for
-mutating requests, storage and database that can be written (503)."""
+mutating requests, storage and database that can be written (503).
+
+The token is enforced first by :class:`~server.api.token_gate.TokenGateMiddleware`, before the body is
+read; :func:`require_token` repeats the check (and declares the bearer scheme in the OpenAPI document)
+for an app assembled without that middleware."""
 
 from __future__ import annotations
 

@@ -6,6 +6,8 @@ union field (a built-in name or number, or a JSON object) the reported error is 
 client meant: an error about a value wins over "wrong type for the other branch", and the branch's tag
 never appears in ``field``. Storage that cannot be written answers 503; anything unexpected 500, both
 in the same JSON shape. A mutating request with a wrong token is a 401 even when its body is malformed.
+A body that is not JSON at all is a 400 (``bad_request``, field ``body``), not a 422 whose field would be
+the parser's byte offset; NaN or an infinite number is reported as not finite, not as out of range.
 """
 
 from __future__ import annotations
@@ -79,9 +81,19 @@ def error_body(
     return ErrorPublic(error=error, message=message, field=field, allowed=allowed, errors=errors or []).model_dump()
 
 
-def _allowed(constraints: dict[str, Any] | None) -> str | None:
+#: ``allowed`` of errors whose pydantic context names no constraint.
+_ALLOWED_BY_TYPE = {
+    "finite_number": "a finite number",
+    "float_type": "a number",
+    "int_type": "an integer",
+    "bool_type": "true or false",
+    "string_type": "a string",
+}
+
+
+def _allowed(constraints: dict[str, Any] | None, kind: str = "") -> str | None:
     if not constraints:
-        return None
+        return _ALLOWED_BY_TYPE.get(kind)
     parts = [fmt.format(constraints[key]) for key, fmt in _CONSTRAINTS if key in constraints]
     return ", ".join(parts) or None
 
@@ -96,7 +108,7 @@ def _jsonable_detail(detail: dict[str, Any]) -> dict[str, Any]:
         "field": field,
         "msg": str(detail.get("msg", "")),
         "type": str(detail.get("type", "")),
-        "allowed": _allowed(constraints),
+        "allowed": _allowed(constraints, str(detail.get("type", ""))),
     }
 
 
@@ -123,15 +135,7 @@ def install_error_handlers(app: FastAPI) -> None:
     async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
         if not token_accepted(request):
             return await _server_error(request, unauthorized())
-        raw = list(exc.errors())
-        details = [_jsonable_detail(d) for d in raw]
-        if not details:
-            return JSONResponse(error_body("invalid", "invalid request"), status_code=422)
-        first = details[_meant(raw)]
-        return JSONResponse(
-            error_body("invalid", first["msg"], field=first["field"] or None, allowed=first["allowed"], errors=details),
-            status_code=422,
-        )
+        return validation_response(list(exc.errors()))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -167,6 +171,32 @@ def install_error_handlers(app: FastAPI) -> None:
         return _unexpected(request, exc)
 
 
+def validation_response(raw: list[Any]) -> JSONResponse:
+    """The answer to pydantic/FastAPI errors ``raw``: 400 for a body that is not JSON, else a 422 naming
+    the field the client meant (:func:`_meant`) with every problem in ``errors``."""
+    malformed = next((d for d in raw if d.get("type") == "json_invalid"), None)
+    if malformed is not None:
+        return JSONResponse(_malformed_body(malformed), status_code=400)
+    details = [_jsonable_detail(d) for d in raw]
+    if not details:
+        return JSONResponse(error_body("invalid", "invalid request"), status_code=422)
+    first = details[_meant(raw)]
+    return JSONResponse(
+        error_body("invalid", first["msg"], field=first["field"] or None, allowed=first["allowed"], errors=details),
+        status_code=422,
+    )
+
+
+def _malformed_body(detail: dict[str, Any]) -> dict[str, Any]:
+    """The 400 body for JSON that does not parse: the parser's reason and the byte where it stopped."""
+    loc = list(detail.get("loc", ()))
+    at = f" at byte {loc[-1]}" if loc and isinstance(loc[-1], int) else ""
+    reason = str((detail.get("ctx") or {}).get("error", "JSON decode error"))
+    return error_body(
+        "bad_request", f"the body is not valid JSON: {reason}{at}", field="body", allowed="a JSON document"
+    )
+
+
 def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     """A bug or an outage we do not classify: logged with its traceback, answered without internals."""
     _log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=exc)
@@ -175,7 +205,10 @@ def _unexpected(request: Request, exc: Exception) -> JSONResponse:
 
 def _meant(errors: list[Any]) -> int:
     """Index of the error to report: the first that is not a "wrong type for this branch" error of a
-    union whose other branch has a real complaint (so ``{"x_offset_mm": 6.1}`` reports the bound)."""
+    union whose other branch has a real complaint (so ``{"x_offset_mm": 6.1}`` reports the bound). When
+    every error is a branch's type error, the deepest one: the client chose the branch whose shape
+    matched (``{"x_offset_mm": false}`` is about ``x_offset_mm``, not about not being an integer)."""
+    deepest, depth = 0, -1
     for i, error in enumerate(errors):
         loc = [str(p) for p in error.get("loc", ())]
         is_branch_type_error = any(_TAG.match(p) for p in loc) and str(error.get("type", "")).endswith(
@@ -183,4 +216,6 @@ def _meant(errors: list[Any]) -> int:
         )
         if not is_branch_type_error:
             return i
-    return 0
+        if len(loc) > depth:
+            deepest, depth = i, len(loc)
+    return deepest

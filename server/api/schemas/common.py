@@ -6,11 +6,21 @@ Text rules, checked before any route runs (so a refused request stores nothing):
   no UTF-8 file, database driver or response can hold) and at most :data:`MAX_TEXT_CHARS` characters;
 - names (:data:`Name`, :data:`SegmentName`) are 1..N printable characters, not only blanks;
   :data:`SegmentName` (used as it is in URLs such as ``/api/line-types/{name}``) also has no ``/``
-  and is not only dots (``.`` and ``..`` are path steps, not names).
+  and is not only dots (``.`` and ``..`` are path steps, not names);
+- a *new* name (:data:`NewName`, :data:`NewSegmentName`: what a client creates, not what it refers to)
+  has no surrounding blanks and cannot be a look-alike of another name: a display name must be in
+  Unicode NFKC form (``"Ａ"`` is the fullwidth twin of ``"A"``); a line-type name is ASCII letters,
+  digits, ``-``, ``_`` and ``.``, starting with a letter or digit (see :data:`SEGMENT_NAME_PATTERN`).
+
+Types are strict (:class:`StrictModel`): ``true`` or ``"0.5"`` is not a number, ``1`` is not a boolean,
+``1.0`` is not an integer id or condition, and NaN/Infinity are not numbers at all; JSON integers are
+still accepted where a float is expected.
 """
 
 from __future__ import annotations
 
+import re
+import unicodedata
 from typing import Annotated, Any, Generic, TypeVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
@@ -26,6 +36,13 @@ MAX_TEXT_CHARS = 10_000
 MAX_NAME_CHARS = 128
 #: Longest line-type name, characters (``sim.line_type.MAX_NAME_LENGTH``; the database column's length).
 MAX_SEGMENT_NAME_CHARS = 64
+#: A new line-type name. RFC 3986's unreserved characters minus ``~``, so the name is the same string
+#: in a URL path or query (no percent-encoding, no ``+``/space ambiguity), a file name on every OS, a
+#: shell word and a CSV cell (the first character is never ``=``, ``+``, ``-`` or ``@``, which
+#: spreadsheets read as a formula, nor ``.``, so ``.``/``..`` cannot occur); ASCII only, so no two
+#: names look alike through Unicode compatibility forms. Every built-in name (``OC-60sq``) fits.
+SEGMENT_NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+SEGMENT_NAME_RULE = f"1..{MAX_SEGMENT_NAME_CHARS} characters of A-Z a-z 0-9 - _ . starting with a letter or digit"
 
 
 def _text_error(where: str, message: str, allowed: str) -> PydanticCustomError:
@@ -70,12 +87,36 @@ def _name(max_chars: int, *, segment: bool) -> Any:
     return AfterValidator(check)
 
 
-#: A display name (dataset, model, sweep, job).
+def _new_name(rule: str, *, segment: bool) -> Any:
+    def check(value: str) -> str:
+        if value != value.strip():
+            raise PydanticCustomError("name", "has leading or trailing blanks", {"allowed": rule})
+        if segment and not SEGMENT_NAME_PATTERN.fullmatch(value):
+            raise PydanticCustomError("name", "holds a character line-type names do not allow", {"allowed": rule})
+        normal = unicodedata.normalize("NFKC", value)
+        if normal != value:
+            raise PydanticCustomError(
+                "name", "is not in Unicode NFKC form (write '{normal}')", {"normal": normal, "allowed": rule}
+            )
+        return value
+
+    return AfterValidator(check)
+
+
+#: A display name (dataset, model, sweep, job) as a request refers to or stores it.
 Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS), _name(MAX_NAME_CHARS, segment=False)]
-#: A name that is also a URL path segment (line types).
+#: A name that is also a URL path segment (line types), as a request refers to it (a stored line type
+#: created before the stricter :data:`NewSegmentName` rule stays reachable).
 SegmentName = Annotated[
     str, Field(min_length=1, max_length=MAX_SEGMENT_NAME_CHARS), _name(MAX_SEGMENT_NAME_CHARS, segment=True)
 ]
+#: A display name a request creates: also no surrounding blanks and in NFKC form.
+NewName = Annotated[
+    Name,
+    _new_name(f"1..{MAX_NAME_CHARS} printable characters in Unicode NFKC form, no surrounding blanks", segment=False),
+]
+#: A line-type name a request creates: :data:`SEGMENT_NAME_PATTERN`.
+NewSegmentName = Annotated[SegmentName, _new_name(SEGMENT_NAME_RULE, segment=True)]
 #: A stored id (``/api/<things>/{id}``).
 Id = Annotated[str, Field(min_length=1, max_length=64)]
 
@@ -100,10 +141,15 @@ class PagePublic(BaseModel, Generic[T]):
 
 
 class StrictModel(BaseModel):
-    """Request bodies: unknown keys are errors (a typo must not be silently ignored), and every string at
-    any depth follows the text rules of this module."""
+    """Request bodies: unknown keys are errors (a typo must not be silently ignored), every string at
+    any depth follows the text rules of this module, and types are not coerced.
 
-    model_config = ConfigDict(extra="forbid")
+    ``strict`` because a lax ``true`` → 1.0 or ``"3"`` → 3 hides a client bug behind a run that looks
+    right (JSON integers still fill float fields); ``allow_inf_nan=False`` so NaN, ``Infinity`` and
+    ``1e400`` (which Python's JSON parser reads as inf) are reported as not finite, not as out of range.
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     @model_validator(mode="before")
     @classmethod

@@ -5,10 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import BaseModel, Field, computed_field, field_serializer, field_validator
+from pydantic import BaseModel, Field, computed_field, field_serializer, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from server.api.schemas.common import Name, ORMModel, SeedField, SegmentName, StrictModel
+from server.api.schemas.common import NewName, ORMModel, SeedField, SegmentName, StrictModel
 from server.api.schemas.line_types import LineTypeCreate
 from server.workflows.seeds import MAX_SEED
 from sim.conditions import CONDITION_LIMITS, PAPER_CONDITIONS
@@ -20,9 +20,22 @@ def _limited(field: str) -> Any:
 
 
 class ConditionCreate(StrictModel):
+    """An initial condition (mm, mm, degrees); fields left out are 0, but at least one must be given:
+    ``{}`` is far more likely a client's bug than a way to ask for the centred start."""
+
     x_offset_mm: float = _limited("x_offset_mm")
     z_offset_mm: float = _limited("z_offset_mm")
     sleeve_roll_deg: float = _limited("sleeve_roll_deg")
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> ConditionCreate:
+        if not self.model_fields_set:
+            raise PydanticCustomError(
+                "empty",
+                "a condition object needs at least one field",
+                {"allowed": ", ".join(CONDITION_LIMITS) + " (the others default to 0)"},
+            )
+        return self
 
 
 LineSpec = SegmentName | LineTypeCreate
@@ -103,7 +116,7 @@ class SweepCreate(StrictModel):
     lines: list[LineSpec] = Field(min_length=1, max_length=50)
     conditions: list[ConditionSpec] = Field(min_length=1, max_length=50)
     seeds: list[Annotated[int, Field(ge=0, le=MAX_SEED)]] = Field(min_length=1, max_length=1000)
-    name: Name | None = None
+    name: NewName | None = None
 
     @field_validator("model_ids", "lines", "conditions", "seeds")
     @classmethod

@@ -166,7 +166,7 @@ def test_line_type_names_must_be_usable_as_path_segments(client, services, name)
 def test_names_are_usable_in_the_routes_that_take_them(client):
     from tests.server.api.test_api_line_types import CUSTOM
 
-    for name in ("a.b", "C 20", "Ω-line", ".hidden"):
+    for name in ("a.b", "C_20", "x-1.2", "9kV"):
         assert client.post("/api/line-types", json=dict(CUSTOM, name=name)).status_code == 201
         assert client.get(f"/api/line-types/{name}").json()["name"] == name
 

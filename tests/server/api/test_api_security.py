@@ -72,9 +72,10 @@ def test_cors_is_off_unless_configured(make_client):
         assert "access-control-allow-origin" not in other.headers
 
 
-def test_malformed_json_and_wrong_types_are_clear_422s(client):
+def test_malformed_json_is_a_400_and_wrong_types_are_clear_422s(client):
     response = client.post("/api/line-types", content=b'{"name": ', headers={"content-type": "application/json"})
-    assert response.status_code == 422 and response.json()["error"] == "invalid"
+    assert response.status_code == 400 and response.json()["error"] == "bad_request"
+    assert response.json()["field"] == "body" and "not valid JSON" in response.json()["message"]
     response = client.post("/api/training-jobs", json={"dataset_ids": "ds_1"})
     assert response.status_code == 422 and response.json()["field"] == "body.dataset_ids"
     response = client.get("/api/datasets", params={"limit": 100000})
