@@ -34,6 +34,17 @@ NO_TAKE = -1
 SOURCES: tuple[str, ...] = ("measured", "virtual")
 #: Longest line-type name, characters (as ``sim.line_type.MAX_NAME_LENGTH``).
 MAX_LINE_NAME_CHARS = 64
+#: Most samples (rows) one dataset file may hold, beside the decoded-bytes bound
+#: :data:`learning.safe_npz.MAX_ARRAY_BYTES`.
+#:
+#: Why rows too: the bytes bound lets a file of short text columns hold ~2.5 M rows, and the costs that
+#: follow a dataset around scale with rows, not bytes: its exports (500 000 rows: 3–8 s and
+#: 200–400 MB, measured), training and the label audit. Why this value: the paper's dataset is 5 400
+#: samples (18 cases × 300); a generation job makes at most 100 000; a dataset of 1 000 recordings (the
+#: most ``from_recordings`` takes) at the default protocol is 300 000. 500 000 leaves room for merging
+#: several of those while keeping a file at ~95 MB decoded, under the bytes bound for names of typical
+#: length. Only files are bounded: a study's in-memory datasets are never stored.
+MAX_SAMPLES = 500_000
 #: Column name -> required on-disk dtype.
 _COLUMNS: dict[str, np.dtype] = {
     "X": np.dtype(np.float64),
@@ -48,6 +59,15 @@ _COLUMNS: dict[str, np.dtype] = {
 }
 #: Columns a file may lack, with the value every row then gets.
 _OPTIONAL_COLUMNS = {"take": NO_TAKE}
+
+
+def check_n_samples(n_samples: int, *, field: str) -> None:
+    """Refuse a dataset of more than :data:`MAX_SAMPLES` rows.
+
+    Raises :class:`InvalidInputError` naming ``field`` with the allowed range.
+    """
+    if n_samples > MAX_SAMPLES:
+        raise InvalidInputError(field, f"{n_samples} samples is too many", allowed=f"1..{MAX_SAMPLES} samples")
 
 
 def _json_copy(meta: object) -> dict[str, Any]:
@@ -264,10 +284,25 @@ class Dataset:
             "meta": self.meta,
         }
 
+    def check_storable(self, *, field: str = "dataset") -> None:
+        """Refuse what :meth:`load` would refuse for its size: more than :data:`MAX_SAMPLES` rows or
+        more than :data:`learning.safe_npz.MAX_ARRAY_BYTES` of arrays. Raises :class:`InvalidInputError`
+        naming ``field``."""
+        check_n_samples(len(self), field=field)
+        n_bytes = sum(getattr(self, name).nbytes for name in _COLUMNS)
+        if n_bytes > safe_npz.MAX_ARRAY_BYTES:
+            raise InvalidInputError(
+                field, f"the arrays would take {n_bytes} bytes", allowed=f"<= {safe_npz.MAX_ARRAY_BYTES} bytes in all"
+            )
+
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json`` (each to a temp name, then ``os.replace``); returns the npz path."""
+        """Write ``path.npz`` (deflated) + ``path.json`` (each to a temp name, then ``os.replace``); returns
+        the npz path. Raises :class:`InvalidInputError` (:meth:`check_storable`) for a dataset too large to
+        load back, writing nothing."""
+        self.check_storable()
         arrays = {name: getattr(self, name) for name in _COLUMNS}
-        npz_path, _ = safe_npz.write_pair(path, arrays, self.manifest())
+        # Deflated: ~4.6 times smaller on disk; a 500 000-sample load takes ~0.23 s instead of ~0.17 s.
+        npz_path, _ = safe_npz.write_pair(path, arrays, self.manifest(), compress=True)
         return npz_path
 
     @classmethod
@@ -278,11 +313,13 @@ class Dataset:
 
     @classmethod
     def from_bytes(cls, npz_data: bytes, manifest_json: str | bytes) -> Dataset:
-        """Validate and build a dataset from uploaded npz bytes and manifest text (no filesystem access)."""
+        """Validate and build a dataset from uploaded npz bytes (stored or deflated) and manifest text (no
+        filesystem access). Raises :class:`InvalidInputError` naming the entry; a column of more than
+        :data:`MAX_SAMPLES` rows is refused from its header, before any data is read."""
         manifest = safe_npz.parse_manifest(manifest_json, kind=FORMAT, versions=READ_VERSIONS)
         safe_npz.check_checksum(npz_data, manifest)
         absent = set(_OPTIONAL_COLUMNS) if manifest.get("format_version") == 1 else set()
-        arrays = safe_npz.read_npz(npz_data, required=set(_COLUMNS) - absent)
+        arrays = safe_npz.read_npz(npz_data, required=set(_COLUMNS) - absent, max_rows=MAX_SAMPLES)
         n_rows = arrays["X"].shape[0] if arrays["X"].ndim == 2 else 0
         for name in absent:
             arrays[name] = np.full(n_rows, _OPTIONAL_COLUMNS[name], dtype=_COLUMNS[name])

@@ -29,6 +29,9 @@ _HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.f
 MAX_ARRAY_BYTES = 128 * 1024 * 1024
 #: Default bound on one item of a text column, characters (the longest stored name is 128 characters).
 MAX_STR_CHARS = 128
+#: zlib level of compressed archives: level 1 writes a 500 000-sample dataset in ~0.9 s (level 6, numpy's
+#: ``savez_compressed``, in ~1.5 s) for a file 4 % larger; loading costs the same at every level.
+COMPRESS_LEVEL = 1
 
 
 def file_pair(path: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -58,8 +61,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """Uncompressed ``.npz`` bytes of ``arrays`` (refuses object arrays, which would need pickle)."""
+def npz_bytes(arrays: dict[str, np.ndarray], *, compress: bool = False) -> bytes:
+    """``.npz`` bytes of ``arrays``, stored or (``compress``) deflated at :data:`COMPRESS_LEVEL`.
+
+    Raises :class:`InvalidInputError` naming the array for object arrays, which would need pickle.
+    """
     for name, arr in arrays.items():
         if np.asarray(arr).dtype.hasobject:
             raise InvalidInputError(
@@ -68,20 +74,32 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
                 allowed="numeric, bool or str arrays",
             )
     buf = io.BytesIO()
-    np.savez(buf, allow_pickle=False, **arrays)
+    if not compress:
+        np.savez(buf, allow_pickle=False, **arrays)
+        return buf.getvalue()
+    # numpy's savez_compressed has no level; the same members (name.npy, zip64) written at a cheaper one.
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=COMPRESS_LEVEL) as archive:
+        for name, arr in arrays.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(arr), allow_pickle=False)
     return buf.getvalue()
 
 
 def write_pair(
-    path: str | os.PathLike[str], arrays: dict[str, np.ndarray], manifest: Mapping[str, Any]
+    path: str | os.PathLike[str],
+    arrays: dict[str, np.ndarray],
+    manifest: Mapping[str, Any],
+    *,
+    compress: bool = False,
 ) -> tuple[Path, Path]:
-    """Write ``base.npz`` then ``base.json`` atomically; the manifest gains ``npz_file`` and ``npz_sha256``.
+    """Write ``base.npz`` (deflated when ``compress``) then ``base.json`` atomically; the manifest gains
+    ``npz_file`` and ``npz_sha256``.
 
     The npz goes first so a reader that finds a manifest always finds the data it describes; a crash
     between the two leaves the old manifest, whose checksum then refuses the new npz.
     """
     npz_path, json_path = file_pair(path)
-    data = npz_bytes(arrays)
+    data = npz_bytes(arrays, compress=compress)
     manifest = dict(manifest, npz_file=npz_path.name, npz_sha256=sha256_hex(data))
     text = json.dumps(manifest, indent=2, sort_keys=True, allow_nan=False) + "\n"
     atomic_write_bytes(npz_path, data)
@@ -159,12 +177,14 @@ def read_npz(
     max_elements: int = 50_000_000,
     max_bytes: int = MAX_ARRAY_BYTES,
     max_str_chars: int = MAX_STR_CHARS,
+    max_rows: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Arrays of an uncompressed or deflated ``.npz`` without pickle, checking members before reading.
 
     Every member's header is checked before any member's data is read: at most ``max_elements`` elements
-    per member, at most ``max_bytes`` bytes (item size × elements) over all members, and text (``<U``)
-    items of at most ``max_str_chars`` characters.
+    per member, at most ``max_bytes`` bytes (item size × elements) over all members, text (``<U``)
+    items of at most ``max_str_chars`` characters and, when ``max_rows`` is given, at most that many rows
+    (the first axis) per member.
 
     Raises :class:`InvalidInputError` naming the entry for a bad archive, an unknown, missing, object
     or oversized member, or a truncated array; never lets ``MemoryError`` out.
@@ -191,7 +211,7 @@ def read_npz(
         raise InvalidInputError(f"npz[{missing[0]}]", "is missing")
     total_bytes = 0
     for entry, member in entries.items():
-        total_bytes += _checked_header(archive, member, f"npz[{entry}]", max_elements, max_str_chars)
+        total_bytes += _checked_header(archive, member, f"npz[{entry}]", max_elements, max_str_chars, max_rows)
         if total_bytes > max_bytes:
             raise InvalidInputError(
                 f"npz[{entry}]", f"the arrays would take {total_bytes} bytes", allowed=f"<= {max_bytes} bytes in all"
@@ -210,7 +230,9 @@ def read_npz(
     return arrays
 
 
-def _checked_header(archive: zipfile.ZipFile, member: str, field: str, max_elements: int, max_str_chars: int) -> int:
+def _checked_header(
+    archive: zipfile.ZipFile, member: str, field: str, max_elements: int, max_str_chars: int, max_rows: int | None
+) -> int:
     """Bytes the member's array would take, after refusing object dtypes and oversized shapes or items."""
     try:
         with archive.open(member) as fh:
@@ -228,6 +250,8 @@ def _checked_header(archive: zipfile.ZipFile, member: str, field: str, max_eleme
         raise InvalidInputError(
             field, f"text items of {dtype.itemsize // 4} characters are too long", allowed=f"<= {max_str_chars}"
         )
+    if max_rows is not None and shape and int(shape[0]) > max_rows:
+        raise InvalidInputError(field, f"{int(shape[0])} rows is too many", allowed=f"<= {max_rows} rows")
     # Python ints: a hostile shape cannot overflow the product.
     n_elements = 1
     for dim in shape:

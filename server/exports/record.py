@@ -198,9 +198,15 @@ def _takes_from_trace(
     return take, window.astype(np.int64)
 
 
+#: Row k: the motion signs (x, z, roll) of class k (row 0 unused); a table, not a call per sample.
+_MOTION_SIGNS = np.zeros((max(CLASSES) + 1, 3))
+_MOTION_SIGNS[list(CLASSES)] = np.array([motion_of(k) for k in CLASSES], dtype=np.float64).reshape(-1, 3)
+
+
 def _nominal_action(labels: np.ndarray, protocol: ProbeProtocol) -> np.ndarray:
-    """The protocol's nominal command of each class: push ±A mm in x and z, sleeve roll ±φ0 (n, 3)."""
-    signs = np.array([motion_of(int(k)) for k in labels], dtype=np.float64).reshape(-1, 3)
+    """The protocol's nominal command of each class: push ±A mm in x and z, sleeve roll ±φ0 (n, 3).
+    ``labels`` are classes 1..18 (a :class:`Dataset` has checked them)."""
+    signs = _MOTION_SIGNS[np.asarray(labels, dtype=np.int64)].reshape(-1, 3)
     scale = np.array([protocol.push_amplitude_mm, protocol.push_amplitude_mm, protocol.sleeve_roll_deg])
     return np.asarray(signs * scale)
 
@@ -228,12 +234,20 @@ def _commanded_action(
 
 def _recording_groups(dataset: Dataset) -> list[tuple[str, np.ndarray]]:
     """Rows of each recording, recordings in order of first appearance, rows in time order."""
-    order = list(dict.fromkeys(dataset.recording.tolist()))
-    groups = []
-    for recording in order:
-        rows = np.flatnonzero(dataset.recording == recording)
-        groups.append((recording, rows[np.argsort(dataset.time_s[rows], kind="stable")]))
-    return groups
+    if len(dataset) == 0:
+        return []
+    # One sort, not a scan of every row per recording (that was quadratic: ~25 s for 500 000 samples
+    # of 300-sample recordings). lexsort is stable: equal times keep their row order.
+    _, first, inverse = np.unique(dataset.recording, return_index=True, return_inverse=True)
+    rank = np.empty(first.size, dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(first.size)
+    group = rank[inverse.ravel()]
+    order = np.lexsort((dataset.time_s, group))
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(group[order])) + 1])
+    return [
+        (str(dataset.recording[order[start]]), order[start:stop])
+        for start, stop in zip(starts, [*starts[1:], len(order)], strict=True)
+    ]
 
 
 def _has_takes(trace: Mapping[str, np.ndarray] | None) -> bool:
@@ -282,23 +296,35 @@ def build_frames(
             action = _nominal_action(dataset.y[rows], protocol)
             action_source = "nominal"
         breaks = np.flatnonzero((np.diff(take) != 0) | (np.diff(window) != 1)) + 1
-        for segment in np.split(np.arange(len(rows)), breaks):
-            first = rows[segment[0]]
+        starts = np.concatenate([[0], breaks]).astype(np.int64)
+        lengths = np.diff(np.append(starts, len(rows))).tolist()
+        # Python values per episode, gathered once: a dataset may hold one episode per sample.
+        firsts = rows[starts]
+        per_episode = zip(
+            lengths,
+            dataset.line[firsts].tolist(),
+            dataset.case[firsts].tolist(),
+            take[starts].tolist(),
+            window[starts].tolist(),
+            dataset.source[firsts].tolist(),
+            strict=True,
+        )
+        for length, line, case, take_index, first_window, source in per_episode:
             episodes.append(
                 EpisodeInfo(
                     index=len(episodes),
                     start=cursor,
-                    stop=cursor + len(segment),
+                    stop=cursor + length,
                     recording=recording,
-                    line=str(dataset.line[first]),
-                    case=int(dataset.case[first]),
-                    take=int(take[segment[0]]),
-                    first_window=int(window[segment[0]]),
-                    source=str(dataset.source[first]),
+                    line=line,
+                    case=case,
+                    take=take_index,
+                    first_window=first_window,
+                    source=source,
                     action_source=action_source,
                 )
             )
-            cursor += len(segment)
+            cursor += length
         rows_out.append(rows)
         action_out.append(action)
         if progress is not None:
@@ -456,9 +482,13 @@ def _finish(
     n = len(labels)
     frame_index = np.zeros(n, dtype=np.int64)
     episode_index = np.zeros(n, dtype=np.int64)
-    for episode in episodes:
-        frame_index[episode.start : episode.stop] = np.arange(episode.length)
-        episode_index[episode.start : episode.stop] = episode.index
+    # Vectorised over episodes (there may be one per frame): each frame's position, episode and offset.
+    starts = np.array([e.start for e in episodes], dtype=np.int64)
+    lengths = np.array([e.length for e in episodes], dtype=np.int64)
+    offsets = np.arange(int(lengths.sum()), dtype=np.int64) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    positions = np.repeat(starts, lengths) + offsets
+    frame_index[positions] = offsets
+    episode_index[positions] = np.repeat(np.array([e.index for e in episodes], dtype=np.int64), lengths)
     if not math.isclose(fps, round(fps)):
         raise Invalid(f"{fps} frames per second", field="protocol.sample_rate_hz", allowed="a whole number")
     columns = {

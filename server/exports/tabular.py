@@ -4,6 +4,10 @@ column's unit and meaning).
 
 Vector features become one column per axis, named by the feature's names (``Fx_N``, ``line_offset_x_mm``…);
 each frame also carries its episode's recording, line, case and take, and its contact class's description.
+
+In the CSV, a text cell that a spreadsheet would run as a formula (it starts with ``=``, ``+``, ``-``, ``@``,
+tab or carriage return) is prefixed with ``'`` (OWASP, "CSV Injection"): names come from clients (uploaded
+datasets, line types). Number columns are left alone, so ``-1.5`` stays a number; Parquet keeps the text as is.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
@@ -22,6 +27,10 @@ from server.exports.record import TASKS, ExportTable
 
 #: Suffix of the CSV sidecar (the W3C CSV-on-the-Web convention).
 CSV_SIDECAR_SUFFIX = "-metadata.json"
+#: A text cell matching this starts a spreadsheet formula (OWASP CSV Injection: = + - @ tab CR).
+FORMULA_START = r"^[=+\-@\t\r]"
+#: What such a cell is prefixed with: a spreadsheet then shows it as text.
+FORMULA_ESCAPE = "'"
 
 
 def _flat_columns(table: ExportTable) -> tuple[dict[str, Any], dict[str, str]]:
@@ -70,11 +79,26 @@ def csv_sidecar(table: ExportTable, csv_name: str) -> dict[str, Any]:
     }
 
 
+def neutralise_formulas(arrow: pa.Table) -> pa.Table:
+    """``arrow`` with every text cell that starts like a formula (:data:`FORMULA_START`) prefixed with
+    :data:`FORMULA_ESCAPE`; columns of any other type are returned unchanged."""
+    columns = []
+    for column in arrow.columns:
+        if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+            formula = pc.fill_null(pc.match_substring_regex(column, FORMULA_START), False)
+            escaped = pc.binary_join_element_wise(FORMULA_ESCAPE, column, "")
+            columns.append(pc.if_else(formula, escaped, column))
+        else:
+            columns.append(column)
+    return pa.table(columns, names=arrow.column_names)
+
+
 def write_csv(table: ExportTable, path: Path) -> list[Path]:
-    """Write ``path`` and its sidecar ``path + CSV_SIDECAR_SUFFIX``; returns both paths."""
+    """Write ``path`` (text cells neutralised, :func:`neutralise_formulas`) and its sidecar
+    ``path + CSV_SIDECAR_SUFFIX``; returns both paths."""
     path = Path(path)
     arrow = arrow_table(table)
-    pacsv.write_csv(arrow.replace_schema_metadata(None), path)
+    pacsv.write_csv(neutralise_formulas(arrow.replace_schema_metadata(None)), path)
     sidecar = path.with_name(path.name + CSV_SIDECAR_SUFFIX)
     sidecar.write_text(json.dumps(csv_sidecar(table, path.name), indent=2, allow_nan=False), encoding="utf-8")
     return [path, sidecar]

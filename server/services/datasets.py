@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from learning.dataset import Dataset
+from learning.dataset import MAX_SAMPLES, Dataset, check_n_samples
 from learning.fuzzy import FuzzyRuleBase, plot_membership_functions
 from server.db.models import SAMPLE_COLUMNS, Artifact, DatasetRow, FeatureSample, Recording
 from server.errors import Invalid, NotFound
@@ -48,10 +48,19 @@ class DatasetService:
         name: str | None = None,
         job_id: str | None = None,
         session: Session | None = None,
+        field: str = "dataset",
     ) -> DatasetRow:
-        """Write ``dataset`` to the artifact store and insert its row (in ``session`` when given)."""
+        """Write ``dataset`` to the artifact store and insert its row (in ``session`` when given).
+
+        Every way a dataset is made ends here, so the size bounds are enforced here: raises
+        :class:`Invalid` naming ``field`` (the request field that set the size) for an empty dataset or
+        one :meth:`Dataset.load` would refuse (more than :data:`MAX_SAMPLES` rows, or too many bytes),
+        before anything is written.
+        """
         if len(dataset) == 0:
-            raise Invalid("a dataset needs at least one sample", field="dataset", allowed=">= 1 sample")
+            raise Invalid("a dataset needs at least one sample", field=field, allowed=f"1..{MAX_SAMPLES} samples")
+        with domain_errors():
+            dataset.check_storable(field=field)
         name = check_name(name, str(dataset.meta.get("name") or f"{origin} dataset"))
         store = self._context.store
         with store.scratch_dir() as scratch:
@@ -93,6 +102,12 @@ class DatasetService:
                         field="recording_ids",
                         allowed="complete recordings",
                     )
+            # Counted before the rows are fetched: an oversized request costs one COUNT, not the rows.
+            counted = select(func.count()).select_from(FeatureSample).where(FeatureSample.recording_id.in_(ids))
+            if not include_flagged:
+                counted = counted.where(FeatureSample.flagged.is_(False))
+            with domain_errors():
+                check_n_samples(int(session.scalar(counted) or 0), field="recording_ids")
             samples = session.execute(
                 select(FeatureSample.recording_id, *SAMPLE_COLUMNS)
                 .where(FeatureSample.recording_id.in_(ids))
@@ -110,11 +125,21 @@ class DatasetService:
                 allowed="recordings with feature samples",
             )
         lines = {r.line_name for r in recordings.values()}
+        params: dict[str, Any] = {}
+        for rid in ids:  # one name, one line: provenance must never hold two lines under one name
+            recording = recordings[rid]
+            first = params.setdefault(recording.line_name, recording.line_params)
+            if first != recording.line_params:
+                raise Invalid(
+                    f"recording {rid} was made on another line named {recording.line_name!r} (different parameters)",
+                    field="recording_ids",
+                    allowed="recordings whose line names each stand for one set of parameters",
+                )
         meta: dict[str, Any] = {
             "name": name or f"probe {'+'.join(sorted(lines))}",
             "origin": "recordings",
             "recording_ids": ids,
-            "lines": {r.line_name: r.line_params for r in recordings.values()},
+            "lines": params,
             "seeds": {rid: recordings[rid].seed for rid in ids},
             "operators": {rid: recordings[rid].operator for rid in ids},
             "include_flagged": include_flagged,
@@ -137,13 +162,13 @@ class DatasetService:
                 flagged=np.array([bool(s.flagged) for s in rows], dtype=bool),
                 meta=meta,
             )
-        return self.store(dataset, origin="recordings", name=meta["name"])
+        return self.store(dataset, origin="recordings", name=meta["name"], field="recording_ids")
 
     def upload(self, npz_bytes: bytes, manifest_json: str | bytes, *, name: str | None = None) -> DatasetRow:
         """Store an uploaded dataset pair after full validation (never unpickled)."""
         with domain_errors("upload"):
             dataset = Dataset.from_bytes(npz_bytes, manifest_json)
-        return self.store(dataset, origin="upload", name=name)
+        return self.store(dataset, origin="upload", name=name, field="upload.npz[X]")
 
     # ---- reading ---------------------------------------------------------------------------------
     def list(
@@ -156,9 +181,10 @@ class DatasetService:
         ]
         return newest_first_page(self._context.db, DatasetRow, limit=limit, offset=offset, where=where)
 
-    def get(self, dataset_id: str) -> DatasetRow:
+    def get(self, dataset_id: str, *, field: str = "dataset_id") -> DatasetRow:
+        """The stored row of ``dataset_id``; :class:`NotFound` names ``field`` (the caller's request field)."""
         with self._context.db.read() as session:
-            return fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id")
+            return fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field=field)
 
     def files(self, dataset_id: str) -> tuple[bytes, bytes]:
         """The stored ``(npz bytes, manifest bytes)``, checksums verified."""
@@ -199,7 +225,9 @@ class DatasetService:
         uses it). Models trained on it keep its id in their ``dataset_ids`` as provenance."""
 
         def remove(session: Session) -> builtins.list[str | None]:
-            row = fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id")
+            # Locked first: on PostgreSQL this waits for a job being inserted on the dataset
+            # (deletion.require_rows), so the in-use check below sees it.
+            row = fetch_or_not_found(session, DatasetRow, dataset_id, "dataset", field="dataset_id", lock=True)
             refuse_if_in_use(session, dataset_id, field="dataset_id")
             artifacts: builtins.list[str | None] = [row.npz_artifact_id, row.manifest_artifact_id]
             session.delete(row)
@@ -221,10 +249,22 @@ class DatasetService:
 
         The new dataset's ``meta["derived_from"]`` lists the sources and every dropped episode (recording,
         case, take, sample count). Raises :class:`Invalid` naming ``drop_episodes`` / ``drop_recordings``
-        for indices or ids that are not in the dataset, or when nothing would be left.
+        for indices or ids that are not in the dataset, or when nothing would be left; naming
+        ``merge_with`` for a repeated id, the dataset's own id (either would duplicate samples; merge the
+        derived dataset again to repeat on purpose) or a result of more than :data:`MAX_SAMPLES` samples,
+        which is checked from the stored counts before any merged dataset is loaded.
         """
         from server.exports.record import build_frames  # the episode cut of the exports, one definition
 
+        self.get(dataset_id)  # a missing source is reported first, as before
+        merge_ids = check_ids("merge_with", merge_with) if merge_with else []
+        if dataset_id in merge_ids:
+            raise Invalid(
+                f"holds the derived dataset's own id {dataset_id!r}",
+                field="merge_with",
+                allowed="ids of other datasets",
+            )
+        merge_rows = [self._merge_row(merge_id) for merge_id in merge_ids]
         source = self.load(dataset_id)
         table = build_frames(source, {})
         drop_episodes = tuple(dict.fromkeys(drop_episodes or ()))
@@ -255,12 +295,14 @@ class DatasetService:
                         "n_samples": episode.length,
                     }
                 )
-        merged = self.load_many(builtins.list(merge_with), field="merge_with") if merge_with else []
+        with domain_errors():  # from the stored counts: an oversized merge loads nothing
+            check_n_samples(int(keep_rows.sum()) + sum(r.n_samples for r in merge_rows), field="merge_with")
+        merged = [self.load(r.id) for r in merge_rows]
         if not keep_rows.any() and not any(len(d) for d in merged):
             raise Invalid("nothing would be left", field="drop_episodes", allowed="keep at least one sample")
         derived_from = {
             "dataset_id": dataset_id,
-            "merged_with": builtins.list(merge_with or ()),
+            "merged_with": merge_ids,
             "dropped_episodes": dropped,
             "dropped_recordings": builtins.list(drop_recordings),
         }
@@ -270,5 +312,36 @@ class DatasetService:
             meta["merged_meta"] = [d.meta for d in merged]
         with domain_errors("dataset"):
             parts = [source.subset(keep_rows)] if keep_rows.any() else []
+            _describe_lines(meta, parts + merged, [source.meta] + [d.meta for d in merged])
             dataset = Dataset.concat(parts + merged, meta=meta)
-        return self.store(dataset, origin="derived", name=meta["name"])
+        return self.store(dataset, origin="derived", name=meta["name"], field="merge_with")
+
+    def _merge_row(self, dataset_id: str) -> DatasetRow:
+        try:
+            return self.get(dataset_id)
+        except NotFound:
+            raise NotFound(f"no dataset {dataset_id!r}", field="merge_with") from None
+
+
+def _describe_lines(meta: dict[str, Any], parts: builtins.list[Dataset], metas: builtins.list[dict[str, Any]]) -> None:
+    """Make ``meta["line"]`` / ``meta["lines"]`` describe the lines of ``parts`` (in place).
+
+    ``meta.line`` is what generation reads as the source line, so it is kept only when the derived samples
+    are of one line, and is then that line's parameters (a merge can replace the source's line); the
+    parameters of every line found in the sources' metadata go in ``meta.lines``, as for a dataset built
+    from recordings.
+    """
+    params: dict[str, Any] = {}
+    for source_meta in metas:
+        line = source_meta.get("line")
+        if isinstance(line, dict) and isinstance(line.get("name"), str):
+            params.setdefault(line["name"], line)
+        lines = source_meta.get("lines")
+        if isinstance(lines, dict):
+            for line_name, line_params in lines.items():
+                params.setdefault(line_name, line_params)
+    names = sorted({name for part in parts for name in part.line.tolist()})
+    meta.pop("line", None)
+    if len(names) == 1 and isinstance(params.get(names[0]), dict):
+        meta["line"] = params[names[0]]
+    meta["lines"] = {name: params[name] for name in names if name in params}

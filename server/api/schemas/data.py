@@ -5,11 +5,11 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import Field, field_validator
+from pydantic import BaseModel, Field, field_validator
 from pydantic_core import PydanticCustomError
 
-from server.api.schemas.common import Id, Name, ORMModel, SeedField, StrictModel
-from server.api.schemas.runs import LineSpec
+from server.api.schemas.common import Id, NewName, ORMModel, SeedField, StrictModel
+from server.api.schemas.runs import LineSpec, distinct_specs
 
 
 class RecordingCreate(StrictModel):
@@ -53,7 +53,7 @@ class RecordingDetail(RecordingPublic):
     has_trace: bool
 
 
-class SamplesPublic(StrictModel):
+class SamplesPublic(BaseModel):
     feature_names: list[str]
     X: list[list[float]]
     time_s: list[float]
@@ -63,8 +63,14 @@ class SamplesPublic(StrictModel):
 
 class DatasetCreate(StrictModel):
     recording_ids: list[Id] = Field(min_length=1, max_length=1000)
-    name: Name | None = None
+    name: NewName | None = None
     include_flagged: bool = True
+
+    @field_validator("recording_ids")
+    @classmethod
+    def _distinct(cls, ids: list[str]) -> list[str]:
+        """Refused, not dropped, as sweeps refuse repeated values: a repeat is the client's mistake."""
+        return distinct_specs(ids)
 
 
 class UploadCreate(StrictModel):
@@ -72,7 +78,7 @@ class UploadCreate(StrictModel):
 
     npz_base64: str = Field(min_length=4)
     manifest: dict[str, Any]
-    name: Name | None = None
+    name: NewName | None = None
 
 
 class DatasetPublic(ORMModel):
@@ -108,7 +114,7 @@ class ModelDetail(ModelPublic):
     manifest: dict[str, Any]
 
 
-class ConfusionPublic(StrictModel):
+class ConfusionPublic(BaseModel):
     classes: list[int]
     matrix: list[list[int]] = Field(description="rows = true class, columns = predicted")
     per_class_recall: list[float | None]
@@ -122,4 +128,10 @@ class DatasetDerive(StrictModel):
     drop_episodes: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list, max_length=100_000)
     drop_recordings: list[Id] = Field(default_factory=list, max_length=1000)
     merge_with: list[Id] = Field(default_factory=list, max_length=100)
-    name: Name | None = None
+    name: NewName | None = None
+
+    @field_validator("merge_with")
+    @classmethod
+    def _distinct(cls, ids: list[str]) -> list[str]:
+        """A repeat would append the same samples twice (the service also refuses the dataset's own id)."""
+        return distinct_specs(ids)

@@ -5,10 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
 
-from server.api.schemas.common import Id, Name, SeedField, StrictModel
-from server.api.schemas.runs import LineSpec
+from server.api.schemas.common import Id, NewName, SeedField, StrictModel
+from server.api.schemas.runs import LineSpec, distinct_specs
 
 
 class JobPublic(BaseModel):
@@ -33,7 +33,13 @@ class TrainingJobCreate(StrictModel):
     learning_rate: float = Field(0.01, gt=0.0, le=1.0)
     epochs: int = Field(100, ge=1, le=2000)
     seed: int = SeedField
-    name: Name | None = None
+    name: NewName | None = None
+
+    @field_validator("dataset_ids")
+    @classmethod
+    def _distinct(cls, ids: list[str]) -> list[str]:
+        """Refused, not dropped, as sweeps refuse repeated values: a repeat is the client's mistake."""
+        return distinct_specs(ids)
 
 
 class GenerationJobCreate(StrictModel):
@@ -42,4 +48,4 @@ class GenerationJobCreate(StrictModel):
     n_samples: int = Field(5400, ge=18, le=100_000)
     seed: int = SeedField
     calibration_dataset_id: str | None = Field(None, min_length=1, max_length=64)
-    name: Name | None = None
+    name: NewName | None = None
