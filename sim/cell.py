@@ -11,7 +11,9 @@ insertion axis (the line moves in −y into the sleeve), x lateral, z up, gravit
 
 The initial joint angles come from inverse kinematics so that, for an :class:`InitialCondition`, the
 sleeve entrance is at the origin rolled by φ, and the physical end of the (gravity-sagged) line tip lies
-in the entrance plane offset by (x, z) from the axis.
+in the entrance plane offset by (x, z) from the axis. The clamp is raised by the small-deflection sag
+``q L⁴ / (8 EI)``, which holds only for a line that sags little and settles within ``settle_s``;
+:func:`check_start_pose` refuses the others (:func:`start_error_m` explains the bound).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from sim.errors import InvalidParameterError
 from sim.ft_sensor import FTSensorConfig
 from sim.impedance import ImpedanceGains
 from sim.line_model import LineDiscretisation, clamp_mjcf, discretise, flexcomp_mjcf, set_clamp_anchors
-from sim.line_type import LineType
+from sim.line_type import FIELD_RANGES, MIN_SLEEVE_LENGTH_DIAMETERS, LineType
 from sim.sleeve import sleeve_geoms_mjcf
 
 #: Horizontal distance from an arm's base axis to its gripper, and base height below the line, m.
@@ -165,6 +167,10 @@ class Cell:
     right_target_quat: np.ndarray  # (4,) initial sleeve orientation, world
 
 
+#: Gravity used by the sag formulas, m/s² (the model's ``gravity``).
+GRAVITY_M_S2 = 9.81
+
+
 def roll_quat(roll_rad: float) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation by ``roll_rad`` about the x axis."""
     return np.array([math.cos(roll_rad / 2.0), math.sin(roll_rad / 2.0), 0.0, 0.0])
@@ -172,7 +178,107 @@ def roll_quat(roll_rad: float) -> np.ndarray:
 
 def gravity_sag_m(line: LineType, length_m: float) -> float:
     """Tip deflection of a clamped line under its own weight, m: ``q L⁴ / (8 EI)``."""
-    return line.linear_density_kg_m * 9.81 * length_m**4 / (8.0 * line.bending_stiffness_Nm2)
+    return line.linear_density_kg_m * GRAVITY_M_S2 * length_m**4 / (8.0 * line.bending_stiffness_Nm2)
+
+
+# ---------------------------------------------------------------------- the start pose's validity bound
+#: How far the line's own sag may move the settled tip from where :func:`build_cell` places it, m. The arms
+#: themselves hold the tip to ~0.5 mm (one encoder count at the shoulder); the sag adds at most this.
+START_TOLERANCE_M = 5e-4
+#: The line fields its sag depends on (the start-pose and reach errors name them all; any one can fix it).
+SAG_FIELDS = ("sleeve_length_mm", "bending_stiffness_Nm2", "linear_density_kg_m")
+#: ``(β₁ L)⁴`` of a clamped-free beam's first bending mode: ``ω₁² = (β₁L)⁴ EI / (ρ L⁴) = (β₁L)⁴ g / (8 sag)``.
+_FIRST_MODE_BETA4 = 1.8751040687**4
+
+
+def first_mode_hz(sag_m: float) -> float:
+    """First bending frequency of a clamped line whose static sag is ``sag_m``, Hz (depends on the sag only)."""
+    return math.sqrt(_FIRST_MODE_BETA4 * GRAVITY_M_S2 / (8.0 * sag_m)) / (2.0 * math.pi)
+
+
+def shortest_rod_m(config: CellConfig) -> float:
+    """Length of the shortest line the cell builds (shortest sleeve + the line left outside), m."""
+    return FIELD_RANGES["sleeve_length_mm"][0] / 1000.0 + config.line_outside_length_m
+
+
+def start_error_m(sag_m: float, config: CellConfig) -> float:
+    """Bound on how far a sag of ``sag_m`` (``q L⁴ / (8 EI)``) moves the settled tip from the entrance, m.
+
+    :func:`build_cell` starts the line straight with the clamp raised by the sag, and the episode holds it
+    for ``settle_s``. Two things keep the tip from the entrance:
+
+    * the swing: released straight, the line oscillates about its static shape with an amplitude of the
+      sag, damped only by the rod's Rayleigh damping ``d`` (``line_damping_s``): the first mode decays as
+      ``exp(-ω₁² d t / 2)``, and ``ω₁² = (β₁L)⁴ g / (8 sag)``, so after the settle what is left is
+      ``sag · exp(-(β₁L)⁴ g d settle_s / (16 sag))`` — a function of the sag alone;
+    * the shape: ``q L⁴ / (8 EI)`` is the small-deflection sag; the arc length is kept, so the tip also
+      comes back along the line by ``∫ ½ w'² = 4 sag² / (7 L)`` (taken at the shortest rod, the worst).
+
+    Measured (35 lines: sag 0.3-10 mm, rod 180-500 mm, diameter 5-40 mm, condition 0): the tip moved ≤ 0.45 mm over
+    the 0.3 s after the settle up to 3 mm of sag, 0.3-1.35 mm at 4-6 mm, 2-4.5 mm at 10 mm, as this bound
+    says (0.39 mm at 3 mm, 2.2 mm at 6 mm); the QA's 129 mm line is still swinging ±50 mm at 2.2 Hz and its
+    static tip is 53 mm above and 21 mm behind the entrance.
+    """
+    if sag_m <= 0.0:
+        return 0.0
+    rate = _FIRST_MODE_BETA4 * GRAVITY_M_S2 * config.line_damping_s / (16.0 * sag_m)
+    swing = sag_m * math.exp(-rate * config.settle_s) if rate > 0.0 else sag_m
+    return swing + 4.0 * sag_m**2 / (7.0 * shortest_rod_m(config))
+
+
+def max_start_sag_m(config: CellConfig) -> float:
+    """Largest sag whose :func:`start_error_m` is within :data:`START_TOLERANCE_M`, m (3.2 mm by default).
+
+    :func:`start_error_m` grows with the sag, so this is a bisection on plain arithmetic (~60 µs).
+    """
+    low, high = 0.0, math.sqrt(7.0 * shortest_rod_m(config) * START_TOLERANCE_M / 4.0)  # the shape term alone
+    for _ in range(50):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if start_error_m(middle, config) <= START_TOLERANCE_M else (low, middle)
+    return low
+
+
+def sag_field_ranges(line: LineType, config: CellConfig, max_sag_m: float) -> str:
+    """The value of each of :data:`SAG_FIELDS` that brings the sag within ``max_sag_m`` (the others unchanged)."""
+    weight = line.linear_density_kg_m * GRAVITY_M_S2
+    length = (8.0 * line.bending_stiffness_Nm2 * max_sag_m / weight) ** 0.25  # rod length at the limit, m
+    sleeve_mm = (length - config.line_outside_length_m) * 1000.0
+    length_now = line.sleeve_length_m + config.line_outside_length_m
+    stiffness = weight * length_now**4 / (8.0 * max_sag_m)
+    density = 8.0 * line.bending_stiffness_Nm2 * max_sag_m / (GRAVITY_M_S2 * length_now**4)
+    shortest_sleeve_mm = max(FIELD_RANGES["sleeve_length_mm"][0], MIN_SLEEVE_LENGTH_DIAMETERS * line.outer_diameter_mm)
+    parts = []
+    if math.floor(sleeve_mm * 10) / 10 >= shortest_sleeve_mm:
+        parts.append(f"sleeve_length_mm <= {math.floor(sleeve_mm * 10) / 10:g}")
+    if math.ceil(stiffness * 1000) / 1000 <= FIELD_RANGES["bending_stiffness_Nm2"][1]:
+        parts.append(f"bending_stiffness_Nm2 >= {math.ceil(stiffness * 1000) / 1000:g}")
+    if math.floor(density * 1000) / 1000 >= FIELD_RANGES["linear_density_kg_m"][0]:
+        parts.append(f"linear_density_kg_m <= {math.floor(density * 1000) / 1000:g}")
+    if not parts:  # no single field within its range is enough: say which way to move them together
+        return "a shorter sleeve, a stiffer or a lighter line together"
+    return " or ".join(parts) + " (each with the other fields unchanged)"
+
+
+def check_start_pose(line: LineType, sag_m: float, config: CellConfig) -> None:
+    """Raise :class:`InvalidParameterError` if a line sagging ``sag_m`` does not start at the sleeve entrance
+    (:func:`start_error_m` above :data:`START_TOLERANCE_M`).
+
+    Like the arms' reach rule (:func:`sim.buildability.check_buildable`) its ``field`` is
+    ``sleeve_length_mm``; the message names all of :data:`SAG_FIELDS` and ``allowed`` the value of each that
+    works.
+    """
+    if start_error_m(sag_m, config) <= START_TOLERANCE_M:
+        return
+    limit = max_start_sag_m(config)
+    raise InvalidParameterError(
+        "sleeve_length_mm",
+        f"the line sags {sag_m * 1000:.{1 if sag_m < 0.1 else 0}f} mm under its own weight over a {line.sleeve_length_mm:g} mm sleeve "
+        f"(EI {line.bending_stiffness_Nm2:g} N·m², {line.linear_density_kg_m:g} kg/m): it is still swinging "
+        f"at {first_mode_hz(sag_m):.3g} Hz after the cell's {config.settle_s:g} s settle, so its tip would not "
+        f"start at the sleeve entrance; the cell simulates lines that sag at most {limit * 1000:.1f} mm "
+        f"(fields: {', '.join(SAG_FIELDS)})",
+        allowed=sag_field_ranges(line, config, limit),
+    )
 
 
 def cell_mjcf(line: LineType, disc: LineDiscretisation, config: CellConfig, clamp_pos: np.ndarray) -> str:
@@ -213,12 +319,17 @@ def cell_mjcf(line: LineType, disc: LineDiscretisation, config: CellConfig, clam
 
 
 def build_cell(line: LineType, condition: InitialCondition, config: CellConfig | None = None) -> Cell:
-    """Compile the cell for ``line`` and solve the arms' initial pose for ``condition``."""
+    """Compile the cell for ``line`` and solve the arms' initial pose for ``condition``.
+
+    Raises :class:`InvalidParameterError` (:func:`check_start_pose`) for a line so soft or heavy that its
+    tip would not start at the sleeve entrance, rather than letting its episode end "escaped" at 0 s.
+    """
     config = config or CellConfig()
     length = line.sleeve_length_m + config.line_outside_length_m
     disc = discretise(line, length, config.max_line_vertices)
     clamp_to_tip = disc.length_m + line.radius_m
     sag = gravity_sag_m(line, disc.length_m)
+    check_start_pose(line, sag, config)
     x0, z0 = condition.x_offset_mm / 1000.0, condition.z_offset_mm / 1000.0
     left_target = np.array([x0, clamp_to_tip, z0 + sag])
     model = mujoco.MjModel.from_xml_string(cell_mjcf(line, disc, config, left_target))

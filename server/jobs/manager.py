@@ -154,14 +154,19 @@ class JobManager:
         self.executor.close()
 
     # ----------------------------------------------------------------- the service-facing API
-    def submit(self, kind: str, params: Mapping[str, Any] | None = None) -> JobInfo:
-        """Queue a job of a registered ``kind`` with JSON ``params``; it starts when a runner is free."""
+    def submit(
+        self, kind: str, params: Mapping[str, Any] | None = None, *, check: Callable[[Any], None] | None = None
+    ) -> JobInfo:
+        """Queue a job of a registered ``kind`` with JSON ``params``; it starts when a runner is free.
+
+        ``check(session)``: see :meth:`JobStore.create` (runs in the job's insert transaction, may raise).
+        """
         spec = self._kinds.get(kind)
         if spec is None:
             raise Invalid(f"unknown job kind {kind!r}", field="kind", allowed=", ".join(self.kinds) or "none")
         if self._stop.is_set():
             raise Conflict("the job manager is shut down", field="state")
-        info = self.store.create(kind, params, idempotent=spec.idempotent, max_attempts=spec.max_attempts)
+        info = self.store.create(kind, params, idempotent=spec.idempotent, max_attempts=spec.max_attempts, check=check)
         if self.started:
             self._dispatch(info.id)
         return info

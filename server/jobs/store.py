@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import builtins
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from datetime import datetime, timedelta
 from typing import Any, cast
 
@@ -20,6 +20,7 @@ from sqlalchemy import func, insert, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.engine import CursorResult
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models.job import KIND_LENGTH, TASK_ID_LENGTH, Job, JobTaskResult
@@ -46,8 +47,14 @@ class JobStore:
         *,
         idempotent: bool = False,
         max_attempts: int = 3,
+        check: Callable[[Session], None] | None = None,
     ) -> JobInfo:
-        """Insert a queued job. ``params`` must be a JSON object; ``max_attempts`` >= 1."""
+        """Insert a queued job. ``params`` must be a JSON object; ``max_attempts`` >= 1.
+
+        ``check(session)`` runs in the same write transaction just before the insert (and may raise to refuse
+        the job): what it checks (that the job's inputs exist) then cannot change before the job is visible
+        to :func:`server.services.deletion.refuse_if_in_use`, which runs in a delete's write transaction.
+        """
         if not isinstance(kind, str) or not 0 < len(kind) <= KIND_LENGTH:
             raise Invalid("job kind must be a non-empty string", field="kind", allowed=f"1..{KIND_LENGTH} characters")
         if not isinstance(max_attempts, int) or max_attempts < 1:
@@ -65,6 +72,8 @@ class JobStore:
             created_at=utcnow(),
         )
         with self.db.write() as session:
+            if check is not None:
+                check(session)
             session.add(row)
             session.flush()
             return JobInfo.from_row(row)

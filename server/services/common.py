@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import unicodedata
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -35,6 +36,12 @@ class ServiceContext:
     db: Database
     store: ArtifactStore
     jobs: JobManager
+
+
+def name_key(name: str) -> str:
+    """The form two names are compared in: NFKC, case-folded, without surrounding blanks. Two names
+    with the same key look the same to a person (``"A"``, ``" a"``, ``"Ａ"``)."""
+    return unicodedata.normalize("NFKC", name).casefold().strip()
 
 
 def check_name(name: str | None, default: str | None = None) -> str:
@@ -126,12 +133,22 @@ def check_float(name: str, value: Any, low: float, high: float) -> float:
 
 
 def check_ids(name: str, ids: Sequence[str], *, max_items: int = 100) -> list[str]:
-    """A non-empty list of distinct ids (order kept)."""
+    """A non-empty list of distinct ids, as given.
+
+    A repeat is refused, not dropped, as sweeps and studies refuse repeated axis values: a client that
+    names a dataset or recording twice has made a mistake, and silently using it once (or twice) hides it.
+    Raises :class:`Invalid` naming ``name`` for an empty, too long or repeating list.
+    """
     if not isinstance(ids, (list, tuple)) or not ids:
         raise Invalid("must be a non-empty list of ids", field=name, allowed=f"1..{max_items} ids")
     if len(ids) > max_items:
         raise Invalid(f"{len(ids)} ids given", field=name, allowed=f"1..{max_items} ids")
-    return list(dict.fromkeys(str(i) for i in ids))
+    seen: set[str] = set()
+    for item in map(str, ids):
+        if item in seen:
+            raise Invalid(f"repeats {item!r}", field=name, allowed="distinct ids")
+        seen.add(item)
+    return [str(i) for i in ids]
 
 
 ProgressFn = Callable[[float, str | None], None]

@@ -16,7 +16,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from server.db.models import Artifact, Job
-from server.errors import Conflict
+from server.errors import Conflict, NotFound
 from server.services.common import ServiceContext
 
 ACTIVE_JOB_STATES = ("queued", "running")
@@ -42,6 +42,19 @@ def refuse_if_in_use(session: Session, item_id: str, *, field: str) -> None:
                 field=field,
                 allowed="an item no queued or running job uses (wait for the job or cancel it)",
             )
+
+
+def require_rows(session: Session, model: type[Any], row_ids: Iterable[str], what: str, *, field: str) -> None:
+    """:class:`NotFound` naming ``field`` unless every row exists; locks them (FOR UPDATE where supported).
+
+    The other half of :func:`refuse_if_in_use`: run it inside the transaction that inserts the job using the
+    rows (``JobManager.submit(check=...)``). On SQLite both transactions take the write lock up front, so
+    either the job commits first and the delete sees it (409) or the delete commits first and this sees no
+    row (404); never both accepted.
+    """
+    for row_id in row_ids:
+        if session.get(model, row_id, with_for_update=True) is None:
+            raise NotFound(f"no {what} {row_id!r}", field=field)
 
 
 def delete_atomically(service_context: ServiceContext, remove_rows: Callable[[Session], Iterable[str | None]]) -> None:

@@ -7,17 +7,22 @@ manager (its crash reconciler first) and marks takes left open by a previous pro
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
+from learning.dataset import MAX_SAMPLES
 from server.db.base import new_id
+from server.db.models import Artifact, DatasetRow
 from server.db.session import Database
-from server.errors import Invalid
+from server.errors import Invalid, NotFound
 from server.jobs import JobManager, executor_from_settings
 from server.services.common import ServiceContext, check_float, check_ids, check_int
 from server.services.datasets import DatasetService
+from server.services.deletion import require_rows
 from server.services.jobs import register_jobs
 from server.services.line_types import LineTypeService
 from server.services.models import ModelService
+from server.services.preflight import check_source_line, check_training_classes
 from server.services.recordings import RecordingService
 from server.services.runs import RunService
 from server.services.studies import StudyService
@@ -91,10 +96,23 @@ class Services:
         seed: int = 0,
         name: str | None = None,
     ) -> Any:
-        """Queue a training job; its result holds ``model_id`` and ``accuracy``. Returns the JobInfo."""
+        """Queue a training job; its result holds ``model_id`` and ``accuracy``. Returns the JobInfo.
+
+        Raises :class:`Invalid` naming ``dataset_ids`` when the datasets hold fewer classes than training
+        needs or more than :data:`learning.dataset.MAX_SAMPLES` samples together (training holds them all in
+        memory at once), :class:`NotFound` naming ``dataset_ids`` for a missing one (checked again in the job's
+        insert transaction, so a concurrent delete cannot slip in between: one of the two is refused).
+        """
         ids = check_ids("dataset_ids", dataset_ids)
-        for dataset_id in ids:
-            self.datasets.get(dataset_id)
+        rows = [self.datasets.get(dataset_id, field="dataset_ids") for dataset_id in ids]
+        check_training_classes([self._class_counts(row, field="dataset_ids") for row in rows])
+        total = sum(row.n_samples for row in rows)
+        if total > MAX_SAMPLES:
+            raise Invalid(
+                f"the datasets hold {total} samples together, more than training takes",
+                field="dataset_ids",
+                allowed=f"<= {MAX_SAMPLES} samples in all",
+            )
         params = {
             "dataset_ids": ids,
             "n_prototypes": check_int("n_prototypes", n_prototypes, 18, 1000),
@@ -103,7 +121,11 @@ class Services:
             "seed": check_int("seed", seed, 0, MAX_SEED),
             "name": name,
         }
-        return self.jobs.submit("training", params)
+        return self.jobs.submit(
+            "training",
+            params,
+            check=lambda session: require_rows(session, DatasetRow, ids, "dataset", field="dataset_ids"),
+        )
 
     def start_generation(
         self,
@@ -115,10 +137,14 @@ class Services:
         calibration_dataset_id: str | None = None,
         name: str | None = None,
     ) -> Any:
-        """Queue a fuzzy generation job; its result holds ``dataset_id``. Returns the JobInfo."""
-        self.datasets.get(source_dataset_id)
+        """Queue a fuzzy generation job; its result holds ``dataset_id``. Returns the JobInfo.
+
+        Raises :class:`Invalid` naming ``source_dataset_id`` when the source does not record its line type;
+        the datasets' existence is checked again in the job's insert transaction (see :meth:`start_training`).
+        """
+        check_source_line(self.datasets.get(source_dataset_id, field="source_dataset_id").meta)
         if calibration_dataset_id is not None:
-            self.datasets.get(calibration_dataset_id)
+            self.datasets.get(calibration_dataset_id, field="calibration_dataset_id")
         target = self.line_types.resolve(target_line, field="target_line")
         params = {
             "source_dataset_id": source_dataset_id,
@@ -128,7 +154,27 @@ class Services:
             "calibration_dataset_id": calibration_dataset_id,
             "name": name,
         }
-        return self.jobs.submit("generation", params)
+
+        def inputs_exist(session: Any) -> None:
+            require_rows(session, DatasetRow, [source_dataset_id], "dataset", field="source_dataset_id")
+            if calibration_dataset_id is not None:
+                require_rows(session, DatasetRow, [calibration_dataset_id], "dataset", field="calibration_dataset_id")
+
+        return self.jobs.submit("generation", params, check=inputs_exist)
+
+    def _class_counts(self, row: DatasetRow, *, field: str) -> dict[str, int] | None:
+        """The stored manifest's ``counts_per_class`` of the dataset ``row`` (rewritten from the data at
+        upload, so it can be trusted), or None when it has none. Reads the small JSON manifest, never the npz."""
+        with self.db.read() as session:
+            artifact = session.get(Artifact, row.manifest_artifact_id)
+            try:
+                if artifact is None:  # deleted since the row was read
+                    raise NotFound("its manifest is gone", field=field)
+                manifest = json.loads(self.store.read_bytes(artifact))
+            except NotFound:
+                raise NotFound(f"no dataset {row.id!r}", field=field) from None
+        counts = manifest.get("counts_per_class") if isinstance(manifest, dict) else None
+        return counts if isinstance(counts, dict) else None
 
     def start_recording(
         self, line: Any, *, cases: list[int] | None = None, seed: int = 0, build_dataset: bool | None = None

@@ -133,6 +133,7 @@ def generation_job(dataset_service: DatasetService) -> JobFunction:
             origin="generation",
             job_id=job_context.job_id,
             name=name or f"virtual {target_line['name']} from {source_dataset_id}",
+            field="n_samples",
         )
         return {"dataset_id": row.id, "n_samples": row.n_samples}
 
@@ -169,7 +170,8 @@ def recording_job(dataset_service: DatasetService, recording_service: RecordingS
                     samples={"X": recorded.X, "time_s": recorded.time_s, "flagged": recorded.flagged},
                 )
             except BaseException as exc:
-                recording_service.abort(row.id, f"{type(exc).__name__}: {exc}")
+                # Nothing of a scripted take is stored before it completes: no empty 'incomplete' rows.
+                recording_service.end_failed(row.id, f"{type(exc).__name__}: {exc}")
                 raise
             with lock:
                 done.append(case)
@@ -243,13 +245,14 @@ def sweep_job(db: Database, model_service: ModelService, sweep_service: SweepSer
                     condition=sweep_run.condition,
                     seed=sweep_run.seed,
                     mode="headless",
-                    status="succeeded",
+                    status="failed" if summary.get("error") else "succeeded",
+                    error=summary.get("error"),
                     success=bool(summary.get("success")),
                     event=summary.get("event"),
                     insertion_time_s=summary.get("insertion_time_s"),
                     final_depth_m=summary.get("final_depth_m"),
                     max_force_N=summary.get("max_force_N"),
-                    timeline=summary.get("timeline", []),
+                    timeline=summary.get("timeline") or [],
                     sweep_id=job_context.params.get("sweep_id"),
                     task_key=key,
                     job_id=job_context.job_id,

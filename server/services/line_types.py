@@ -1,7 +1,15 @@
 """Line types: the built-in catalog (read-only) plus custom types stored in the database.
 
 Names are unique across both; a custom type cannot shadow a built-in. Validation is
-:class:`sim.line_type.LineType`'s, so the API reports the same field names and ranges as the CLI.
+:class:`sim.line_type.LineType`'s plus :func:`sim.buildability.check_buildable` (the arms must reach the
+line's start pose), so the API reports the same field names and ranges as the CLI, at create time rather
+than inside a job.
+
+A name is a line type's identity in the provenance: recordings, runs and the datasets built from them store
+the name and a snapshot of the parameters. So a line type that stored recordings or runs (or an active job)
+use can be neither deleted nor changed (:class:`Conflict` naming what uses it), and a name they use cannot
+be given other parameters, by a create or by an inline line type; otherwise one name would stand for two
+physically different lines, and a dataset's ``meta.line`` and ``meta.lines`` could disagree.
 """
 
 from __future__ import annotations
@@ -13,11 +21,23 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from server.db.models import LineTypeRow
+from server.db.models import LineTypeRow, Recording, Run
 from server.errors import Conflict, Invalid, NotFound
-from server.services.common import Page, ServiceContext, check_page, domain_errors
+from server.services.common import Page, ServiceContext, check_page, domain_errors, name_key
+from server.services.deletion import refuse_if_in_use
+from sim.buildability import check_buildable
 from sim.catalog import builtin_lines
 from sim.line_type import LineType
+
+
+def buildable_line(data: Mapping[str, Any]) -> LineType:
+    """A :class:`LineType` from ``data`` that the cell can also be built for (see :mod:`sim.buildability`).
+
+    Raises the core's :class:`~sim.errors.InvalidParameterError` naming the field and the range that works.
+    """
+    line = LineType.from_dict(data)
+    check_buildable(line)
+    return line
 
 
 @dataclass(frozen=True)
@@ -73,12 +93,14 @@ class LineTypeService:
                 ) from None
         if isinstance(spec, Mapping):
             with domain_errors(field):
-                return LineType.from_dict(spec)
+                line = buildable_line(spec)
+            self._refuse_other_parameters(line, field=f"{field}.name")
+            return line
         raise Invalid(f"must be a name or an object, got {type(spec).__name__}", field=field)
 
     def create(self, data: Mapping[str, Any]) -> LineTypeView:
         with domain_errors():
-            line = LineType.from_dict(data)
+            line = buildable_line(data)
         if line.name in builtin_lines():
             raise Conflict(
                 f"{line.name!r} is a built-in line type", field="name", allowed="a name not in the built-in catalog"
@@ -86,6 +108,8 @@ class LineTypeService:
         with self._context.db.write() as session:
             if session.scalar(select(func.count()).where(LineTypeRow.name == line.name)):
                 raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
+            _refuse_look_alike(session, line.name)
+            _refuse_recorded_with_other_parameters(session, line, field="name")
             row = LineTypeRow()
             row.assign(line)
             session.add(row)
@@ -97,20 +121,86 @@ class LineTypeService:
             row = _custom_row(session, name)
             merged = dict(row.to_line_type().to_dict(), **dict(changes))
             with domain_errors():
-                line = LineType.from_dict(merged)
+                line = buildable_line(merged)
+            if line == row.to_line_type():
+                return LineTypeView(line, False)  # nothing changes: nothing to refuse
+            _refuse_if_used(session, name, "changed")
             if line.name != name:
                 taken = line.name in builtin_lines() or session.scalar(
                     select(func.count()).where(LineTypeRow.name == line.name)
                 )
                 if taken:
                     raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
+                _refuse_look_alike(session, line.name, renaming=name)
+                _refuse_recorded_with_other_parameters(session, line, field="name")
             row.assign(line)
         return LineTypeView(line, False)
 
     def delete(self, name: str) -> None:
         with self._context.db.write() as session:
             row = _custom_row(session, name)
+            _refuse_if_used(session, name, "deleted")
             session.delete(row)
+
+    def _refuse_other_parameters(self, line: LineType, *, field: str) -> None:
+        """:class:`Conflict` naming ``field`` when ``line.name`` is a line type, or is recorded, with other
+        parameters (an inline line type may repeat a stored one exactly, never shadow it)."""
+        try:
+            stored = self.get(line.name).line
+        except NotFound:
+            stored = None
+        if stored is not None and stored != line:
+            raise Conflict(
+                f"{line.name!r} is a stored line type with other parameters",
+                field=field,
+                allowed=f"the parameters of {line.name!r}, or a new name",
+            )
+        with self._context.db.read() as session:
+            _refuse_recorded_with_other_parameters(session, line, field=field)
+
+
+#: How many users of a line type a conflict message lists by id.
+LISTED_USERS = 3
+
+
+def _users(session: Session, entity: type[Recording] | type[Run], name: str) -> tuple[int, list[str]]:
+    where = entity.line_name == name
+    total = int(session.scalar(select(func.count()).select_from(entity).where(where)) or 0)
+    ids = list(session.scalars(select(entity.id).where(where).order_by(entity.id).limit(LISTED_USERS)))
+    return total, ids
+
+
+def _refuse_if_used(session: Session, name: str, action: str) -> None:
+    """:class:`Conflict` naming ``name`` when stored recordings or runs, or an active job, use line type ``name``."""
+    parts = []
+    for entity, what in ((Recording, "recording"), (Run, "run")):
+        total, ids = _users(session, entity, name)
+        if total:
+            more = f" and {total - len(ids)} more" if total > len(ids) else ""
+            parts.append(f"{total} {what}(s) ({', '.join(ids)}{more})")
+    if parts:
+        raise Conflict(
+            f"line type {name!r} cannot be {action}: {' and '.join(parts)} were made with it",
+            field="name",
+            allowed="a line type no stored recording or run uses (delete those first, or create a new line type)",
+        )
+    refuse_if_in_use(session, name, field="name")
+
+
+def _refuse_recorded_with_other_parameters(session: Session, line: LineType, *, field: str) -> None:
+    """:class:`Conflict` naming ``field`` when a stored recording or run names ``line.name`` with other
+    parameters (e.g. made with an inline line type, or before the line type was deleted)."""
+    params = line.to_dict()
+    for entity, what in ((Recording, "recording"), (Run, "run")):
+        for row_id, recorded in session.execute(
+            select(entity.id, entity.line_params).where(entity.line_name == line.name)
+        ):
+            if recorded != params:
+                raise Conflict(
+                    f"{what} {row_id} was made with a line {line.name!r} of other parameters",
+                    field=field,
+                    allowed=f"the parameters {what} {row_id} records, or a new name",
+                )
 
 
 def _custom_row(session: Session, name: str) -> LineTypeRow:
@@ -121,3 +211,17 @@ def _custom_row(session: Session, name: str) -> LineTypeRow:
     if row is None:
         raise NotFound(f"no custom line type named {name!r}", field="name")
     return row
+
+
+def _refuse_look_alike(session: Session, name: str, *, renaming: str | None = None) -> None:
+    """Refuse ``name`` when a built-in or another stored line type differs from it only by case, blanks or
+    Unicode compatibility forms (:func:`server.services.common.name_key`): a person could not tell them apart
+    in a list. ``renaming``: the stored name being renamed, which may look like its new name."""
+    key = name_key(name)
+    for other in [*builtin_lines(), *session.scalars(select(LineTypeRow.name))]:
+        if other not in (name, renaming) and name_key(other) == key:
+            raise Conflict(
+                f"{name!r} looks the same as the line type {other!r}",
+                field="name",
+                allowed="a name that differs in more than case, blanks or character forms",
+            )

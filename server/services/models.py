@@ -24,6 +24,7 @@ from server.services.common import (
     newest_first_page,
 )
 from server.services.deletion import delete_atomically, refuse_if_in_use
+from server.services.preflight import check_prototypes
 
 
 def _metrics_json(metrics: dict[str, Any] | None) -> dict[str, Any]:
@@ -86,6 +87,7 @@ class ModelService:
         """Validate an uploaded model pair (never unpickled) and store it."""
         with domain_errors("upload"):
             model, manifest = load_model_bytes(npz_bytes, manifest_json)
+        check_prototypes(model)  # finite is not enough: 1e308 overflows every distance at the first run
         metrics = manifest.get("metrics") if isinstance(manifest.get("metrics"), dict) else {}
         return self._insert(
             npz_bytes,

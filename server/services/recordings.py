@@ -270,6 +270,24 @@ class RecordingService:
             row.completed_at = utcnow()
             return row
 
+    def end_failed(self, recording_id: str, reason: str) -> bool:
+        """End an open take whose recording raised: deleted when nothing was stored for it, else :meth:`abort`.
+
+        A scripted take stores nothing until it completes (the worker returns the whole take), so a take that
+        failed before any chunk would be an empty ``incomplete`` row with nothing to inspect; the failure
+        itself is the job's error. Live takes with chunks stay, marked incomplete, for inspection.
+        Returns True when the take was deleted.
+        """
+        with self._context.db.write() as session:
+            row = self._open_row(session, recording_id)
+            if row.chunks or row.trace_artifact_id:
+                row.status = "incomplete"
+                row.status_reason = str(reason)[:500]
+                row.completed_at = utcnow()
+                return False
+            self._delete(session, recording_id)
+            return True
+
     def discard(self, recording_id: str) -> None:
         """Delete a take, its samples and its files (datasets built from it keep their own copy)."""
         with self._context.db.write() as session:

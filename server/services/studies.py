@@ -14,6 +14,7 @@ from server.errors import Conflict, Invalid, NotFound
 from server.jobs import JobInfo, JobState
 from server.services.common import ServiceContext, check_int, check_page, domain_errors
 from server.services.line_types import LineTypeService
+from server.services.preflight import check_study_protocol
 from server.services.runs import resolve_condition
 from server.workflows.seeds import MAX_SEED
 from server.workflows.study import check_study_grid
@@ -95,6 +96,7 @@ class StudyService:
         check_int("probe_seed", probe_seed, 0, MAX_SEED)
         with domain_errors("protocol"):
             probe_protocol = ProbeProtocol.from_dict(dict(protocol or {}))
+        check_study_protocol(probe_protocol)  # the job generates from its probe: enough samples per class
         with domain_errors():
             check_study_grid(seeds, target_lines, resolved)
         return {

@@ -5,6 +5,12 @@ it already has, and each run's result is written exactly once (``job_task_result
 a run is its seed; the same (model, line, condition, seed) reproduces the same run anywhere. Each task is
 the one insertion runner, :func:`server.workflows.insertion.insertion_task`, with plain arguments: the
 model as its ``.npz`` bytes + JSON manifest, the line and condition as dicts.
+
+A run that fails on purpose in a core (a :class:`~sim.errors.SimError` such as an unreachable start pose, or a
+:class:`~learning.errors.LearningError`) is that *cell's* outcome, not the sweep's: it is recorded as a run with
+event :data:`FAILED_EVENT` and its error, and counted in its table row (``n_failed``, ``error``), so one bad
+line does not throw away the table of the others. Any other exception (a bug, a lost worker) and a
+cancellation still end the whole sweep.
 """
 
 from __future__ import annotations
@@ -12,13 +18,44 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from learning.errors import LearningError
 from server.jobs.context import JobContext
 from server.workflows.insertion import insertion_task
 from server.workflows.success import summarize
 from server.workflows.sweep_spec import SweepRun, SweepSpec, group_by_cell, task_arguments
+from sim.errors import SimError
 
 ModelLoader = Callable[[str], tuple[bytes, str]]
 ResultHook = Callable[[JobContext, SweepRun, dict[str, Any]], None]
+
+#: The event of a run whose insertion could not be simulated (its ``error`` says why).
+FAILED_EVENT = "failed"
+#: Longest error message kept per run, characters (the runs table's column holds 1000).
+MAX_ERROR_CHARS = 1000
+
+
+def failed_result(exc: BaseException) -> dict[str, Any]:
+    """The result of a run that raised ``exc``: no success, no time, no force, and the error text."""
+    return {
+        "success": False,
+        "event": FAILED_EVENT,
+        "insertion_time_s": None,
+        "final_depth_m": None,
+        "max_force_N": 0.0,
+        "timeline": [],
+        "error": f"{type(exc).__name__}: {exc}"[:MAX_ERROR_CHARS],
+    }
+
+
+def guarded_task(*, run_fn: Callable[..., dict[str, Any]], **arguments: Any) -> dict[str, Any]:
+    """``run_fn(**arguments)``, or :func:`failed_result` when it fails on purpose in a core.
+
+    Module level (not a closure) so that a Dask worker can unpickle it by reference.
+    """
+    try:
+        return run_fn(**arguments)
+    except (SimError, LearningError) as exc:
+        return failed_result(exc)
 
 
 def success_table(runs: Sequence[SweepRun], results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
@@ -26,6 +63,7 @@ def success_table(runs: Sequence[SweepRun], results: dict[str, dict[str, Any]]) 
     table = []
     for first, group in group_by_cell(runs, results):
         summary = summarize(group)
+        errors = [r["error"] for r in group if r.get("error")]
         table.append(
             {
                 "model_id": first.model_id,
@@ -35,6 +73,8 @@ def success_table(runs: Sequence[SweepRun], results: dict[str, dict[str, Any]]) 
                 "successes": summary.successes,
                 "success_rate": summary.success_rate,
                 "mean_insertion_time_s": summary.mean_insertion_time_s,
+                "n_failed": len(errors),
+                "error": errors[0] if errors else None,
             }
         )
     return table
@@ -85,7 +125,7 @@ def make_sweep_job(
             def hook(tid: str, result: dict[str, Any]) -> None:
                 on_result(job_context, by_id[tid], result)
 
-        results = job_context.map_tasks(task_fn, tasks, on_result=hook)
+        results = job_context.map_tasks(guarded_task, tasks, shared={"run_fn": task_fn}, on_result=hook)
         return {"n_runs": len(runs), "table": success_table(runs, results)}
 
     return sweep_job

@@ -130,7 +130,7 @@ def test_training_parameters_out_of_range_name_the_field(client, tmp_path):
         assert response.status_code == 422 and response.json()["field"] == field, response.text
         assert response.json()["allowed"]
     unknown = client.post("/api/training-jobs", json={"dataset_ids": ["ds_nope"]})
-    assert unknown.status_code == 404 and unknown.json()["field"] == "dataset_id"
+    assert unknown.status_code == 404 and unknown.json()["field"] == "dataset_ids"
     assert client.get("/api/jobs").json()["total"] == 0
 
 

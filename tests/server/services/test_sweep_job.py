@@ -18,6 +18,7 @@ from server.workflows.insertion import insertion_task
 from server.workflows.sweep_spec import MAX_SWEEP_RUNS, SweepSpec, condition_key, task_id
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS
+from sim.errors import SimError
 from tests.server.jobs_db import sqlite_database
 
 LINE_A = get_line("A").to_dict()
@@ -83,7 +84,17 @@ def test_success_table_counts_and_averages_per_cell():
         runs[2].task_id: {"success": True, "event": "inserted", "insertion_time_s": 6.0, "max_force_N": 1.5},
     }
     (row,) = success_table(runs, results)
-    assert list(row) == ["model_id", "line", "condition", "n", "successes", "success_rate", "mean_insertion_time_s"]
+    assert list(row) == [
+        "model_id",
+        "line",
+        "condition",
+        "n",
+        "successes",
+        "success_rate",
+        "mean_insertion_time_s",
+        "n_failed",
+        "error",
+    ]
     assert (row["n"], row["successes"]) == (3, 2)
     assert row["success_rate"] == pytest.approx(2 / 3) and row["mean_insertion_time_s"] == pytest.approx(5.0)
 
@@ -120,3 +131,35 @@ def test_real_insertion_sweep_stores_every_run_once_and_reproduces(tmp_path):
     assert sorted(stored) == sorted(results) and len(results) == 2
     again = insertion_task(model_npz=files[0], model_manifest=files[1], line=LINE_A, condition=COND[0], seed=1)
     assert again == results[task_id("m", LINE_A["name"], COND[0], 1)]
+
+
+def _fake_insertion(*, line, seed, **_):
+    """A run that fails in the core for line "bad" (as an unreachable layout does), else succeeds."""
+    if line["name"] == "bad":
+        raise SimError("inverse kinematics of left/ft did not converge")
+    return {"success": True, "event": "inserted", "insertion_time_s": 1.0 + seed, "max_force_N": 2.0, "timeline": []}
+
+
+def test_a_failing_cell_is_recorded_per_cell_and_the_sweep_keeps_its_table(tmp_path):
+    bad = dict(LINE_B, name="bad")
+    stored: dict[str, dict] = {}
+    with sqlite_database(tmp_path) as db:
+        jobs = JobManager(db, executor=ThreadExecutor(2), heartbeat_s=0.5, lease_s=30)
+        job_fn = make_sweep_job(
+            lambda model_id: (b"", "{}"),
+            on_result=lambda ctx, run, result: stored.setdefault(run.task_id, result),
+            task_fn=_fake_insertion,
+        )
+        jobs.register("sweep", job_fn, idempotent=True)
+        jobs.start()
+        try:
+            params = {"model_ids": ["m"], "lines": [LINE_A, bad], "conditions": COND[:1], "seeds": [0, 1]}
+            info = jobs.wait(jobs.submit("sweep", params).id, timeout_s=60)
+        finally:
+            jobs.shutdown()
+    assert info.state is JobState.SUCCEEDED, info.error
+    rows = {row["line"]: row for row in info.result["table"]}
+    assert rows[LINE_A["name"]]["successes"] == 2 and rows[LINE_A["name"]]["n_failed"] == 0
+    assert rows["bad"]["successes"] == 0 and rows["bad"]["n_failed"] == 2
+    assert "inverse kinematics" in rows["bad"]["error"]
+    assert len(stored) == 4 and sum(1 for r in stored.values() if r["event"] == "failed") == 2
