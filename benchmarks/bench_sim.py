@@ -54,6 +54,7 @@ import sim.episode
 from sim.catalog import get_line
 from sim.conditions import InitialCondition
 from sim.episode import Command, Episode
+from sim.errors import InvalidParameterError, SimError
 
 TARGETS = {"real_time_factor_min": 5.0, "overhead_max": 0.25}
 #: ``mj_step`` itself: the bare replay calls this even while the episode's stages are wrapped in timers.
@@ -321,6 +322,15 @@ def run(repeats: int = 5, line_name: str = "A", profile: bool = False) -> dict[s
     ep = Episode(line, InitialCondition(), seed=0)
     build_s = time.perf_counter() - t0
     state, ctrls, n_steps, final_qpos = _record(ep)
+    if n_steps == 0:
+        # The cell settles before t = 0 (``CellConfig.settle_s``); a line that already ends the episode there
+        # (a heavy, soft line sags off the sleeve entrance: "escaped") leaves no step to time.
+        raise InvalidParameterError(
+            "line",
+            f"{line.name}: the episode ended ({ep.last_event}) during the {ep.config.settle_s:g} s settling hold, "
+            "before its first step, so there is nothing to time",
+            allowed="a line type whose episode runs at least one step (e.g. A, B or a catalog kind)",
+        )
     bare_data = mujoco.MjData(ep.model)
     _replay(ep.model, bare_data, state, ctrls)
     replay_error_m = float(np.abs(bare_data.qpos - final_qpos).max())
@@ -399,9 +409,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    result = run(args.repeats, args.line, profile=args.profile)
-    if args.mj_stages:
-        result["mj_stages"] = mj_stage_profile()
+    try:
+        result = run(args.repeats, args.line, profile=args.profile)
+        if args.mj_stages:
+            result["mj_stages"] = mj_stage_profile()
+    except SimError as exc:  # a bad line type is the user's mistake: one line, exit 2, like argparse
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))
     return 0
 

@@ -31,7 +31,8 @@ FORMAT = "liveline-lvq-model"
 FORMAT_VERSION = 1
 _PARAMETERS = tuple(LVQClassifier._get_param_names())
 # Generous bounds for a five-feature, 18-class network; anything larger is not a model this code wrote.
-_MAX_PROTOTYPES = 10_000
+#: Most prototypes a model file may hold; ``train_model`` and ``liveline train --prototypes`` refuse more.
+MAX_PROTOTYPES = 10_000
 _MAX_FEATURES = 1_000
 
 
@@ -232,7 +233,7 @@ def _normalization_arrays(
 
 def _prototypes(arrays: dict[str, np.ndarray], manifest: dict[str, Any], n_features: int | None) -> np.ndarray:
     W = arrays["prototypes"]
-    sized = W.ndim == 2 and 1 <= W.shape[0] <= _MAX_PROTOTYPES and 1 <= W.shape[1] <= _MAX_FEATURES
+    sized = W.ndim == 2 and 1 <= W.shape[0] <= MAX_PROTOTYPES and 1 <= W.shape[1] <= _MAX_FEATURES
     if W.dtype != np.float64 or not sized:
         raise InvalidInputError("npz[prototypes]", f"is {W.dtype} {W.shape}", allowed="float64 (S1, d)")
     if not np.all(np.isfinite(W)):
@@ -267,7 +268,7 @@ def load_model_bytes(
     if bool(params.get("standardize", False)) != standardized:
         raise InvalidInputError("manifest.normalization.kind", f"{kind!r} contradicts parameters.standardize")
     required = {"prototypes", "prototype_class_index", "classes"} | ({"mean", "scale"} if standardized else set())
-    arrays = safe_npz.read_npz(npz_bytes, required=required, max_elements=_MAX_PROTOTYPES * _MAX_FEATURES)
+    arrays = safe_npz.read_npz(npz_bytes, required=required, max_elements=MAX_PROTOTYPES * _MAX_FEATURES)
 
     W = _prototypes(arrays, manifest, n_features)
     classes = arrays["classes"]

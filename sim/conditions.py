@@ -85,6 +85,7 @@ def get_condition(spec: int | str | Path) -> InitialCondition:
             "condition", f"{str(spec)!r} is neither 1, 2, 3 nor a JSON file", allowed="1, 2, 3 or a .json file"
         )
     try:
-        return InitialCondition.from_json(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InvalidParameterError("file", f"cannot read {path}: {exc}") from None
+    return InitialCondition.from_dict(parse_json(text, source=str(path)))

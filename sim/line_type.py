@@ -141,4 +141,4 @@ class LineType:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InvalidParameterError("file", f"cannot read {path}: {exc}") from None
-        return cls.from_json(text)
+        return cls.from_dict(parse_json(text, source=str(path)))

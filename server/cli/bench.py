@@ -42,6 +42,12 @@ def _sim(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         print("liveline bench sim: error: --repeats must be >= 1", file=sys.stderr)
         return 2
+    from sim.buildability import check_buildable
+    from sim.catalog import get_line
+
+    # Checked here, not only in the child: a wrong name, a broken file or a line the cell cannot hold is one
+    # error line (SimError, exit 2) before a process starts. Anything the child finds it reports the same way.
+    check_buildable(get_line(args.line))
     # The child runs in the checkout: a line-type file named relative to the caller's directory is resolved here.
     line = str(Path(args.line).resolve()) if Path(args.line).is_file() else args.line
     arguments = ["--repeats", str(args.repeats), "--line", line] + (["--json"] if args.json else [])

@@ -1,7 +1,9 @@
 """``liveline probe | generate | train | insert | paper | sweep``: the paper's experiments from the command line.
 
 Each command works on files (datasets and models are ``.npz`` + JSON manifest pairs) and goes through
-``server.workflows``; progress bars go to stderr, results to stdout (``--json`` for machine use).
+``server.workflows``; progress bars go to stderr, results to stdout (``--json`` for machine use). Every
+option, input and output path is checked (:mod:`server.cli.checks`) before any simulation or training
+starts, and a progress bar opens only after that.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from server.cli.checks import output_dir, output_file, output_pair, positive_int, seed, step
 from server.workflows.parallel import default_workers
 
 if TYPE_CHECKING:
@@ -20,13 +23,6 @@ if TYPE_CHECKING:
     from sim.correction_table import CorrectionTable
     from sim.discrete_event import Decision
     from sim.episode import Observation
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not >= 1")
-    return value
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
@@ -55,21 +51,21 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--step-x-mm",
-        type=float,
+        type=step,
         default=steps["step_x_mm"],
-        help=f"x offset step per event, mm (default {steps['step_x_mm']:g})",
+        help=f"x offset step per event, 0..5 mm (default {steps['step_x_mm']:g})",
     )
     p.add_argument(
         "--step-z-mm",
-        type=float,
+        type=step,
         default=steps["step_z_mm"],
-        help=f"z offset step per event, mm (default {steps['step_z_mm']:g})",
+        help=f"z offset step per event, 0..5 mm (default {steps['step_z_mm']:g})",
     )
     p.add_argument(
         "--step-roll-deg",
-        type=float,
+        type=step,
         default=steps["step_roll_deg"],
-        help=f"sleeve roll step per event of the class rule, deg (default {steps['step_roll_deg']:g}; "
+        help=f"sleeve roll step per event of the class rule, 0..5 deg (default {steps['step_roll_deg']:g}; "
         "--roll-source class)",
     )
     p.add_argument(
@@ -108,6 +104,9 @@ def _probe(args: argparse.Namespace) -> int:
     from server.workflows.probe import record_probe
     from sim.catalog import get_line
 
+    output_pair(args.out, "--out")
+    if args.plot is not None:
+        output_file(args.plot, "--plot", suffixes=(".png",), others=[("--out", p) for p in _pair(args.out)])
     line = get_line(args.line)
     started = time.perf_counter()
     result = record_probe(line, seed=args.seed, progress=True, workers=args.workers)
@@ -141,10 +140,15 @@ def _probe(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from learning.dataset import Dataset
+    from learning.dataset import MAX_SAMPLES, Dataset
+    from server.errors import Invalid
     from server.workflows.generation import generate_for_line
     from sim.catalog import get_line
 
+    if args.n > MAX_SAMPLES:
+        raise Invalid(f"{args.n} samples is too many", field="--n", allowed=f"1..{MAX_SAMPLES} (the dataset row limit)")
+    inputs = [("--source", args.source)] + ([("--calibration", args.calibration)] if args.calibration else [])
+    output_pair(args.out, "--out", inputs=inputs)
     source = Dataset.load(args.source)
     target = get_line(args.target)
     calibration = Dataset.load(args.calibration) if args.calibration else None
@@ -164,28 +168,36 @@ def _train(args: argparse.Namespace) -> int:
     from learning.model_file import save_model
     from server.workflows.training import train_model
 
+    _check_training_options(args)
+    output_pair(args.out, "--out", inputs=[("--data", p) for p in args.data])
     datasets = [Dataset.load(p) for p in args.data]
-    bar = tqdm(
-        total=1.0, desc="train", file=sys.stderr, leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}"
-    )
+    bars: list[Any] = []  # opened at the first progress report, i.e. once train_model has checked its inputs
 
     def progress(fraction: float, message: str) -> None:
-        bar.n = fraction
-        bar.set_postfix_str(message)
-        bar.refresh()
+        if not bars:
+            # The message goes in ``desc``: tqdm prefixes a postfix with ", ".
+            bars.append(
+                tqdm(total=1.0, file=sys.stderr, leave=False, bar_format="train {percentage:3.0f}%|{bar}| {desc}")
+            )
+        bars[0].n = fraction
+        bars[0].set_description_str(message, refresh=False)
+        bars[0].refresh()
 
-    result = train_model(
-        datasets,
-        n_prototypes=args.prototypes,
-        learning_rate=args.lr,
-        epochs=args.epochs,
-        seed=args.seed,
-        on_progress=progress,
-        algorithm=args.algorithm,
-        lr_schedule=args.lr_schedule,
-        select_epochs=args.select_epochs,
-    )
-    bar.close()
+    try:
+        result = train_model(
+            datasets,
+            n_prototypes=args.prototypes,
+            learning_rate=args.lr,
+            epochs=args.epochs,
+            seed=args.seed,
+            on_progress=progress,
+            algorithm=args.algorithm,
+            lr_schedule=args.lr_schedule,
+            select_epochs=args.select_epochs,
+        )
+    finally:
+        for bar in bars:  # leave=False: closing clears the line, so an error starts on a clean one
+            bar.close()
     provenance = {"datasets": [d.meta.get("name") for d in datasets], "seed": args.seed}
     path = save_model(
         result.model,
@@ -196,12 +208,38 @@ def _train(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"out": str(path), **{k: v for k, v in result.metrics.items() if k != "confusion"}}, indent=2))
     else:
+        # With no held-out takes ``accuracy`` is the training accuracy (training.py); do not call it validation.
+        validation = (
+            f"validation accuracy {100 * result.metrics['accuracy']:.1f} %"
+            if result.metrics.get("n_validation", 0) > 0
+            else "no validation split (too few takes to hold any out)"
+        )
         print(
-            f"wrote {path}: validation accuracy {100 * result.metrics['accuracy']:.1f} % "
+            f"wrote {path}: {validation} "
             f"(train {100 * result.metrics['train_accuracy']:.1f} %, {result.metrics['n_samples']} samples, "
             f"{result.metrics['n_excluded_flagged']} flagged left out)"
         )
     return 0
+
+
+def _check_training_options(args: argparse.Namespace) -> None:
+    """What ``LVQClassifier`` would refuse at its first fit, checked before the datasets load and the bar
+    opens; raises :class:`server.errors.Invalid` naming the option."""
+    from learning.lvq import ALGORITHMS, LR_SCHEDULES
+    from learning.model_file import MAX_PROTOTYPES
+    from server.errors import Invalid
+
+    if args.prototypes > MAX_PROTOTYPES:
+        # The model loader refuses more (learning.model_file), so such a model could never be used.
+        raise Invalid(
+            f"{args.prototypes} is too many", field="--prototypes", allowed=f"1..{MAX_PROTOTYPES}, at most the samples"
+        )
+    if not 0.0 < args.lr <= 1.0:  # also refuses NaN
+        raise Invalid(f"{args.lr:g} is out of range", field="--lr", allowed="0 < lr <= 1")
+    if args.algorithm not in ALGORITHMS:
+        raise Invalid(f"{args.algorithm!r} is not an algorithm", field="--algorithm", allowed=", ".join(ALGORITHMS))
+    if args.lr_schedule not in LR_SCHEDULES:
+        raise Invalid(f"{args.lr_schedule!r} is not a schedule", field="--lr-schedule", allowed=", ".join(LR_SCHEDULES))
 
 
 def _table(args: argparse.Namespace, manifest: dict[str, Any]) -> CorrectionTable:
@@ -232,6 +270,7 @@ def _insert(args: argparse.Namespace) -> int:
     table = _table(args, manifest)
     line = get_line(args.line)
     condition = get_condition(args.condition)
+    config = _controller(args)  # checked before the bar opens
     bar = tqdm(
         desc="insert", unit=" sim s", file=sys.stderr, leave=False, bar_format="{desc}: {n:.1f}{unit} [{elapsed}]"
     )
@@ -241,10 +280,12 @@ def _insert(args: argparse.Namespace) -> int:
             bar.n = obs.time_s
             bar.refresh()
 
-    result = run_insertion(
-        model, line, condition, seed=args.seed, on_tick=tick, trace_every=0, table=table, config=_controller(args)
-    )
-    bar.close()
+    try:
+        result = run_insertion(
+            model, line, condition, seed=args.seed, on_tick=tick, trace_every=0, table=table, config=config
+        )
+    finally:
+        bar.close()
     summary = result.summary()
     summary["decisions"] = [{"time_s": round(d["time_s"], 3), "label": d["label"]} for d in result.decisions]
     if args.json:
@@ -264,23 +305,30 @@ def _paper(args: argparse.Namespace) -> int:
     from server.workflows.paper import run_paper
     from sim.catalog import get_line
     from sim.conditions import get_condition
+    from sim.correction_table import CorrectionTable
 
+    output_dir(args.out, "--out", files=("paper.json", "table.md", "REPORT.md"))
+    output_dir(args.out / "data", "--out")
     specs = args.condition or ["1", "2", "3"]
     conditions = [get_condition(spec) for spec in specs]
     names = [Path(spec).stem if spec.lower().endswith(".json") else spec for spec in specs]
+    line_a, line_b, config = get_line(args.line_a), get_line(args.line_b), _controller(args)
+    # run_paper builds the tables after both probes and the training; the same steps fail here at once. A
+    # posterior row is a convex mix of restoring rows, so the restoring table bounds both modes.
+    CorrectionTable.restoring(**_steps(args))
     report = run_paper(
         seeds=args.seeds,
         out_dir=args.out,
         workers=args.workers,
         progress=True,
-        line_a=get_line(args.line_a),
-        line_b=get_line(args.line_b),
+        line_a=line_a,
+        line_b=line_b,
         conditions=conditions,
         condition_names=names,
         probe_seed=args.seed,
         table_mode=args.table_mode,
         steps=_steps(args),
-        config=_controller(args),
+        config=config,
     )
     if args.json:
         print(json.dumps({k: v for k, v in report.to_dict().items()}, indent=2, default=str))
@@ -299,6 +347,16 @@ def _paper(args: argparse.Namespace) -> int:
     return 0
 
 
+#: What ``sweep`` writes into ``--out``.
+_SWEEP_FILES = ("sweep.json", "sweep.md", "sweep.png")
+
+
+def _pair(path: Path) -> tuple[Path, Path]:
+    from learning.safe_npz import file_pair
+
+    return file_pair(path)
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from learning.model_file import load_model_bytes
     from learning.safe_npz import read_pair
@@ -306,10 +364,12 @@ def _sweep(args: argparse.Namespace) -> int:
     from server.workflows.figures import plot_sweep
     from sim.catalog import get_line
 
+    output_dir(args.out, "--out", files=_SWEEP_FILES)
     npz, manifest_text = read_pair(args.model)
     _, manifest = load_model_bytes(npz, manifest_text)  # validates the pair before any worker starts
     line = get_line(args.line)
     conditions = condition_grid(args.x_offset_mm, args.z_offset_mm, args.roll_deg)
+    table, config = _table(args, manifest), _controller(args)
     started = time.perf_counter()
     report = run_condition_sweep(
         npz,
@@ -318,14 +378,13 @@ def _sweep(args: argparse.Namespace) -> int:
         conditions,
         seeds=args.seeds,
         baseline=args.baseline,
-        table=_table(args, manifest),
-        config=_controller(args),
+        table=table,
+        config=config,
         jitter_mm=args.jitter_mm,
         jitter_deg=args.jitter_deg,
         workers=args.workers,
         progress=True,
     )
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "sweep.json").write_text(json.dumps(report.to_dict(), indent=2), encoding="utf-8")
     (args.out / "sweep.md").write_text(report.table_text() + "\n", encoding="utf-8")
     figure = plot_sweep(report, args.out / "sweep.png")
@@ -340,19 +399,28 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+#: What an interrupted command says it kept (``server.cli.main`` prints it after ``interrupted``).
+_NOTHING_WRITTEN = "nothing written"
+
+
 def _add_train_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, action="append", type=Path, help="dataset (repeat for more)")
     p.add_argument("--out", required=True, type=Path, help="output model path (MODEL.npz)")
-    p.add_argument("--prototypes", type=_positive_int, default=30, help="competitive neurons (default 30)")
+    p.add_argument(
+        "--prototypes",
+        type=positive_int,
+        default=30,
+        help="competitive neurons, at least one per class, at most 10000 and the samples (default 30)",
+    )
     p.add_argument("--lr", type=float, default=0.01, help="learning rate (default 0.01)")
-    p.add_argument("--epochs", type=_positive_int, default=100, help="training epochs (default 100)")
+    p.add_argument("--epochs", type=positive_int, default=100, help="training epochs (default 100)")
     # Values are checked by LVQClassifier (importing it here would load numba for every command).
     p.add_argument("--algorithm", default="glvq", help="glvq (default), olvq1 or lvq1 (MATLAB learnlv1)")
     p.add_argument("--lr-schedule", default="linear", help="linear (default) or constant (MATLAB)")
     p.add_argument(
         "--select-epochs", action="store_true", help="train the best of 1, 2, 5, ... epochs on the held-out takes"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 
 
@@ -365,13 +433,13 @@ def _register_probe(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
     )
     p.add_argument("--line", required=True, help="built-in line name (A, B, …) or a line-type JSON file")
     p.add_argument("--out", required=True, type=Path, help="output dataset path (DATA.npz)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the operator and the episodes (default 0)")
-    p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the operator and the episodes (default 0)")
+    p.add_argument("--workers", type=positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument(
         "--plot", type=Path, help="also write a PNG of each case's feature mean ± spread (Fig. 8 for all 18 cases)"
     )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.set_defaults(func=_probe)
+    p.set_defaults(func=_probe, interrupted=_NOTHING_WRITTEN)
 
 
 def _register_generate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -384,10 +452,10 @@ def _register_generate(sub: argparse._SubParsersAction[argparse.ArgumentParser])
     p.add_argument("--source", required=True, type=Path, help="measured dataset (from `liveline probe`)")
     p.add_argument("--target", required=True, help="target line name or line-type JSON file")
     p.add_argument("--out", required=True, type=Path, help="output dataset path (VIRTUAL.npz)")
-    p.add_argument("--n", type=_positive_int, default=5400, help="virtual samples (default 5400)")
+    p.add_argument("--n", type=positive_int, default=5400, help="virtual samples, 1..500000 (default 5400)")
     p.add_argument("--calibration", type=Path, help="optional short measured recording of the target")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.set_defaults(func=_generate)
+    p.add_argument("--seed", type=seed, default=0, help="seed (default 0)")
+    p.set_defaults(func=_generate, interrupted=_NOTHING_WRITTEN)
 
 
 def _register_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -398,7 +466,7 @@ def _register_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "samples flagged by the label audit are left out.",
     )
     _add_train_options(p)
-    p.set_defaults(func=_train)
+    p.set_defaults(func=_train, interrupted=_NOTHING_WRITTEN)
 
 
 def _register_insert(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -411,10 +479,10 @@ def _register_insert(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
     p.add_argument("--model", required=True, type=Path, help="model file (from `liveline train`)")
     p.add_argument("--line", required=True, help="line name or line-type JSON file")
     p.add_argument("--condition", required=True, help="paper condition 1, 2, 3 or a condition JSON file")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="episode seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     _add_controller_options(p)
-    p.set_defaults(func=_insert)
+    p.set_defaults(func=_insert, interrupted=_NOTHING_WRITTEN)
 
 
 def _register_paper(sub: argparse._SubParsersAction[argparse.ArgumentParser], workers: int) -> None:
@@ -424,18 +492,20 @@ def _register_paper(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
         description="Probe line A and B, train LVQ with and without fuzzy virtual data, insert in "
         "conditions 1-3 over N seeds, and compare with the paper's outcomes.",
     )
-    p.add_argument("--seeds", type=_positive_int, default=10, help="insertions per condition and row (default 10)")
+    p.add_argument("--seeds", type=positive_int, default=10, help="insertions per condition and row (default 10)")
     p.add_argument("--out", type=Path, default=Path("paper-out"), help="output directory (default paper-out)")
-    p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
+    p.add_argument("--workers", type=positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument("--line-a", default="A", help="probed line (default A)")
     p.add_argument("--line-b", default="B", help="unseen line (default B)")
     p.add_argument(
         "--condition", action="append", help="initial condition 1, 2, 3 or a JSON file (repeat; default 1, 2 and 3)"
     )
-    p.add_argument("--seed", type=int, default=0, help="probe / training seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="probe / training seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
-    p.set_defaults(func=_paper)
+    p.set_defaults(
+        func=_paper, interrupted="no report written; datasets and models finished so far (if any) are in {out}/data"
+    )
 
 
 def _register_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser], workers: int) -> None:
@@ -456,15 +526,15 @@ def _register_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
         "--z-offset-mm", type=float, nargs="+", default=[0.0], help="vertical tip offsets to try, mm (default 0)"
     )
     p.add_argument("--roll-deg", type=float, nargs="+", default=[0.0], help="sleeve rolls to try, deg (default 0)")
-    p.add_argument("--seeds", type=_positive_int, default=5, help="insertions per grid point (default 5)")
+    p.add_argument("--seeds", type=positive_int, default=5, help="insertions per grid point (default 5)")
     p.add_argument("--baseline", action="store_true", help="also run the straight push without corrections")
     p.add_argument("--jitter-mm", type=float, default=0.5, help="start-pose jitter of seeds > 0, ± mm (default 0.5)")
     p.add_argument("--jitter-deg", type=float, default=0.5, help="start-roll jitter of seeds > 0, ± deg (default 0.5)")
     p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output directory (default sweep-out)")
-    p.add_argument("--workers", type=_positive_int, default=workers, help=f"processes (default {workers})")
+    p.add_argument("--workers", type=positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
-    p.set_defaults(func=_sweep)
+    p.set_defaults(func=_sweep, interrupted=_NOTHING_WRITTEN)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
+from sim.buildability import check_buildable
 from sim.catalog import builtin_lines
 from sim.line_type import LineType
 
@@ -40,7 +42,15 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    line = LineType.from_file(args.file)
+    """Validate one line-type file; its errors print as ``liveline lines check: error: …`` (exit 2)."""
+    from sim.errors import SimError
+
+    try:
+        line = LineType.from_file(args.file)
+        check_buildable(line)  # the same rule as the API's create: the arms must reach the start pose
+    except SimError as exc:  # caught here, not in main(): main's prefix names only the group ("lines")
+        print(f"liveline lines check: error: {exc}", file=sys.stderr)
+        return 2
     print(f"ok: {args.file} is a valid line type")
     print(format_table([line]))
     return 0

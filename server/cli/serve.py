@@ -57,18 +57,70 @@ def studio_host(settings: Settings) -> str:
     return settings.host if is_loopback(settings.host) else "127.0.0.1"
 
 
+def port_number(text: str) -> int:
+    """argparse type of ``--port`` / ``--studio-port``: a TCP port, 1..65535."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer (allowed: 1..65535)") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is out of range (allowed: 1..65535)")
+    return value
+
+
+def _load_settings(overrides: dict[str, object]) -> Settings:
+    """``Settings(**overrides)``; a bad ``LIVELINE_*`` value raises :class:`Invalid` naming the variable."""
+    from pydantic import ValidationError
+
+    from server.settings import Settings
+
+    try:
+        return Settings(**overrides)  # type: ignore[arg-type]  # keys are Settings fields, values checked here
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        name = str(error["loc"][0]) if error["loc"] else "settings"
+        option = f"--{name.replace('_', '-')}" if name in overrides else f"LIVELINE_{name.upper()}"
+        raise Invalid(f"{error['msg']} (got {error.get('input')!r})", field=option) from None
+
+
+def check_ports_free(settings: Settings, *, studio: bool) -> None:
+    """Refuse clashing or taken ports before anything starts or a URL is printed.
+
+    Raises:
+        Invalid: ``field="--studio-port"`` when it equals the API's port, ``field="--port"`` when
+            ``host:port`` cannot be bound now (taken, or not an address of this machine).
+    """
+    if studio and settings.studio_port == settings.port:
+        raise Invalid(
+            f"{settings.studio_port} is also the API's port (--port / LIVELINE_PORT)",
+            field="--studio-port",
+            allowed="a port other than the API's",
+        )
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(settings.host, settings.port, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds: TIME_WAIT is no clash
+            probe.bind(address)
+    except OSError as exc:
+        raise Invalid(
+            f"cannot bind {settings.host}:{settings.port}: {exc.strerror or exc}",
+            field="--port",
+            allowed="a free port on an address of this machine",
+        ) from None
+
+
 def _serve(args: argparse.Namespace, *, start_studio: StudioStarter | None) -> int:
     import uvicorn
 
     from server.api import create_app
     from server.db.migrate import upgrade
     from server.services import Services
-    from server.settings import MIN_TOKEN_CHARS, Settings
+    from server.settings import MIN_TOKEN_CHARS
 
     overrides = {
         k: v for k, v in (("host", args.host), ("port", args.port), ("studio_port", args.studio_port)) if v is not None
     }
-    settings = Settings(**overrides)
+    settings = _load_settings(overrides)
     problem = settings.bind_problem(is_loopback(settings.host))
     if problem is not None:
         raise Invalid(
@@ -76,6 +128,7 @@ def _serve(args: argparse.Namespace, *, start_studio: StudioStarter | None) -> i
             field="host",
             allowed=f"127.0.0.1 / ::1 / localhost, or LIVELINE_API_TOKEN of >= {MIN_TOKEN_CHARS} characters",
         )
+    check_ports_free(settings, studio=not args.no_studio and start_studio is not None)
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     services = Services(settings)
     upgrade(services.db.engine)
@@ -116,9 +169,9 @@ def register(
         "non-loopback bind needs LIVELINE_API_TOKEN (the studio then stays on 127.0.0.1).",
     )
     parser.add_argument("--host", default=None, help="API bind address (default 127.0.0.1 or LIVELINE_HOST)")
-    parser.add_argument("--port", type=int, default=None, help="API port (default 8000 or LIVELINE_PORT)")
+    parser.add_argument("--port", type=port_number, default=None, help="API port (default 8000 or LIVELINE_PORT)")
     parser.add_argument(
-        "--studio-port", type=int, default=None, help="studio port (default 8080 or LIVELINE_STUDIO_PORT)"
+        "--studio-port", type=port_number, default=None, help="studio port (default 8080 or LIVELINE_STUDIO_PORT)"
     )
     parser.add_argument("--no-studio", action="store_true", help="serve the API only")
     parser.set_defaults(func=functools.partial(_serve, start_studio=start_studio))

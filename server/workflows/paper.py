@@ -427,7 +427,8 @@ def run_paper(
     datasets and models into ``out_dir``.
 
     Steps: probe A and B, learn (virtual data and four models), insert (every row × condition × seed),
-    figures. Raises InvalidParameterError for ``condition_names`` of the wrong length or an unknown ``table_mode``.
+    figures. Raises InvalidParameterError for ``condition_names`` of the wrong length, an unknown ``table_mode``
+    or ``steps`` the correction table refuses, all before the probes start.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -439,6 +440,10 @@ def run_paper(
     if table_mode not in TABLE_MODES:
         raise InvalidParameterError("table_mode", f"{table_mode!r} is not a mode", allowed=", ".join(TABLE_MODES))
     steps = dict(STEP_DEFAULTS if steps is None else steps)
+    if table is None:
+        # The tables are built after both probes and the training; fail on their steps now, not minutes later.
+        # A posterior row mixes restoring rows (weights summing to 1), so this bounds both table modes.
+        CorrectionTable.restoring(**steps)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
 

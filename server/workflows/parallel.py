@@ -3,18 +3,26 @@
 Tasks are plain data in and plain data out: line types and conditions travel as dicts, models as their
 ``.npz`` bytes + JSON manifest, and each worker rebuilds its MuJoCo model — an ``MjModel`` is never sent
 across processes. ``spawn`` (not fork) so a worker never inherits a parent's MuJoCo or thread state.
+
+An interrupt (Ctrl-C, SIGINT) or any error in the parent cancels the pending tasks and terminates the
+workers at once: the workers ignore SIGINT themselves (a terminal sends it to the whole process group) so
+that only the parent decides, and a half-finished fan-out never keeps running behind the user's back.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 from tqdm import tqdm
+
+#: How often the parent wakes up to notice an interrupt while tasks run, s.
+_POLL_S = 0.2
 
 
 def default_workers() -> int:
@@ -23,6 +31,28 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: the parent handles Ctrl-C and terminates the workers (module docstring)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> None:
+    """Cancel what has not started and kill what is running; returns without waiting for the tasks."""
+    for future in futures:
+        future.cancel()
+    # The executor has no public way to stop a running task; terminating its processes is the documented
+    # remedy, and shutdown(wait=False) then lets its manager thread notice the broken pool and exit.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(timeout=1.0)
+        if process.is_alive():  # still starting up on a loaded machine: SIGKILL cannot be put off
+            process.kill()
+            process.join(timeout=5.0)
 
 
 def run_tasks(
@@ -35,7 +65,8 @@ def run_tasks(
 ) -> list[Any]:
     """``[fn(**task) for task in tasks]``, in order, on ``workers`` spawned processes (1: in this process).
 
-    ``fn`` must be a module-level function (it is imported by name in the workers).
+    ``fn`` must be a module-level function (it is imported by name in the workers). Raises what a task
+    raises, or KeyboardInterrupt; either way no task keeps running once this returns (module docstring).
     """
     bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, leave=False)
     try:
@@ -47,11 +78,21 @@ def run_tasks(
             return in_order
         results: list[Any] = [None] * len(tasks)
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context, initializer=_ignore_sigint)
+        futures: dict[Future[Any], int] = {}
+        try:
             futures = {pool.submit(fn, **task): i for i, task in enumerate(tasks)}
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                bar.update(1)
+            pending = set(futures)
+            while pending:
+                # A bounded wait: a blocked wait would see a Ctrl-C only when the next task finishes.
+                done, pending = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+                for future in done:
+                    results[futures[future]] = future.result()
+                    bar.update(1)
+        except BaseException:
+            _stop(pool, futures)
+            raise
+        pool.shutdown(wait=True)
         return results
     finally:
         bar.close()

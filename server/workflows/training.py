@@ -26,6 +26,7 @@ from learning.dataset import NO_TAKE, Dataset
 from learning.errors import InvalidInputError
 from learning.lvq import LVQClassifier
 from learning.metrics import accuracy, axis_accuracy, confusion_matrix, per_class_recall
+from learning.model_file import MAX_PROTOTYPES
 from server.workflows.seeds import MAX_SEED
 from sim.discrete_event import Classifier
 
@@ -101,6 +102,18 @@ def _scores(y: np.ndarray, pred: np.ndarray) -> dict[str, Any]:
     }
 
 
+def _check_prototypes(n_prototypes: int, n_samples: int) -> None:
+    """More neurons than the model loader accepts, or than samples to place them on, give a model nobody can
+    use; raises :class:`InvalidInputError` (``n_prototypes``). Other values are LVQClassifier's to check."""
+    limit = min(MAX_PROTOTYPES, n_samples)
+    if isinstance(n_prototypes, int) and n_prototypes > limit:
+        raise InvalidInputError(
+            "n_prototypes",
+            f"{n_prototypes} is more than {limit} ({n_samples} unflagged samples, model files hold <= {MAX_PROTOTYPES})",
+            allowed=f"<= {limit}",
+        )
+
+
 def train_model(
     datasets: Sequence[Dataset],
     *,
@@ -121,8 +134,8 @@ def train_model(
 
     ``algorithm`` / ``lr_schedule`` as :class:`LVQClassifier` (``"lvq1"`` / ``"constant"`` is MATLAB's
     network). ``on_progress(fraction, message)`` is called between stages (validation fits, final fit).
-    Raises :class:`InvalidInputError` for no datasets, no unflagged samples or ``validation_fraction``
-    outside [0, 1).
+    Raises :class:`InvalidInputError` for no datasets, no unflagged samples, ``validation_fraction``
+    outside [0, 1), or ``n_prototypes`` above the unflagged samples or ``learning.model_file.MAX_PROTOTYPES``.
     """
     if not datasets:
         raise InvalidInputError("datasets", "is empty", allowed="at least one Dataset")
@@ -134,6 +147,7 @@ def train_model(
         raise InvalidInputError("datasets", "have no unflagged samples", allowed="at least one sample")
     data = data.subset(keep)
     X, y = data.X, data.y
+    _check_prototypes(n_prototypes, len(y))
     rng = np.random.default_rng(seed)
 
     seed_fit = int(rng.integers(MAX_SEED))

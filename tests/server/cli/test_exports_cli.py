@@ -54,3 +54,62 @@ def test_errors_name_the_field(tmp_path, capsys):
     (tmp_path / "full" / "x").write_text("")
     assert main(["export", str(source), "--format", "lerobot", "--out", str(tmp_path / "full"), "--quiet"]) == 2
     assert "out" in capsys.readouterr().err
+
+
+@pytest.fixture
+def fresh_dir(tmp_path, monkeypatch):
+    """A current directory with no store in it, and no LIVELINE_* setting pointing at one."""
+    monkeypatch.chdir(tmp_path)
+    for name in ("LIVELINE_DATA_DIR", "LIVELINE_DATABASE_URL"):
+        monkeypatch.delenv(name, raising=False)
+    return tmp_path
+
+
+@pytest.mark.parametrize("name", ["typo", "a.npx", "a", "missing.npz"])
+def test_an_unknown_dataset_in_a_fresh_directory_is_one_error_and_creates_nothing(fresh_dir, name, capsys):
+    assert main(["export", name, "--format", "csv", "--out", "t1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"no such dataset file or dataset id {name!r}" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert list(fresh_dir.iterdir()) == [], "a read-only command created files"
+
+
+def test_a_store_that_was_never_migrated_is_not_migrated_by_export(fresh_dir, capsys):
+    (fresh_dir / "data" / "artifacts").mkdir(parents=True)
+    (fresh_dir / "data" / "liveline.sqlite3").write_bytes(b"")
+    assert main(["export", "typo", "--format", "csv", "--out", "t1", "--quiet"]) == 2
+    assert "no such dataset file or dataset id 'typo'" in capsys.readouterr().err
+    assert (fresh_dir / "data" / "liveline.sqlite3").read_bytes() == b"", "export must not create tables"
+    assert sorted(p.name for p in fresh_dir.iterdir()) == ["data"]
+
+
+def test_an_unknown_id_in_a_migrated_store_gets_the_same_error(services, settings, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("LIVELINE_DATA_DIR", str(settings.data_dir))
+    monkeypatch.setenv("LIVELINE_DATABASE_URL", settings.database_url)
+    assert main(["export", "typo", "--format", "csv", "--out", str(tmp_path / "t1"), "--quiet"]) == 2
+    assert "no such dataset file or dataset id 'typo'" in capsys.readouterr().err
+
+
+def test_a_base_name_finds_its_npz(tmp_path, monkeypatch, capsys):
+    short_probe().dataset.save(tmp_path / "probe")
+    monkeypatch.chdir(tmp_path)
+    assert main(["export", "probe", "--format", "csv", "--out", "o", "--quiet"]) == 0
+    assert (tmp_path / "o" / "probe.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("out", "words"),
+    [
+        ("afile", "exists and is not a directory"),
+        ("afile/sub", "is not a directory, so"),
+        ("/proc/liveline-nope/x", "cannot be created"),
+    ],
+)
+def test_an_unusable_out_is_refused_before_loading(tmp_path, monkeypatch, capsys, out, words):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("keep")
+    # The dataset does not exist either: --out is checked first, so its error is the one printed.
+    assert main(["export", "nothing.npz", "--format", "csv", "--out", out, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "out:" in err and words in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "afile").read_text() == "keep"

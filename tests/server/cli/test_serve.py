@@ -10,7 +10,9 @@ import subprocess
 import sys
 
 import httpx
+import pytest
 
+from server.cli import main
 from server.db.migrate import current_revision, head_revision
 from server.db.session import Database
 from tests.wait import wait_until
@@ -70,3 +72,52 @@ def test_the_server_cli_and_api_never_import_the_studio(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def _serve_args(tmp_path, monkeypatch):
+    """Settings from a scratch directory, so a test never touches a developer's ./data."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("LIVELINE_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("LIVELINE_DATABASE_URL", raising=False)
+    monkeypatch.delenv("LIVELINE_PORT", raising=False)
+
+
+@pytest.mark.parametrize("port", ["-1", "0", "70000", "x"])
+def test_a_port_out_of_range_is_an_argparse_error_naming_the_option(tmp_path, monkeypatch, capsys, port):
+    _serve_args(tmp_path, monkeypatch)
+    with pytest.raises(SystemExit) as info:
+        main(["serve", "--port", port])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "argument --port" in err and "1..65535" in err and "Traceback" not in err
+
+
+def test_a_bad_port_setting_names_the_variable(tmp_path, monkeypatch, capsys):
+    _serve_args(tmp_path, monkeypatch)
+    monkeypatch.setenv("LIVELINE_PORT", "-5")
+    assert main(["serve"]) == 2
+    assert "LIVELINE_PORT" in capsys.readouterr().err
+
+
+def _no_studio(services, *, host, port):
+    raise AssertionError("the studio must not start when the ports clash")
+
+
+def test_the_same_api_and_studio_port_fails_before_anything_starts(tmp_path, monkeypatch, capsys):
+    _serve_args(tmp_path, monkeypatch)
+    port = str(_free_port())
+    assert main(["serve", "--port", port, "--studio-port", port], start_studio=_no_studio) == 2
+    err = capsys.readouterr().err
+    assert "--studio-port" in err and "API on" not in err and "studio on" not in err
+    assert not (tmp_path / "data").exists()
+
+
+def test_a_taken_api_port_fails_before_anything_starts(tmp_path, monkeypatch, capsys):
+    _serve_args(tmp_path, monkeypatch)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        assert main(["serve", "--port", port, "--studio-port", str(_free_port())], start_studio=_no_studio) == 2
+    err = capsys.readouterr().err
+    assert "--port" in err and f"127.0.0.1:{port}" in err and "API on" not in err
+    assert not (tmp_path / "data").exists()

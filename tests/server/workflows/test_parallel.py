@@ -1,0 +1,44 @@
+"""``run_tasks``: results in order, and an interrupt stops the fan-out at once (no worker left running)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from server.workflows.parallel import run_tasks
+
+
+def sleep_then_square(x: int, sleep_s: float) -> int:
+    time.sleep(sleep_s)
+    return x * x
+
+
+def test_results_come_back_in_task_order():
+    tasks = [{"x": x, "sleep_s": 0.2 * (3 - x)} for x in range(4)]
+    assert run_tasks(sleep_then_square, tasks, workers=2) == [0, 1, 4, 9]
+
+
+def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers():
+    tasks = [{"x": x, "sleep_s": 60.0} for x in range(6)]
+    interrupted_at: list[float] = []
+
+    def interrupt() -> None:
+        interrupted_at.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does to the parent
+
+    before = set(multiprocessing.active_children())  # other tests' processes in this worker are not ours
+    timer = threading.Timer(3.0, interrupt)  # after the spawned workers have started their first tasks
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_tasks(sleep_then_square, tasks, workers=2)
+    finally:
+        timer.cancel()
+    took = time.perf_counter() - interrupted_at[0]
+    assert took < 2.0, f"run_tasks returned {took:.1f} s after the interrupt"
+    assert set(multiprocessing.active_children()) - before == set(), "a worker outlived run_tasks"
