@@ -93,21 +93,27 @@ class RateLimitedText:
     ) -> None:
         _check_rate(rate_hz)
         self._setter = setter
-        self._slots = None if rate_hz is None else slots if slots is not None else TextSlots(rate_hz, clock=clock)
+        self._own_slots = None if rate_hz is None else TextSlots(rate_hz, clock=clock)
+        self._shared_slots = slots
         self._shown: str | None = None
         self._lock = threading.Lock()
 
     def offer(self, text: str, *, frame: object = None) -> bool:
         """Show ``text`` if it differs from the shown one and its slot has sent nothing yet; True if sent.
 
-        ``frame``: the published frame the text shows, so that the texts sharing its slots are sent or held
-        together; None: this offer alone.
+        ``frame``: the published frame the text shows; with shared ``slots`` the texts of one frame are
+        sent or held together. None: this offer alone, in the text's own slots.
         """
         with self._lock:
             if text == self._shown:
                 return False
-            if self._slots is not None and not self._slots.opens(object() if frame is None else frame):
-                return False
+            if self._own_slots is not None:
+                if frame is not None and self._shared_slots is not None:
+                    opens = self._shared_slots.opens(frame)
+                else:
+                    opens = self._own_slots.opens(object())  # a key of its own: one answer per offer
+                if not opens:
+                    return False
             self._shown = text
         self._setter(text)
         return True
@@ -116,6 +122,6 @@ class RateLimitedText:
         """Show ``text`` at once (a state change the operator must see, e.g. a take ending); it uses the slot."""
         with self._lock:
             self._shown = text
-            if self._slots is not None:
-                self._slots.opens(object())
+            if self._own_slots is not None:  # never the shared slots: their answer for a frame must hold
+                self._own_slots.opens(object())
         self._setter(text)

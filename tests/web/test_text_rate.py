@@ -90,3 +90,19 @@ def test_a_bad_rate_names_the_field(rate_hz):
     with pytest.raises(StudioInputError) as info:
         RateLimitedText(lambda _t: None, rate_hz=rate_hz)
     assert info.value.field == "rate_hz" and "> 0" in info.value.allowed
+
+
+def test_show_now_of_one_text_does_not_split_a_frame_shared_with_another():
+    """A panel's immediate text (a run ending) between the overlay's and the panel's offer of one frame must
+    not change that frame's answer: the two would show different frames (the run clock would disagree)."""
+    clock = FakeClock()
+    slots = TextSlots(5.0, clock=clock)
+    overlay_shown: list[str] = []
+    panel_shown: list[str] = []
+    overlay = RateLimitedText(overlay_shown.append, rate_hz=5.0, clock=clock, slots=slots)
+    panel = RateLimitedText(panel_shown.append, rate_hz=5.0, clock=clock, slots=slots)
+    frame = object()
+    assert overlay.offer("overlay t=0.09", frame=frame)
+    panel.show_now("run finished")
+    assert panel.offer("panel t=0.09", frame=frame), "the frame's slot opened for the overlay, so for the panel"
+    assert (overlay_shown[-1], panel_shown[-1]) == ("overlay t=0.09", "panel t=0.09")
