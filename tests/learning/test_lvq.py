@@ -253,7 +253,9 @@ def test_glvq_pulls_the_nearest_right_and_pushes_the_nearest_wrong_prototype(rul
     proto_label = np.array([0, 0, 1, 1])
     d = ((W - p) ** 2).sum(axis=1)
     own = proto_label == label
-    assume(np.unique(d[own]).size == 2 and np.unique(d[~own]).size == 2 and d.min() > 1e-6)
+    # A clear nearest in each group: a near-tie (128 vs 128 + 3e-14) is decided by the summation order,
+    # which the kernel need not share with this test.
+    assume(all(np.ptp(d[group]) > 1e-9 * d[group].max() for group in (own, ~own)) and d.min() > 1e-6)
     plus = int(np.flatnonzero(own)[np.argmin(d[own])])
     minus = int(np.flatnonzero(~own)[np.argmin(d[~own])])
     before = W.copy()
