@@ -13,6 +13,7 @@ the parser's byte offset; NaN or an infinite number is reported as not finite, n
 from __future__ import annotations
 
 import errno
+import json
 import logging
 import re
 from typing import Any
@@ -79,6 +80,34 @@ def error_body(
     errors: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     return ErrorPublic(error=error, message=message, field=field, allowed=allowed, errors=errors or []).model_dump()
+
+
+async def send_error(
+    send: Any,
+    status: int,
+    body: dict[str, Any],
+    *,
+    headers: tuple[tuple[bytes, bytes], ...] = (),
+    close: bool = True,
+) -> None:
+    """Answer an ASGI request with ``status`` and the JSON :func:`error_body` ``body`` from a middleware.
+
+    ``close``: the request body was left unread, so ``Connection: close`` (draining it to reuse the
+    connection would read what the middleware refused to read)."""
+    payload = json.dumps(body).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(payload)).encode()),
+                *headers,
+                *([(b"connection", b"close")] if close else []),
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": payload})
 
 
 #: ``allowed`` of errors whose pydantic context names no constraint.

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from server.api.errors import error_body
+from server.api.errors import error_body, send_error
 
 
 class BodyLimitMiddleware:
@@ -17,21 +17,10 @@ class BodyLimitMiddleware:
         self.max_bytes = max_bytes
 
     async def _reject(self, send: Any) -> None:
-        body = json.dumps(
-            error_body("too_large", "the request body is too large", field="body", allowed=f"<= {self.max_bytes} bytes")
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                    (b"connection", b"close"),
-                ],
-            }
+        body = error_body(
+            "too_large", "the request body is too large", field="body", allowed=f"<= {self.max_bytes} bytes"
         )
-        await send({"type": "http.response.body", "body": body})
+        await send_error(send, 413, body)
 
     def _declared_too_big(self, scope: dict[str, Any]) -> bool:
         """True when a Content-Length header is over the limit or not a number."""
@@ -123,25 +112,10 @@ class JsonTextMiddleware:
         body = b"".join(chunks)
         where = _lone_surrogate_path(body)
         if where is not None:
-            payload = json.dumps(
-                error_body(
-                    "invalid",
-                    f"{where}: holds a lone surrogate",
-                    field=where,
-                    allowed="valid Unicode text",
-                )
-            ).encode()
-            await send(
-                {
-                    "type": "http.response.start",
-                    "status": 422,
-                    "headers": [
-                        (b"content-type", b"application/json"),
-                        (b"content-length", str(len(payload)).encode()),
-                    ],
-                }
+            body_error = error_body(
+                "invalid", f"{where}: holds a lone surrogate", field=where, allowed="valid Unicode text"
             )
-            await send({"type": "http.response.body", "body": payload})
+            await send_error(send, 422, body_error, close=False)
             return
         await self.app(scope, _replay([body], None), send)
 

@@ -10,13 +10,12 @@ flow is the studio's own server and is not affected.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from starlette.requests import Request
 
 from server.api.deps import token_accepted, unauthorized
-from server.api.errors import error_body
+from server.api.errors import error_body, send_error
 
 #: Paths the token guards (the landing page and /docs are read-only).
 API_PREFIX = "/api"
@@ -38,20 +37,5 @@ class TokenGateMiddleware:
             await self.app(scope, receive, send)
             return
         refusal = unauthorized()
-        payload = json.dumps(
-            error_body("unauthorized", refusal.message, field=refusal.field, allowed=refusal.allowed)
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 401,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(payload)).encode()),
-                    (b"www-authenticate", b"Bearer"),
-                    # The body stays unread: close rather than drain it to reuse the connection.
-                    (b"connection", b"close"),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": payload})
+        body = error_body("unauthorized", refusal.message, field=refusal.field, allowed=refusal.allowed)
+        await send_error(send, 401, body, headers=((b"www-authenticate", b"Bearer"),))
