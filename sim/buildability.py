@@ -142,7 +142,7 @@ def check_buildable(line: LineType, config: CellConfig | None = None) -> None:
             allowed=f"[{MIN_CLEARANCE_MM:g}, {line.outer_diameter_mm / 2:g}) mm",
         )
     _, sag = clamp_geometry(line, config)
-    check_start_pose(line, sag, config)  # the stricter rule (3.2 mm by default), and it needs no IK
+    check_start_pose(line, sag, config)  # the stricter rule (3.1 mm by default), and it needs no IK
     limit = max_reachable_sag_m()
     if sag <= limit:
         return

@@ -227,7 +227,7 @@ def start_error_m(sag_m: float, config: CellConfig) -> float:
 
 
 def max_start_sag_m(config: CellConfig) -> float:
-    """Largest sag whose :func:`start_error_m` is within :data:`START_TOLERANCE_M`, m (3.2 mm by default).
+    """Largest sag whose :func:`start_error_m` is within :data:`START_TOLERANCE_M`, m (3.1 mm by default).
 
     :func:`start_error_m` grows with the sag, so this is a bisection on plain arithmetic (~60 µs).
     """
