@@ -6,7 +6,6 @@ import argparse
 import json
 import sys
 
-from sim.buildability import check_buildable
 from sim.catalog import builtin_lines
 from sim.line_type import LineType
 
@@ -43,6 +42,8 @@ def _list(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     """Validate one line-type file; its errors print as ``liveline lines check: error: …`` (exit 2)."""
+    # Imported here, not at the top: it loads MuJoCo, which every other command's --help would pay for.
+    from sim.buildability import check_buildable
     from sim.errors import SimError
 
     try:
