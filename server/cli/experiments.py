@@ -349,6 +349,8 @@ def _paper(args: argparse.Namespace) -> int:
 
 #: What ``sweep`` writes into ``--out``.
 _SWEEP_FILES = ("sweep.json", "sweep.md", "sweep.png")
+#: Every finished insertion of ``sweep``, in ``--out``: a rerun of the same sweep resumes from it.
+_SWEEP_LOG = "cache/insertions.jsonl"
 
 
 def _pair(path: Path) -> tuple[Path, Path]:
@@ -362,6 +364,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from learning.safe_npz import read_pair
     from server.workflows.condition_sweep import condition_grid, run_condition_sweep
     from server.workflows.figures import plot_sweep
+    from server.workflows.task_log import TaskLog
     from sim.catalog import get_line
 
     output_dir(args.out, "--out", files=_SWEEP_FILES)
@@ -370,6 +373,8 @@ def _sweep(args: argparse.Namespace) -> int:
     line = get_line(args.line)
     conditions = condition_grid(args.x_offset_mm, args.z_offset_mm, args.roll_deg)
     table, config = _table(args, manifest), _controller(args)
+    log = TaskLog(args.out / _SWEEP_LOG)
+    logged_before = len(log.entries())
     started = time.perf_counter()
     report = run_condition_sweep(
         npz,
@@ -384,7 +389,10 @@ def _sweep(args: argparse.Namespace) -> int:
         jitter_deg=args.jitter_deg,
         workers=args.workers,
         progress=True,
+        log=log,
     )
+    total = len(report.cells) * report.seeds
+    resumed = total - (len(log.entries()) - logged_before)
     (args.out / "sweep.json").write_text(json.dumps(report.to_dict(), indent=2), encoding="utf-8")
     (args.out / "sweep.md").write_text(report.table_text() + "\n", encoding="utf-8")
     figure = plot_sweep(report, args.out / "sweep.png")
@@ -393,7 +401,7 @@ def _sweep(args: argparse.Namespace) -> int:
     else:
         print(report.table_text())
         print(
-            f"\n{len(report.cells) * report.seeds} insertions in {time.perf_counter() - started:.0f} s; "
+            f"\n{total} insertions ({resumed} from the log of an earlier run) in {time.perf_counter() - started:.0f} s; "
             f"sweep.json, sweep.md{', sweep.png' if figure else ''} in {args.out}"
         )
     return 0
@@ -515,7 +523,8 @@ def _register_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
         description="Insert a line with a trained model from every combination of the given x "
         "offsets, z offsets and sleeve rolls, N seeds each (seed 0 exact, the others jittered), "
         "optionally next to the uncorrected straight push; writes sweep.json, sweep.md and a "
-        "PNG of success against the varied axis (or a heatmap for two axes).",
+        "PNG of success against the varied axis (or a heatmap for two axes). Every finished insertion "
+        f"is kept in OUT/{_SWEEP_LOG}: the same command run again after an interrupt resumes.",
     )
     p.add_argument("--model", required=True, type=Path, help="model file (from `liveline train`)")
     p.add_argument("--line", required=True, help="line name or line-type JSON file")
@@ -530,11 +539,16 @@ def _register_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
     p.add_argument("--baseline", action="store_true", help="also run the straight push without corrections")
     p.add_argument("--jitter-mm", type=float, default=0.5, help="start-pose jitter of seeds > 0, ± mm (default 0.5)")
     p.add_argument("--jitter-deg", type=float, default=0.5, help="start-roll jitter of seeds > 0, ± deg (default 0.5)")
-    p.add_argument("--out", type=Path, default=Path("sweep-out"), help="output directory (default sweep-out)")
+    p.add_argument(
+        "--out", type=Path, default=Path("sweep-out"), help="output and resume-log directory (default sweep-out)"
+    )
     p.add_argument("--workers", type=positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
-    p.set_defaults(func=_sweep, interrupted=_NOTHING_WRITTEN)
+    p.set_defaults(
+        func=_sweep,
+        interrupted=f"no report written; the finished insertions are in {{out}}/{_SWEEP_LOG} and the same command resumes",
+    )
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

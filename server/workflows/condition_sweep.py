@@ -23,6 +23,7 @@ from server.workflows.parallel import run_tasks
 from server.workflows.seeds import EPISODE_SEED_BASE
 from server.workflows.success import summarize
 from server.workflows.sweep_spec import ROWS, SweepSpec, group_by_cell, task_arguments
+from server.workflows.task_log import TaskLog
 from sim.conditions import InitialCondition
 from sim.controller_config import ControllerConfig
 from sim.correction_table import CorrectionTable
@@ -121,8 +122,12 @@ def run_condition_sweep(
     jitter_deg: float = 0.5,
     workers: int = 1,
     progress: bool = False,
+    log: TaskLog | None = None,
 ) -> SweepReport:
     """Insert ``line`` with the model (``.npz`` bytes + manifest) from every condition, ``seeds`` times each.
+
+    With a ``log`` every finished insertion is kept in it and one already there is not run again (the
+    same report as a run without interruption, to the last digit: :func:`~server.workflows.parallel.run_tasks`).
 
     Raises :class:`~server.errors.Invalid` naming ``conditions``, ``seeds``, ``jitter_mm`` or ``jitter_deg``.
     """
@@ -148,7 +153,7 @@ def run_condition_sweep(
         dict(task_arguments(run, config=config, table=table), model_npz=model_npz, model_manifest=model_manifest)
         for run in runs
     ]
-    results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep")
+    results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep", log=log)
     by_id = {run.task_id: result for run, result in zip(runs, results, strict=True)}
     cells = []
     for first, group in group_by_cell(runs, by_id):

@@ -21,6 +21,8 @@ from typing import Any
 
 from tqdm import tqdm
 
+from server.workflows.task_log import TaskLog, task_key
+
 #: How often the parent wakes up to notice an interrupt while tasks run, s.
 _POLL_S = 0.2
 
@@ -62,33 +64,51 @@ def run_tasks(
     workers: int = 1,
     progress: bool = False,
     desc: str = "tasks",
+    log: TaskLog | None = None,
 ) -> list[Any]:
     """``[fn(**task) for task in tasks]``, in order, on ``workers`` spawned processes (1: in this process).
 
-    ``fn`` must be a module-level function (it is imported by name in the workers). Raises what a task
-    raises, or KeyboardInterrupt; either way no task keeps running once this returns (module docstring).
+    ``fn`` must be a module-level function (it is imported by name in the workers). With a ``log``, a task
+    whose :func:`~server.workflows.task_log.task_key` is in it is not run again (its logged result is
+    returned) and every other result is appended to it as it arrives, so a rerun after an interrupt resumes;
+    the results must then be JSON data. Raises what a task raises, or KeyboardInterrupt; either way no task
+    keeps running once this returns (module docstring).
     """
-    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, leave=False)
+    results: list[Any] = [None] * len(tasks)
+    todo = list(range(len(tasks)))
+    keys: list[str] = []
+    if log is not None:
+        keys = [task_key(fn, task) for task in tasks]
+        logged = log.entries()
+        todo = [i for i in todo if keys[i] not in logged]
+        for i in set(range(len(tasks))) - set(todo):
+            results[i] = logged[keys[i]]["result"]
+    bar = tqdm(
+        total=len(tasks), initial=len(tasks) - len(todo), desc=desc, file=sys.stderr, disable=not progress, leave=False
+    )
+
+    def finished(i: int, result: Any) -> None:
+        results[i] = result
+        if log is not None:
+            log.append({"key": keys[i], "result": result})
+        bar.update(1)
+
     try:
-        if workers <= 1 or len(tasks) <= 1:
-            in_order: list[Any] = []
-            for task in tasks:
-                in_order.append(fn(**task))
-                bar.update(1)
-            return in_order
-        results: list[Any] = [None] * len(tasks)
+        if workers <= 1 or len(todo) <= 1:
+            for i in todo:
+                finished(i, fn(**tasks[i]))
+            return results
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context, initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context, initializer=_ignore_sigint)
         futures: dict[Future[Any], int] = {}
         try:
-            futures = {pool.submit(fn, **task): i for i, task in enumerate(tasks)}
+            futures = {pool.submit(fn, **tasks[i]): i for i in todo}
             pending = set(futures)
             while pending:
                 # A bounded wait: a blocked wait would see a Ctrl-C only when the next task finishes.
                 done, pending = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
                 for future in done:
-                    results[futures[future]] = future.result()
-                    bar.update(1)
+                    finished(futures[future], future.result())
         except BaseException:
             _stop(pool, futures)
             raise

@@ -41,6 +41,7 @@ from server.workflows.probe import record_case, recordings_to_dataset
 from server.workflows.provenance import environment
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import SuccessSummary, summarize
+from server.workflows.task_log import TaskLog
 from server.workflows.training import train_model
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
 from sim.contact_state import N_CLASSES
@@ -173,12 +174,12 @@ def _insert_start_task(**kwargs: Any) -> list[dict[str, Any]]:
 
 
 class _Cache:
-    """Probes (``probe-<key>.npz``) and finished cells (``cells.jsonl``, one JSON object a line) in a folder."""
+    """Probes (``probe-<key>.npz``) and finished cells (the :class:`TaskLog` ``cells.jsonl``) in a folder."""
 
     def __init__(self, root: Path) -> None:
         self.root = root
         root.mkdir(parents=True, exist_ok=True)
-        self.cells_path = root / "cells.jsonl"
+        self.cells_log = TaskLog(root / "cells.jsonl")
 
     def probe_path(self, key: str) -> Path:
         return self.root / f"probe-{key}"
@@ -186,25 +187,6 @@ class _Cache:
     def load_probe(self, key: str) -> Dataset | None:
         path = self.probe_path(key).with_suffix(".npz")
         return Dataset.load(path) if path.exists() else None
-
-    def cells(self) -> dict[str, dict[str, Any]]:
-        """Finished cells by key; a torn last line (an interrupted append) is ignored."""
-        if not self.cells_path.exists():
-            return {}
-        done = {}
-        for text in self.cells_path.read_text(encoding="utf-8").splitlines():
-            try:
-                entry = json.loads(text)
-            except json.JSONDecodeError:
-                continue
-            done[entry["key"]] = entry
-        return done
-
-    def add_cell(self, entry: dict[str, Any]) -> None:
-        with self.cells_path.open("a", encoding="utf-8") as f:
-            f.write(json.dumps(entry, separators=(",", ":")) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
 
 
 def check_study_grid(seeds: int, targets: Sequence[LineType], conditions: Sequence[InitialCondition]) -> None:
@@ -414,7 +396,7 @@ def _insert_all(
     One task per start (target, condition, seed) runs the models whose cell is not cached yet.
     """
     seeds = len(starts[0])
-    done = cache.cells()
+    done = cache.cells_log.entries()
     cell_keys = {
         (t.name, m, c): _digest([settings_key, t.to_dict(), m, c, seeds, starts[ci][0].to_dict()])
         for t in targets
@@ -460,7 +442,7 @@ def _insert_all(
                         "key": cell_keys[(target, model_kind, cond)],
                         "runs": [per_seed[s] for s in range(seeds)],
                     }
-                    cache.add_cell(entry)
+                    cache.cells_log.append(entry)
                     done[entry["key"]] = entry
             progress("insert", finished, total)
     return [StudyCell(t, m, c, summarize(done[key]["runs"])) for (t, m, c), key in cell_keys.items()]

@@ -148,33 +148,26 @@ def test_cli_sweep_writes_table_json_and_figure(model_file, tmp_path, capsys):
     out = tmp_path / "sweep"
     line_file = tmp_path / "b-short.json"
     line_file.write_text(SHORT_B.to_json())
-    code = main(
-        [
-            "sweep",
-            "--model",
-            str(model_file),
-            "--line",
-            str(line_file),
-            "--roll-deg",
-            "-1",
-            "1",
-            "--seeds",
-            "1",
-            "--workers",
-            "2",
-            "--out",
-            str(out),
-            "--step-roll-deg",
-            "0.2",
-        ]
-    )
-    assert code == 0
+    argv = ["sweep", "--model", str(model_file), "--line", str(line_file), "--roll-deg", "-1", "1", "--seeds", "1"]
+    argv += ["--workers", "2", "--out", str(out), "--step-roll-deg", "0.2"]
+    assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "| 0 | 0 | -1 |" in printed and "| 0 | 0 | 1 |" in printed
+    assert "2 insertions (0 from the log of an earlier run)" in printed
     data = json.loads((out / "sweep.json").read_text())
     assert data["line"] == "B-short" and data["varied"] == ["sleeve_roll_deg"] and len(data["cells"]) == 2
     assert (out / "sweep.md").read_text().startswith("| x offset mm")
     assert (out / "sweep.png").stat().st_size > 10_000
+
+    # An interrupt after the first insertion, in the middle of writing the second: the rerun runs only the
+    # second again and writes the same report.
+    log = out / "cache" / "insertions.jsonl"
+    first, second = log.read_text().splitlines()
+    log.write_text(first + "\n" + second[: len(second) // 2])
+    assert main(argv) == 0
+    assert "2 insertions (1 from the log of an earlier run)" in capsys.readouterr().out
+    assert json.loads((out / "sweep.json").read_text()) == data
+    assert len(log.read_text().splitlines()) == 3  # the torn line stays, ignored; one entry appended
 
 
 def test_cli_sweep_errors_name_the_problem(tmp_path, capsys):

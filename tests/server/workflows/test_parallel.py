@@ -42,3 +42,22 @@ def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers():
     took = time.perf_counter() - interrupted_at[0]
     assert took < 2.0, f"run_tasks returned {took:.1f} s after the interrupt"
     assert set(multiprocessing.active_children()) - before == set(), "a worker outlived run_tasks"
+
+
+def square_and_count(x: int, counter: str) -> int:
+    with open(counter, "a") as f:
+        f.write(f"{x}\n")
+    return x * x
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_log_returns_logged_results_and_runs_only_the_rest(tmp_path, workers):
+    from server.workflows.task_log import TaskLog
+
+    counter = tmp_path / "calls"
+    tasks = [{"x": x, "counter": str(counter)} for x in range(4)]
+    log = TaskLog(tmp_path / "log.jsonl")
+    assert run_tasks(square_and_count, tasks[:2], workers=workers, log=log) == [0, 1]
+    assert run_tasks(square_and_count, tasks, workers=workers, log=log) == [0, 1, 4, 9]
+    assert sorted(counter.read_text().split()) == ["0", "1", "2", "3"]  # each task ran once
+    assert len(log.entries()) == 4
