@@ -7,7 +7,8 @@ Two rates are built from the same dataset:
   measured tip position, insertion depth), built from the takes' traces.
 
 One episode is one continuous take: the line is re-seated at the sleeve entrance between takes, so a case's
-takes are never glued together. A take is found from the trace's ``take`` column when the trace has one;
+takes are never glued together. Virtual samples (fuzzy or rescaled data) were never a take: each class of a
+virtual recording is one episode (its ``take`` is the class label), so an episode still holds one task. A take is found from the trace's ``take`` column when the trace has one;
 otherwise from the 15 Hz window grid: within a take window ``j`` ends ``floor((j + 1)·r)`` steps after the
 take's start (``r`` = stream rate / sample rate), and a sample off that grid starts a new take (looking
 back a few samples for where it began). A take that ended 0 or 1 step past a window boundary puts the next
@@ -278,12 +279,17 @@ def build_frames(
     action_out: list[np.ndarray] = []
     episodes: list[EpisodeInfo] = []
     cursor = 0
-    for done, (recording, rows) in enumerate(groups):
+    for done, (recording, in_time_order) in enumerate(groups):
         trace = traces.get(recording)
-        measured = str(dataset.source[rows[0]]) == "measured"
+        measured = str(dataset.source[in_time_order[0]]) == "measured"
+        # Virtual samples have no takes: one episode per class, in the recording's order within it.
+        rows = in_time_order if measured else in_time_order[np.argsort(dataset.y[in_time_order], kind="stable")]
         ends = np.rint(dataset.time_s[rows] * rate_hz).astype(np.int64)
-        if not measured:  # fuzzy virtual samples have no takes: one episode of consecutive frames
-            take, window = np.zeros(len(rows), dtype=np.int64), np.arange(len(rows), dtype=np.int64)
+        if not measured:
+            take = dataset.y[rows].astype(np.int64)
+            first_of_class = np.r_[0, np.flatnonzero(np.diff(take)) + 1]
+            counts = np.diff(np.r_[first_of_class, len(rows)])
+            window = np.arange(len(rows), dtype=np.int64) - np.repeat(first_of_class, counts)
         elif _has_takes(trace):
             take, window = _takes_from_trace(ends, trace, ratio, rate_hz)  # type: ignore[arg-type]
         else:

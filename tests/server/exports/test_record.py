@@ -52,3 +52,19 @@ def test_frame_and_episode_indices_restart_per_episode():
     assert lengths == [3, 3, 1, 1, 1]
     assert table.columns["episode_index"].tolist() == [0, 0, 0, 1, 1, 1, 2, 3, 4]
     assert table.columns["frame_index"].tolist() == [0, 1, 2, 0, 1, 2, 0, 0, 0]
+
+
+def test_a_virtual_recording_is_one_episode_per_class_holding_that_class_only():
+    rng = np.random.default_rng(5)
+    y = rng.integers(1, 19, size=300)
+    X = rng.normal(size=(300, 5))
+    dataset = Dataset.from_arrays(X, y, line="B", recording="virtual-B", case=0, time_s=0.0, source="virtual")
+    table = build_frames(dataset)
+    classes = sorted(set(y.tolist()))
+    assert len(table.episodes) == len(classes)
+    for episode, label in zip(table.episodes, classes, strict=True):
+        rows = table.dataset_rows[episode.start : episode.stop]
+        assert set(dataset.y[rows].tolist()) == {label} and episode.take == label
+        assert np.array_equal(rows, np.flatnonzero(y == label))  # the recording's order within a class
+        assert table.columns["frame_index"][episode.start : episode.stop].tolist() == list(range(episode.length))
+    assert sorted(table.dataset_rows.tolist()) == list(range(300))  # every sample exported once
