@@ -58,7 +58,12 @@ OPTION_NAMES: dict[str, dict[str, str]] = {
         "lr_schedule": "--lr-schedule",
         "n_samples": "--n",
     },
-    "generate": {"line": "--target", "source": "--source", "calibration_y": "--calibration"},
+    "generate": {
+        "line": "--target",
+        "source": "--source",
+        "calibration": "--calibration",
+        "calibration_y": "--calibration",
+    },
     "insert": {"line": "--line", "condition": "--condition"},
     "probe": {"line": "--line"},
     "sweep": {"line": "--line"},

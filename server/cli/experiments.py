@@ -154,10 +154,22 @@ def _generate(args: argparse.Namespace) -> int:
     calibration = Dataset.load(args.calibration) if args.calibration else None
     virtual = generate_for_line(source, target, n_samples=args.n, seed=args.seed, calibration=calibration)
     path = virtual.save(args.out)
-    print(
-        f"wrote {path}: {len(virtual)} virtual samples for line {target.name} "
-        f"(magnitude scale {virtual.meta['scale']:.3f})"
-    )
+    if args.json:
+        summary = {
+            "dataset": str(path),
+            "line": target.name,
+            "n_samples": len(virtual),
+            "scale": virtual.meta["scale"],
+            "calibrated": virtual.meta["calibrated"],
+            "counts_per_class": virtual.manifest()["counts_per_class"],
+            "classes_missing": virtual.meta["classes_missing"],
+        }
+        print(json.dumps(summary, indent=2))
+    else:
+        print(
+            f"wrote {path}: {len(virtual)} virtual samples for line {target.name} "
+            f"(magnitude scale {virtual.meta['scale']:.3f})"
+        )
     return 0
 
 
@@ -463,6 +475,7 @@ def _register_generate(sub: argparse._SubParsersAction[argparse.ArgumentParser])
     p.add_argument("--n", type=positive_int, default=5400, help="virtual samples, 1..500000 (default 5400)")
     p.add_argument("--calibration", type=Path, help="optional short measured recording of the target")
     p.add_argument("--seed", type=seed, default=0, help="seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_generate, interrupted=_NOTHING_WRITTEN)
 
 

@@ -29,6 +29,7 @@ from server.services.studies import StudyService
 from server.services.sweeps import SweepService
 from server.settings import Settings
 from server.storage import ArtifactStore
+from server.workflows.generation import check_calibration
 from server.workflows.seeds import MAX_SEED
 from sim.contact_state import N_CLASSES as N_CASES
 
@@ -143,9 +144,12 @@ class Services:
         the datasets' existence is checked again in the job's insert transaction (see :meth:`start_training`).
         """
         check_source_line(self.datasets.get(source_dataset_id, field="source_dataset_id").meta)
-        if calibration_dataset_id is not None:
-            self.datasets.get(calibration_dataset_id, field="calibration_dataset_id")
         target = self.line_types.resolve(target_line, field="target_line")
+        if calibration_dataset_id is not None:
+            row = self.datasets.get(calibration_dataset_id, field="calibration_dataset_id")
+            check_calibration(
+                self._manifest(row, field="calibration_dataset_id"), target, field="calibration_dataset_id"
+            )
         params = {
             "source_dataset_id": source_dataset_id,
             "target_line": target.to_dict(),
@@ -163,8 +167,13 @@ class Services:
         return self.jobs.submit("generation", params, check=inputs_exist)
 
     def _class_counts(self, row: DatasetRow, *, field: str) -> dict[str, int] | None:
-        """The stored manifest's ``counts_per_class`` of the dataset ``row`` (rewritten from the data at
-        upload, so it can be trusted), or None when it has none. Reads the small JSON manifest, never the npz."""
+        """The stored manifest's ``counts_per_class`` of the dataset ``row``, or None when it has none."""
+        counts = self._manifest(row, field=field).get("counts_per_class")
+        return counts if isinstance(counts, dict) else None
+
+    def _manifest(self, row: DatasetRow, *, field: str) -> dict[str, Any]:
+        """The stored JSON manifest of the dataset ``row`` (rewritten from the data at upload, so it can be
+        trusted; {} when it is not an object). Reads the small manifest, never the npz."""
         with self.db.read() as session:
             artifact = session.get(Artifact, row.manifest_artifact_id)
             try:
@@ -173,8 +182,7 @@ class Services:
                 manifest = json.loads(self.store.read_bytes(artifact))
             except NotFound:
                 raise NotFound(f"no dataset {row.id!r}", field=field) from None
-        counts = manifest.get("counts_per_class") if isinstance(manifest, dict) else None
-        return counts if isinstance(counts, dict) else None
+        return manifest if isinstance(manifest, dict) else {}
 
     def start_recording(
         self, line: Any, *, cases: list[int] | None = None, seed: int = 0, build_dataset: bool | None = None

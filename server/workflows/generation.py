@@ -9,6 +9,9 @@ multiplied by the same scale, with their measured labels.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from learning.classes import CLASSES
@@ -30,12 +33,43 @@ def source_line(dataset: Dataset) -> LineType:
     return LineType.from_dict(params)
 
 
+def check_calibration(manifest: Mapping[str, Any], target: LineType, *, field: str = "calibration") -> None:
+    """Refuse a calibration recording that cannot calibrate ``target``: raise :class:`InvalidInputError`
+    naming ``field`` unless it holds unflagged measured samples and, when it records its line type, that line
+    has the target's parameters (its name may differ).
+
+    ``manifest`` is a dataset's JSON manifest (:meth:`Dataset.manifest`), so a stored dataset is checked
+    without loading it. Virtual samples are never flagged, so measured − flagged counts the usable rows.
+    """
+    counts = manifest.get("counts_per_source")
+    measured = counts.get("measured", 0) if isinstance(counts, Mapping) else 0
+    n_flagged = manifest.get("n_flagged", 0)
+    usable = measured - n_flagged if isinstance(measured, int) and isinstance(n_flagged, int) else 0
+    if usable <= 0:
+        raise InvalidInputError(
+            field, "has no unflagged measured samples (virtual data cannot calibrate)", allowed="a recording"
+        )
+    meta = manifest.get("meta")
+    params = meta.get("line") if isinstance(meta, Mapping) else None
+    if isinstance(params, dict):
+        recorded = {k: v for k, v in LineType.from_dict(params).to_dict().items() if k != "name"}
+        wanted = {k: v for k, v in target.to_dict().items() if k != "name"}
+        if recorded != wanted:
+            differ = sorted(k for k in wanted if recorded.get(k) != wanted[k])
+            raise InvalidInputError(
+                field,
+                f"was recorded on line {params.get('name')!r}, whose {', '.join(differ)} differ from the target's",
+                allowed=f"a recording of the target line {target.name!r}",
+            )
+
+
 def target_scale(source: Dataset, target: LineType, *, calibration: Dataset | None = None) -> float:
     """Force/moment magnitude ratio target : source (physics, refined by a calibration recording)."""
     scale = float(force_scale(source_line(source).to_dict(), target.to_dict()))
     if calibration is not None:
+        check_calibration(calibration.manifest(), target)
         src = (source.source == "measured") & ~source.flagged
-        cal = ~calibration.flagged
+        cal = (calibration.source == "measured") & ~calibration.flagged
         # Class-matched when the calibration recording is labelled (a probe case), else by the fuzzy rules.
         cal_y = calibration.y[cal] if np.all(calibration.case[cal] > 0) else None
         scale = float(calibrate_scale(source.X[src], calibration.X[cal], source_y=source.y[src], calibration_y=cal_y))

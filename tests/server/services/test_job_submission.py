@@ -8,10 +8,13 @@ from collections.abc import Iterator
 
 import pytest
 
+from learning.dataset import Dataset
+from learning.errors import InvalidInputError
 from server.db.migrate import upgrade
 from server.errors import Conflict, Invalid, NotFound
 from server.services import Services, deletion, tasks
 from server.services.datasets import DatasetService
+from sim.catalog import get_line
 from sim.errors import SimError
 from tests.server.api_support import synthetic_dataset, wait_job
 
@@ -123,6 +126,21 @@ def test_a_missing_dataset_is_named_by_the_request_field_that_gave_it(idle_servi
     with pytest.raises(NotFound) as missing:
         services.start_generation(source, "B", n_samples=90, calibration_dataset_id="ds_missing")
     assert missing.value.field == "calibration_dataset_id"
+    assert services.jobs.count() == 0
+
+
+def test_a_calibration_that_cannot_calibrate_the_target_is_refused_at_submission(idle_services):
+    services = idle_services
+    line_a = get_line("A").to_dict()
+    probe_a = synthetic_dataset(per_class=3)
+    probe_a = Dataset.from_arrays(probe_a.X, probe_a.y, line="A", recording="r", meta={"line": line_a})
+    source = services.datasets.store(probe_a, origin="upload").id
+    virtual = Dataset.from_arrays(probe_a.X, probe_a.y, line="B", recording="v", source="virtual")
+    for calibration, says in ((probe_a, "recorded on line 'A'"), (virtual, "no unflagged measured")):
+        calibration_id = services.datasets.store(calibration, origin="upload").id
+        with pytest.raises(InvalidInputError) as refused:
+            services.start_generation(source, "B", n_samples=90, calibration_dataset_id=calibration_id)
+        assert refused.value.field == "calibration_dataset_id" and says in str(refused.value)
     assert services.jobs.count() == 0
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from learning.classes import MOTIONS
 from learning.dataset import Dataset
-from learning.errors import LearningError
+from learning.errors import InvalidInputError, LearningError
 from learning.model_file import load_model, save_model
 from server.cli import main
 from server.workflows.generation import generate_for_line, rescale_for_line
@@ -143,8 +143,15 @@ def test_generation_and_rescaling_use_the_line_physics():
     rescaled = rescale_for_line(source, SHORT_B)
     np.testing.assert_allclose(rescaled.X, source.X * virtual.meta["scale"])
     np.testing.assert_array_equal(rescaled.y, source.y)
-    calibrated = generate_for_line(source, SHORT_B, n_samples=360, seed=2, calibration=source.subset(source.y <= 18))
+    # A recording of B whose forces happen to be A's: the calibration overrides the physics, scale ≈ 1.
+    on_b = Dataset.from_arrays(source.X, source.y, line="B-short", recording="cal", meta={"line": SHORT_B.to_dict()})
+    calibrated = generate_for_line(source, SHORT_B, n_samples=360, seed=2, calibration=on_b)
     assert calibrated.meta["calibrated"] and calibrated.meta["scale"] == pytest.approx(1.0, rel=0.05)
+    # Neither virtual data nor a recording of another line can calibrate B.
+    for calibration, says in ((virtual, "no unflagged measured samples"), (source, "recorded on line 'A-short'")):
+        with pytest.raises(InvalidInputError) as refused:
+            generate_for_line(source, SHORT_B, n_samples=360, calibration=calibration)
+        assert refused.value.field == "calibration" and says in str(refused.value)
     with pytest.raises(LearningError):
         generate_for_line(Dataset.from_arrays(source.X, source.y, line="A", recording="r"), SHORT_B)
 
@@ -177,6 +184,21 @@ def test_cli_train_and_insert(probe, tmp_path, capsys):
     assert code == (0 if result["success"] else 1)
     assert result["timeline"][0]["detail"] == "approach"
     assert Dataset.load(data).meta["line"]["name"] == "A-short"
+
+
+def test_cli_generate_prints_a_json_summary_and_names_a_bad_calibration(tmp_path, capsys):
+    source = _separable_probe(SHORT_A).save(tmp_path / "a")
+    argv = ["generate", "--source", str(source), "--target", "B", "--out", str(tmp_path / "v"), "--n", "360"]
+    assert main([*argv, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    virtual = Dataset.load(tmp_path / "v.npz")
+    assert summary["n_samples"] == len(virtual) == 360 and summary["line"] == "B"
+    assert summary["scale"] == virtual.meta["scale"] and not summary["calibrated"]
+    assert sum(summary["counts_per_class"].values()) == 360 and summary["classes_missing"] == []
+    assert main([*argv[:-4], "--out", str(tmp_path / "w"), "--calibration", str(source)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("liveline generate: error: --calibration: was recorded on line 'A-short'"), err
+    assert not (tmp_path / "w.npz").exists()
 
 
 def test_cli_reports_bad_input(tmp_path, capsys):
