@@ -61,7 +61,7 @@ class ArtifactStore:
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root).resolve()
-        self.root.mkdir(parents=True, exist_ok=True)
+        self.root.mkdir(mode=0o700, parents=True, exist_ok=True)  # private when new; an existing one keeps its mode
         self._scratch = self.root / ".scratch"
         self._scratch.mkdir(exist_ok=True)
 

@@ -129,7 +129,8 @@ def _serve(args: argparse.Namespace, *, start_studio: StudioStarter | None) -> i
             allowed=f"127.0.0.1 / ::1 / localhost, or LIVELINE_API_TOKEN of >= {MIN_TOKEN_CHARS} characters",
         )
     check_ports_free(settings, studio=not args.no_studio and start_studio is not None)
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    # A new data folder is the operator's alone (recordings, models, the database); an existing one keeps its mode.
+    settings.data_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
     services = Services(settings)
     upgrade(services.db.engine)
     services.start()

@@ -168,3 +168,17 @@ def test_prototypes_must_match_the_cell_features(model_pair):
     assert info.value.field == "npz[prototypes]" and info.value.allowed == "(S1, 5)"
     loaded, _ = load_model_bytes(data, text, n_features=None)
     assert loaded.prototypes_.shape == (18, 3)
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_written_files_get_the_mode_open_would_give(tmp_path, umask, mode):
+    import os
+
+    before = os.umask(umask)
+    try:
+        path = tmp_path / f"f{umask:o}.bin"
+        safe_npz.atomic_write_bytes(path, b"data")
+    finally:
+        os.umask(before)
+    assert path.stat().st_mode & 0o777 == mode and path.read_bytes() == b"data"
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temp file left

@@ -58,6 +58,9 @@ def test_serve_upgrades_and_answers_with_the_studio_next_to_the_api(tmp_path):
     db = Database(f"sqlite:///{tmp_path / 'data' / 'liveline.sqlite3'}")
     assert current_revision(db.engine) == head_revision()
     db.dispose()
+    # The data folder it created (database, recordings, models) is the operator's alone.
+    assert (tmp_path / "data").stat().st_mode & 0o777 == 0o700
+    assert (tmp_path / "data" / "artifacts").stat().st_mode & 0o777 == 0o700
 
 
 def test_the_server_cli_and_api_never_import_the_studio(tmp_path):
