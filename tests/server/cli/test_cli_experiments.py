@@ -25,6 +25,12 @@ COMMANDS = {
 }
 
 
+@pytest.fixture(autouse=True)
+def in_a_scratch_folder(tmp_path, monkeypatch):
+    """Commands here run with default output paths (``sweep-out``, ``paper-out``): never in the checkout."""
+    monkeypatch.chdir(tmp_path)
+
+
 @pytest.fixture
 def no_work(monkeypatch):
     """Any simulation, generation or training fails the test: the error must come first."""
