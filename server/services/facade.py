@@ -20,7 +20,7 @@ from server.services.common import ServiceContext, check_float, check_ids, check
 from server.services.datasets import DatasetService
 from server.services.deletion import require_rows
 from server.services.jobs import register_jobs
-from server.services.line_types import LineTypeService
+from server.services.line_types import LineTypeService, refuse_other_parameters_in
 from server.services.models import ModelService
 from server.services.preflight import check_source_line, check_training_classes
 from server.services.recordings import RecordingService
@@ -204,4 +204,8 @@ class Services:
             "group_id": new_id("grp"),
             "build_dataset": whole if build_dataset is None else bool(build_dataset),
         }
-        return self.jobs.submit("recording", params)
+        return self.jobs.submit(
+            "recording",
+            params,
+            check=lambda session: refuse_other_parameters_in(session, [line_type], field="line.name"),
+        )

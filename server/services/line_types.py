@@ -14,17 +14,17 @@ physically different lines, and a dataset's ``meta.line`` and ``meta.lines`` cou
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, fields
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, text
 from sqlalchemy.orm import Session
 
-from server.db.models import LineTypeRow, Recording, Run
+from server.db.models import Job, LineTypeRow, Recording, Run
 from server.errors import Conflict, Invalid, NotFound
 from server.services.common import Page, ServiceContext, check_page, domain_errors, name_key
-from server.services.deletion import refuse_if_in_use
+from server.services.deletion import ACTIVE_JOB_STATES, refuse_if_in_use
 from sim.buildability import check_buildable
 from sim.catalog import builtin_lines
 from sim.line_type import LineType
@@ -109,7 +109,7 @@ class LineTypeService:
             if session.scalar(select(func.count()).where(LineTypeRow.name == line.name)):
                 raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
             _refuse_look_alike(session, line.name)
-            _refuse_recorded_with_other_parameters(session, line, field="name")
+            refuse_other_parameters_in(session, [line], field="name")
             row = LineTypeRow()
             row.assign(line)
             session.add(row)
@@ -132,7 +132,7 @@ class LineTypeService:
                 if taken:
                     raise Conflict(f"a line type named {line.name!r} exists", field="name", allowed="a new name")
                 _refuse_look_alike(session, line.name, renaming=name)
-                _refuse_recorded_with_other_parameters(session, line, field="name")
+                refuse_other_parameters_in(session, [line], field="name")
             row.assign(line)
         return LineTypeView(line, False)
 
@@ -143,20 +143,10 @@ class LineTypeService:
             session.delete(row)
 
     def _refuse_other_parameters(self, line: LineType, *, field: str) -> None:
-        """:class:`Conflict` naming ``field`` when ``line.name`` is a line type, or is recorded, with other
-        parameters (an inline line type may repeat a stored one exactly, never shadow it)."""
-        try:
-            stored = self.get(line.name).line
-        except NotFound:
-            stored = None
-        if stored is not None and stored != line:
-            raise Conflict(
-                f"{line.name!r} is a stored line type with other parameters",
-                field=field,
-                allowed=f"the parameters of {line.name!r}, or a new name",
-            )
+        """:func:`refuse_other_parameters_in` at request time (an inline line type may repeat a stored one
+        exactly, never shadow it); the transaction that stores the new user checks again."""
         with self._context.db.read() as session:
-            _refuse_recorded_with_other_parameters(session, line, field=field)
+            refuse_other_parameters_in(session, [line], field=field)
 
 
 #: How many users of a line type a conflict message lists by id.
@@ -200,6 +190,57 @@ def _refuse_recorded_with_other_parameters(session: Session, line: LineType, *, 
                     f"{what} {row_id} was made with a line {line.name!r} of other parameters",
                     field=field,
                     allowed=f"the parameters {what} {row_id} records, or a new name",
+                )
+
+
+#: A mapping in a job's parameters with exactly these keys is a line type (given inline or resolved).
+_LINE_FIELDS = frozenset(f.name for f in fields(LineType))
+
+
+def _lines_in(value: Any) -> Iterator[Mapping[str, Any]]:
+    """Every line-type mapping anywhere in the JSON value ``value`` (job parameters)."""
+    if isinstance(value, Mapping):
+        if set(value) == _LINE_FIELDS:
+            yield value
+            return
+        for item in value.values():
+            yield from _lines_in(item)
+    elif isinstance(value, list | tuple):
+        for item in value:
+            yield from _lines_in(item)
+
+
+def refuse_other_parameters_in(session: Session, lines: Iterable[LineType], *, field: str) -> None:
+    """:class:`Conflict` naming ``field`` when a stored line type, recording or run, or a queued or running
+    job, has one of ``lines``' names with other parameters.
+
+    Run it inside the write transaction that stores a new user of the lines (a job, a take, a run): two
+    clients that send one new name with two sets of parameters at the same moment then cannot both be
+    accepted. SQLite write transactions are serial already; on PostgreSQL each name is locked for the
+    rest of the transaction (an advisory lock), so the second one waits and then sees the first.
+    """
+    lines = list(lines)
+    if session.get_bind().dialect.name == "postgresql":
+        for name in sorted({line.name for line in lines}):
+            session.execute(text("SELECT pg_advisory_xact_lock(hashtext(:key))"), {"key": f"liveline.line:{name}"})
+    catalog = builtin_lines()
+    for line in lines:
+        params = line.to_dict()
+        row = session.scalar(select(LineTypeRow).where(LineTypeRow.name == line.name))
+        stored = catalog.get(line.name) or (row.to_line_type() if row is not None else None)
+        if stored is not None and stored != line:
+            raise Conflict(
+                f"{line.name!r} is a stored line type with other parameters",
+                field=field,
+                allowed=f"the parameters of {line.name!r}, or a new name",
+            )
+        _refuse_recorded_with_other_parameters(session, line, field=field)
+        for job in session.scalars(select(Job).where(Job.state.in_(ACTIVE_JOB_STATES))):
+            if any(other.get("name") == line.name and other != params for other in _lines_in(job.params)):
+                raise Conflict(
+                    f"job {job.id} ({job.kind}, {job.state}) uses a line {line.name!r} of other parameters",
+                    field=field,
+                    allowed=f"the parameters job {job.id} uses, or a new name",
                 )
 
 

@@ -24,7 +24,7 @@ from server.db.models import SAMPLE_COLUMNS, Artifact, FeatureSample, Job, Recor
 from server.errors import Conflict, Invalid
 from server.jobs.owner import owner_is_dead
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
-from server.services.line_types import LineTypeService
+from server.services.line_types import LineTypeService, refuse_other_parameters_in
 from sim.contact_state import N_CLASSES
 from sim.label_audit import audit_labels, window_take
 from sim.protocol import ProbeProtocol
@@ -116,6 +116,7 @@ class RecordingService:
         if operator not in OPERATORS:
             raise Invalid(f"{operator!r}", field="operator", allowed=", ".join(OPERATORS))
         with self._context.db.write() as session:
+            refuse_other_parameters_in(session, [line_type], field="line.name")
             row = Recording(
                 line_name=line_type.name,
                 line_params=line_type.to_dict(),

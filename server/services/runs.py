@@ -14,7 +14,7 @@ from server.db.models import Artifact, Run
 from server.errors import Conflict, Invalid
 from server.services.common import Page, ServiceContext, check_int, domain_errors, fetch_or_not_found, newest_first_page
 from server.services.deletion import delete_atomically, refuse_if_in_use
-from server.services.line_types import LineTypeService
+from server.services.line_types import LineTypeService, refuse_other_parameters_in
 from server.services.models import ModelService
 from server.workflows.insertion import InsertionResult, run_insertion
 from server.workflows.seeds import MAX_SEED
@@ -92,6 +92,7 @@ class RunService:
         """Queue a headless run; returns ``(run row, JobInfo)``."""
         row = self._new_row(model_id, line, condition, seed, "headless")
         with self._context.db.write() as session:
+            refuse_other_parameters_in(session, [LineType.from_dict(row.line_params)], field="line.name")
             session.add(row)
             session.flush()
         job = self._context.jobs.submit("run", {"run_id": row.id})
@@ -159,6 +160,7 @@ class RunService:
         row = self._new_row(model_id, line, condition, seed, "live")
         row.status = "running"
         with self._context.db.write() as session:
+            refuse_other_parameters_in(session, [LineType.from_dict(row.line_params)], field="line.name")
             session.add(row)
             session.flush()
         return self.store_result(row.id, result.record(seed=seed, with_trace=True))

@@ -9,11 +9,12 @@ from server.db.base import utcnow
 from server.db.models import Sweep
 from server.errors import Invalid, NotFound
 from server.services.common import Page, ServiceContext, check_ids, check_int, fetch_or_not_found, newest_first_page
-from server.services.line_types import LineTypeService
+from server.services.line_types import LineTypeService, refuse_other_parameters_in
 from server.services.models import ModelService
 from server.services.runs import resolve_condition
 from server.workflows.seeds import MAX_SEED
 from server.workflows.sweep_spec import SweepSpec
+from sim.line_type import LineType
 
 
 class SweepService:
@@ -59,7 +60,12 @@ class SweepService:
             row = Sweep(name=label, spec=spec.grid_params(), status="queued", n_tasks=spec.n_runs)
             session.add(row)
             session.flush()
-        job = self._context.jobs.submit("sweep", dict(spec.grid_params(), sweep_id=row.id))
+        line_types = [LineType.from_dict(line) for line in line_dicts]
+        job = self._context.jobs.submit(
+            "sweep",
+            dict(spec.grid_params(), sweep_id=row.id),
+            check=lambda session: refuse_other_parameters_in(session, line_types, field="lines"),
+        )
         with self._context.db.write() as session:
             stored = session.get_one(Sweep, row.id)
             stored.job_id = job.id

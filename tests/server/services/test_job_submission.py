@@ -4,9 +4,11 @@ job that fails before recording anything leaves no empty recordings behind."""
 from __future__ import annotations
 
 import threading
+import uuid
 from collections.abc import Iterator
 
 import pytest
+from sqlalchemy import create_engine, text
 
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError
@@ -14,9 +16,11 @@ from server.db.migrate import upgrade
 from server.errors import Conflict, Invalid, NotFound
 from server.services import Services, deletion, tasks
 from server.services.datasets import DatasetService
+from server.settings import normalize_database_url
 from sim.catalog import get_line
 from sim.errors import SimError
-from tests.server.api_support import synthetic_dataset, wait_job
+from tests.server.api_support import make_settings, synthetic_dataset, wait_job
+from tests.server.jobs_db import PG_ENV, postgres_url
 
 
 @pytest.fixture
@@ -155,3 +159,87 @@ def test_training_refuses_datasets_that_together_exceed_the_sample_limit(monkeyp
         services.start_training([first, second], epochs=1)
     assert refused.value.field == "dataset_ids" and str(2 * len(dataset.y) - 1) in (refused.value.allowed or "")
     assert services.jobs.count() == 1
+
+
+def test_one_new_line_name_with_two_sets_of_parameters_cannot_both_be_queued(monkeypatch, idle_services):
+    """Two clients send the same new inline name with other parameters at the same moment: both pass the
+    request-time check (no recording exists yet), so the job's insert transaction must refuse the second."""
+    from server.services.line_types import LineTypeService
+    from tests.server.api.test_api_line_types import CUSTOM
+
+    services = idle_services
+    monkeypatch.setattr(LineTypeService, "_refuse_other_parameters", lambda self, line, field: None)
+    first = services.start_recording(dict(CUSTOM), cases=[1])
+    with pytest.raises(Conflict) as refused:
+        services.start_recording(dict(CUSTOM, friction=0.5), cases=[2])
+    assert refused.value.field == "line.name" and first.id in str(refused.value)
+    with pytest.raises(Conflict):  # nor can a take, a sweep or a stored line type take the name meanwhile
+        services.recordings.start(dict(CUSTOM, friction=0.5), 3, operator="scripted")
+    with pytest.raises(Conflict):
+        services.line_types.create(dict(CUSTOM, clearance_mm=1.5))
+    assert services.jobs.count() == 1
+    services.start_recording(dict(CUSTOM), cases=[2])  # the same parameters share the name
+    services.start_recording(dict(CUSTOM, name="C-20b", friction=0.5), cases=[2])  # or a new name
+    assert services.jobs.count() == 3
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def idle_services_on(request, tmp_path) -> Iterator[Services]:
+    """Idle services on a temporary SQLite file, or on a private schema of the PostgreSQL test server."""
+    if request.param == "sqlite":
+        services = Services(make_settings(tmp_path))
+        upgrade(services.db.engine)
+        yield services
+        services.close()
+        return
+    url = postgres_url()
+    if url is None:
+        pytest.skip(f"{PG_ENV} is not set (PostgreSQL variant)")
+    url = normalize_database_url(url)
+    schema = f"lines_test_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(url)
+    with admin.begin() as conn:
+        conn.execute(text(f"CREATE SCHEMA {schema}"))
+    services = Services(make_settings(tmp_path, database_url=f"{url}?options=-csearch_path%3D{schema}"))
+    try:
+        upgrade(services.db.engine)
+        yield services
+    finally:
+        services.close()
+        with admin.begin() as conn:
+            conn.execute(text(f"DROP SCHEMA {schema} CASCADE"))
+        admin.dispose()
+
+
+def _race(services: Services, lines: list[dict]) -> list[str]:
+    """Submit a recording job for each inline line at the same moment, one thread each; their outcomes."""
+    barrier = threading.Barrier(len(lines))
+    outcomes: list[str] = []
+
+    def submit(line: dict) -> None:
+        barrier.wait()
+        try:
+            services.start_recording(line, cases=[1])
+            outcomes.append("queued")
+        except Conflict:
+            outcomes.append("409")
+
+    threads = [threading.Thread(target=submit, args=(line,)) for line in lines]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=30)
+    return outcomes
+
+
+def test_two_clients_racing_one_new_name_with_two_parameter_sets_never_both_win(monkeypatch, idle_services_on):
+    """The same race with real concurrency, on both databases: PostgreSQL's READ COMMITTED lets two insert
+    transactions pass the same check unless the name is locked (both were accepted in 3 of 5 tries without)."""
+    from server.services.line_types import LineTypeService
+    from tests.server.api.test_api_line_types import CUSTOM
+
+    monkeypatch.setattr(LineTypeService, "_refuse_other_parameters", lambda self, line, field: None)
+    for trial in range(5):
+        lines = [dict(CUSTOM, name=f"race-{trial}", friction=friction) for friction in (0.25, 0.5)]
+        outcomes = _race(idle_services_on, lines)
+        assert sorted(outcomes) == ["409", "queued"], f"try {trial}: {outcomes}"
