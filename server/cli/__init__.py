@@ -5,8 +5,10 @@ wires them together. The server never imports the studio: the composition root (
 ``start_studio`` to :func:`main` so that ``liveline serve`` opens the studio next to the API.
 Errors raised on purpose by the packages (``SimError``, ``LearningError``, ``ServerError``) are printed as
 one line on stderr with exit code 2, naming the option the user typed (:data:`OPTION_NAMES` maps the
-packages' field names to it); anything else is a bug and shows its traceback. A closed stdout (``| head``)
-ends the command quietly with 141, as a Unix tool killed by SIGPIPE would.
+packages' field names to it). A failure of the machine (a full disk, a permission) is one line too, with
+exit code 74 (sysexits' EX_IOERR); anything else is a bug and shows its traceback, with exit code 70
+(EX_SOFTWARE), so a script can tell a crash from a command's own "no" (``insert``'s 1 for a failed insertion).
+A closed stdout (``| head``) ends the command quietly with 141, as a Unix tool killed by SIGPIPE would.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import traceback
 from collections.abc import Sequence
 from importlib.metadata import version
 
@@ -26,6 +29,9 @@ def build_parser(*, start_studio: serve.StudioStarter | None = None) -> argparse
         prog="liveline",
         description="LiveLine Studio: simulated live-line insertion cell, LVQ contact-state learning "
         "with fuzzy virtual data, REST API and browser studio.",
+        epilog="Exit codes: 0 done; 1 a command's own failure (insert: the insertion failed); 2 bad input "
+        "(one line naming the option); 70 a bug (with its traceback); 74 a file or disk problem; "
+        "130 interrupted; 141 stdout closed.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {version('liveline-studio')}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -92,7 +98,8 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
 
 
 def main(argv: Sequence[str] | None = None, *, start_studio: serve.StudioStarter | None = None) -> int:
-    """Run one command; returns the exit code (2 for an expected error, 130 on Ctrl-C, 141 on a closed stdout)."""
+    """Run one command; returns the exit code (module docstring and ``--help``: 2 bad input, 70 a bug, 74 a
+    file or disk problem, 130 Ctrl-C, 141 a closed stdout)."""
     parser = build_parser(start_studio=start_studio)
     args = parser.parse_args(argv)
     try:
@@ -120,3 +127,10 @@ def main(argv: Sequence[str] | None = None, *, start_studio: serve.StudioStarter
         finally:
             os.close(devnull)
         return 141
+    except OSError as exc:  # after BrokenPipeError, which is one
+        print(f"liveline {args.command}: error: {exc}", file=sys.stderr)
+        return 74
+    except Exception:
+        traceback.print_exc()
+        print(f"liveline {args.command}: internal error (a bug; the traceback above says where)", file=sys.stderr)
+        return 70

@@ -31,12 +31,16 @@ def in_a_scratch_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
+class WorkStarted(BaseException):
+    """Not an Exception: ``main`` turns those into exit code 70, and this must reach the test."""
+
+
 @pytest.fixture
 def no_work(monkeypatch):
     """Any simulation, generation or training fails the test: the error must come first."""
 
     def forbidden(*args, **kwargs):
-        raise AssertionError("work started before the options were checked")
+        raise WorkStarted("work started before the options were checked")
 
     from server.workflows import condition_sweep, generation, paper, probe, training
 
@@ -148,7 +152,7 @@ def test_probe_checks_out_and_plot_before_probing(tmp_path, no_work, capsys):
     assert main(["probe", "--line", "A", "--out", str(out), "--plot", str(tmp_path / "afile" / "a.png")]) == 2
     one_error_line(capsys, "--plot:")
     # A plot under a directory that does not exist yet is fine: it is created.
-    with pytest.raises(AssertionError, match="work started"):
+    with pytest.raises(WorkStarted):
         main(["probe", "--line", "A", "--out", str(out), "--plot", str(tmp_path / "new" / "a.png")])
     assert (tmp_path / "new").is_dir()
 
@@ -249,3 +253,23 @@ def test_version_prints_the_installed_distribution_version(capsys):
         main(["--version"])
     assert done.value.code == 0
     assert capsys.readouterr().out.strip() == f"liveline {version('liveline-studio')}"
+
+
+def test_a_bug_is_exit_code_70_with_its_traceback_and_a_disk_problem_is_74(monkeypatch, data, tmp_path, capsys):
+    from server.workflows import generation
+
+    def crash(*args, **kwargs):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(generation, "generate_for_line", crash)
+    argv = ["generate", "--source", str(data), "--target", "B", "--out", str(tmp_path / "v")]
+    assert main(argv) == 70
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ZeroDivisionError: a bug" in err and "internal error" in err
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(generation, "generate_for_line", disk_full)
+    assert main(argv) == 74
+    one_error_line(capsys, "liveline generate: error:", "No space left on device")
