@@ -31,22 +31,31 @@ def sqlite_database(directory: Path) -> Iterator[Database]:
 
 
 @contextmanager
-def postgres_database(url: str) -> Iterator[Database]:
+def postgres_schema_url(url: str, *, prefix: str = "jobs_test") -> Iterator[str]:
+    """``url`` with a private, fresh schema as its ``search_path``; the schema is dropped afterwards."""
     url = normalize_database_url(url)
-    schema = f"jobs_test_{uuid.uuid4().hex[:10]}"
+    schema = f"{prefix}_{uuid.uuid4().hex[:10]}"
     admin = create_engine(url)
     with admin.begin() as conn:
         conn.execute(text(f"CREATE SCHEMA {schema}"))
     separator = "&" if "?" in url else "?"
-    db = Database(f"{url}{separator}options=-csearch_path%3D{schema}")
     try:
-        db.create_all()
-        yield db
+        yield f"{url}{separator}options=-csearch_path%3D{schema}"
     finally:
-        db.dispose()
         with admin.begin() as conn:
             conn.execute(text(f"DROP SCHEMA {schema} CASCADE"))
         admin.dispose()
+
+
+@contextmanager
+def postgres_database(url: str) -> Iterator[Database]:
+    with postgres_schema_url(url) as schema_url:
+        db = Database(schema_url)
+        try:
+            db.create_all()
+            yield db
+        finally:
+            db.dispose()
 
 
 def postgres_url() -> str | None:

@@ -4,11 +4,9 @@ job that fails before recording anything leaves no empty recordings behind."""
 from __future__ import annotations
 
 import threading
-import uuid
 from collections.abc import Iterator
 
 import pytest
-from sqlalchemy import create_engine, text
 
 from learning.dataset import Dataset
 from learning.errors import InvalidInputError
@@ -16,11 +14,10 @@ from server.db.migrate import upgrade
 from server.errors import Conflict, Invalid, NotFound
 from server.services import Services, deletion, tasks
 from server.services.datasets import DatasetService
-from server.settings import normalize_database_url
 from sim.catalog import get_line
 from sim.errors import SimError
 from tests.server.api_support import make_settings, synthetic_dataset, wait_job
-from tests.server.jobs_db import PG_ENV, postgres_url
+from tests.server.jobs_db import PG_ENV, postgres_schema_url, postgres_url
 
 
 @pytest.fixture
@@ -195,20 +192,13 @@ def idle_services_on(request, tmp_path) -> Iterator[Services]:
     url = postgres_url()
     if url is None:
         pytest.skip(f"{PG_ENV} is not set (PostgreSQL variant)")
-    url = normalize_database_url(url)
-    schema = f"lines_test_{uuid.uuid4().hex[:10]}"
-    admin = create_engine(url)
-    with admin.begin() as conn:
-        conn.execute(text(f"CREATE SCHEMA {schema}"))
-    services = Services(make_settings(tmp_path, database_url=f"{url}?options=-csearch_path%3D{schema}"))
-    try:
-        upgrade(services.db.engine)
-        yield services
-    finally:
-        services.close()
-        with admin.begin() as conn:
-            conn.execute(text(f"DROP SCHEMA {schema} CASCADE"))
-        admin.dispose()
+    with postgres_schema_url(url, prefix="lines_test") as schema_url:
+        services = Services(make_settings(tmp_path, database_url=schema_url))
+        try:
+            upgrade(services.db.engine)
+            yield services
+        finally:
+            services.close()
 
 
 def _race(services: Services, lines: list[dict]) -> list[str]:
