@@ -511,10 +511,13 @@ def _register_paper(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
         "paper",
         help="reproduce the paper end to end (table + figures)",
         description="Probe line A and B, train LVQ with and without fuzzy virtual data, insert in "
-        "conditions 1-3 over N seeds, and compare with the paper's outcomes.",
+        "conditions 1-3 over N seeds, and compare with the paper's outcomes. Every recorded probe case and "
+        "finished insertion is kept in OUT/cache: the same command run again after an interrupt resumes.",
     )
     p.add_argument("--seeds", type=positive_int, default=10, help="insertions per condition and row (default 10)")
-    p.add_argument("--out", type=Path, default=Path("paper-out"), help="output directory (default paper-out)")
+    p.add_argument(
+        "--out", type=Path, default=Path("paper-out"), help="output and resume-cache directory (default paper-out)"
+    )
     p.add_argument("--workers", type=positive_int, default=workers, help=f"processes (default {workers})")
     p.add_argument("--line-a", default="A", help="probed line (default A)")
     p.add_argument("--line-b", default="B", help="unseen line (default B)")
@@ -525,7 +528,9 @@ def _register_paper(sub: argparse._SubParsersAction[argparse.ArgumentParser], wo
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     _add_controller_options(p)
     p.set_defaults(
-        func=_paper, interrupted="no report written; datasets and models finished so far (if any) are in {out}/data"
+        func=_paper,
+        interrupted="no report written; the finished probe cases and insertions are in {out}/cache "
+        "and the same command resumes",
     )
 
 

@@ -153,7 +153,7 @@ def run_condition_sweep(
         dict(task_arguments(run, config=config, table=table), model_npz=model_npz, model_manifest=model_manifest)
         for run in runs
     ]
-    results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep", log=log)
+    results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="sweep", store=log)
     by_id = {run.task_id: result for run, result in zip(runs, results, strict=True)}
     cells = []
     for first, group in group_by_cell(runs, by_id):

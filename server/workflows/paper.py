@@ -14,10 +14,16 @@ Rows (each over ``seeds`` insertions per condition):
 Nothing depends on line names or condition numbers: A and B are any two LineTypes, the conditions any
 InitialConditions; every number is measured from the simulation and the learning. The paper's outcome
 is printed beside each row and the ``agrees`` column says whether the simulation reproduced it.
+
+A run keeps its finished work in ``out_dir/cache`` (every recorded probe case, every insertion), so the
+same command after an interrupt resumes: the probes are not recorded again, the learning (deterministic,
+seconds) is redone, and an insertion is looked up by what determines it (its arguments, the model's fitted
+content, the code version), never by its position; the report is the one an uninterrupted run writes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -30,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from learning.lvq import LVQClassifier
-from learning.model_file import save_model
+from learning.model_file import code_version, save_model
+from server.workflows.case_store import CaseStore
 from server.workflows.generation import generate_for_line, rescale_for_line
 from server.workflows.insertion import NO_CORRECTION, STEP_DEFAULTS, insertion_task, straight_push_config
 from server.workflows.parallel import run_tasks
@@ -38,6 +45,7 @@ from server.workflows.probe import ProbeResult, record_probes
 from server.workflows.provenance import environment
 from server.workflows.seeds import EPISODE_SEED_BASE, start_poses
 from server.workflows.success import summarize
+from server.workflows.task_log import TaskLog, task_key
 from server.workflows.training import TrainResult, evaluate, train_model
 from sim.catalog import get_line
 from sim.conditions import PAPER_CONDITIONS, InitialCondition
@@ -159,6 +167,17 @@ class PaperReport:
                 f"{r.paper_outcome} | {agree} |"
             )
         return "\n".join(lines)
+
+
+def _model_identity(model: LVQClassifier) -> str:
+    """Digest of what a fitted model is (its parameters and every fitted attribute, arrays by content): the
+    same after retraining on the same data, unlike its file (which records when it was written)."""
+    fitted: dict[str, Any] = {}
+    for name, value in sorted(vars(model).items()):
+        if name.endswith("_") and not name.startswith("_"):
+            array = np.ascontiguousarray(value)
+            fitted[name] = [str(array.dtype), list(array.shape), hashlib.sha256(array.tobytes()).hexdigest()]
+    return task_key(_model_identity, {"params": model.get_params(), "fitted": fitted})
 
 
 def _model_payload(model: LVQClassifier, directory: Path, name: str, metrics: dict[str, Any]) -> tuple[bytes, str]:
@@ -303,13 +322,17 @@ def _insert(
     figures: bool,
     workers: int,
     progress: bool,
+    log: TaskLog,
 ) -> _InsertionResults:
-    """Run every (experiment, condition, seed) insertion on ``workers`` processes; seed 0 keeps a trace for figures."""
+    """Run every (experiment, condition, seed) insertion on ``workers`` processes, those not in ``log`` (module
+    docstring); seed 0 keeps a trace for figures."""
     with tempfile.TemporaryDirectory() as tmp:
         payloads = {
             name: _model_payload(r.model, Path(tmp), f"m{i}", r.metrics) for i, (name, r) in enumerate(trained.items())
         }
+        identities = {name: _model_identity(r.model) for name, r in trained.items()}
         tasks: list[dict[str, Any]] = []
+        log_keys: list[str] = []
         keys: list[tuple[str, int, int]] = []
         straight_config = straight_push_config(config)
         for exp in experiments:
@@ -330,7 +353,11 @@ def _insert(
                         }
                     )
                     keys.append((exp.key, ci, s))
-        results = run_tasks(insertion_task, tasks, workers=workers, progress=progress, desc="insertions")
+                    what = dict(tasks[-1], model_npz=identities[exp.model_name], model_manifest=None)
+                    log_keys.append(task_key(insertion_task, dict(what, code_version=code_version())))
+        results = run_tasks(
+            insertion_task, tasks, workers=workers, progress=progress, desc="insertions", store=log, keys=log_keys
+        )
     return dict(zip(keys, results, strict=True))
 
 
@@ -423,8 +450,8 @@ def run_paper(
     jitter_offset_mm: float = 0.5,
     jitter_roll_deg: float = 0.5,
 ) -> PaperReport:
-    """Run the whole reproduction; writes ``paper.json``, ``table.md``, PNG figures and (in ``data/``) the
-    datasets and models into ``out_dir``.
+    """Run (or resume) the whole reproduction; writes ``paper.json``, ``table.md``, PNG figures, (in ``data/``)
+    the datasets and models and (in ``cache/``) the finished probe cases and insertions into ``out_dir``.
 
     Steps: probe A and B, learn (virtual data and four models), insert (every row × condition × seed),
     figures. Raises InvalidParameterError for ``condition_names`` of the wrong length, an unknown ``table_mode``
@@ -452,6 +479,7 @@ def run_paper(
         protocol=protocol,
         progress=progress,
         workers=workers,
+        store=CaseStore(out / "cache" / "probe-cases"),
     )
     timings["probe"] = time.perf_counter() - t0
 
@@ -474,6 +502,7 @@ def run_paper(
         figures=figures,
         workers=workers,
         progress=progress,
+        log=TaskLog(out / "cache" / "insertions.jsonl"),
     )
     timings["insertions"] = time.perf_counter() - t2
 

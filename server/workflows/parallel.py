@@ -17,11 +17,11 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any
+from typing import Any, Protocol
 
 from tqdm import tqdm
 
-from server.workflows.task_log import TaskLog, task_key
+from server.workflows.task_log import task_key
 
 #: How often the parent wakes up to notice an interrupt while tasks run, s.
 _POLL_S = 0.2
@@ -57,6 +57,19 @@ def _stop(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> None:
             process.join(timeout=5.0)
 
 
+class ResultStore(Protocol):
+    """Where :func:`run_tasks` keeps each finished result under its task's key, so a rerun resumes
+    (:class:`~server.workflows.task_log.TaskLog` for JSON results; a file per result for arrays)."""
+
+    def load(self, keys: Sequence[str]) -> dict[str, Any]:
+        """The stored results of those ``keys`` that have one (a key missing or unreadable is left out)."""
+        ...
+
+    def save(self, key: str, result: Any) -> None:
+        """Keep ``result`` under ``key`` durably before returning."""
+        ...
+
+
 def run_tasks(
     fn: Callable[..., Any],
     tasks: Sequence[dict[str, Any]],
@@ -64,33 +77,35 @@ def run_tasks(
     workers: int = 1,
     progress: bool = False,
     desc: str = "tasks",
-    log: TaskLog | None = None,
+    store: ResultStore | None = None,
+    keys: Sequence[str] | None = None,
 ) -> list[Any]:
     """``[fn(**task) for task in tasks]``, in order, on ``workers`` spawned processes (1: in this process).
 
-    ``fn`` must be a module-level function (it is imported by name in the workers). With a ``log``, a task
-    whose :func:`~server.workflows.task_log.task_key` is in it is not run again (its logged result is
-    returned) and every other result is appended to it as it arrives, so a rerun after an interrupt resumes;
-    the results must then be JSON data. Raises what a task raises, or KeyboardInterrupt; either way no task
-    keeps running once this returns (module docstring).
+    ``fn`` must be a module-level function (it is imported by name in the workers). With a ``store``, a task
+    whose key has a stored result is not run again (the stored result is returned) and every other result is
+    saved as it arrives, so a rerun after an interrupt resumes. A task's key is ``keys[i]`` or, by default,
+    :func:`~server.workflows.task_log.task_key` of ``fn`` and its arguments. Raises what a task raises, or
+    KeyboardInterrupt; either way no task keeps running once this returns (module docstring).
     """
     results: list[Any] = [None] * len(tasks)
     todo = list(range(len(tasks)))
-    keys: list[str] = []
-    if log is not None:
-        keys = [task_key(fn, task) for task in tasks]
-        logged = log.entries()
-        todo = [i for i in todo if keys[i] not in logged]
+    if keys is not None and len(keys) != len(tasks):
+        raise ValueError(f"{len(keys)} keys for {len(tasks)} tasks")
+    task_keys = list(keys) if keys is not None else [task_key(fn, task) for task in tasks] if store else []
+    if store is not None:
+        stored = store.load(task_keys)
+        todo = [i for i in todo if task_keys[i] not in stored]
         for i in set(range(len(tasks))) - set(todo):
-            results[i] = logged[keys[i]]["result"]
+            results[i] = stored[task_keys[i]]
     bar = tqdm(
         total=len(tasks), initial=len(tasks) - len(todo), desc=desc, file=sys.stderr, disable=not progress, leave=False
     )
 
     def finished(i: int, result: Any) -> None:
         results[i] = result
-        if log is not None:
-            log.append({"key": keys[i], "result": result})
+        if store is not None:
+            store.save(task_keys[i], result)
         bar.update(1)
 
     try:

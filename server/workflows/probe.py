@@ -16,7 +16,8 @@ from tqdm import tqdm
 
 from learning.dataset import Dataset
 from learning.model_file import code_version
-from server.workflows.parallel import run_tasks
+from server.workflows.parallel import ResultStore, run_tasks
+from server.workflows.task_log import task_key
 from sim.contact_state import CLASSES
 from sim.episode import Episode
 from sim.line_type import LineType
@@ -197,11 +198,17 @@ def record_probes(
     progress: bool = False,
     workers: int = 1,
     cases: tuple[int, ...] | None = None,
+    store: ResultStore | None = None,
 ) -> list[ProbeResult]:
-    """Several probes ``(line, seed, trace_cases)`` in one process pool (no worker idles between them)."""
+    """Several probes ``(line, seed, trace_cases)`` in one process pool (no worker idles between them).
+
+    With a ``store`` (a :class:`~server.workflows.case_store.CaseStore`) each case is kept as soon as it is
+    recorded and a case already there is not recorded again; its key is every argument of the case and the
+    code version.
+    """
     protocol = protocol or ProbeProtocol()
     numbers = CLASSES if cases is None else tuple(int(c) for c in cases)
-    if workers > 1:
+    if workers > 1 or store is not None:
         tasks = [
             {
                 "line": line.to_dict(),
@@ -214,7 +221,10 @@ def record_probes(
             for c in numbers
         ]
         names = "+".join(line.name for line, _, _ in probes)
-        flat = run_tasks(_record_case_task, tasks, workers=workers, progress=progress, desc=f"probe {names}")
+        keys = [task_key(_record_case_task, dict(task, code_version=code_version())) for task in tasks]
+        flat = run_tasks(
+            _record_case_task, tasks, workers=workers, progress=progress, desc=f"probe {names}", store=store, keys=keys
+        )
         groups = [tuple(flat[i * len(numbers) : (i + 1) * len(numbers)]) for i in range(len(probes))]
     else:
         groups = [

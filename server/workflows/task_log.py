@@ -3,7 +3,8 @@
 Each entry is a JSON object with a ``"key"``: a digest of everything that determines the work
 (:func:`task_key`), never a name or a position alone, so a log left behind by a run with other inputs is
 simply not matched. Every append is flushed and fsync'ed before the caller goes on; an interrupt can only tear
-the last line, which :meth:`TaskLog.entries` ignores. Floats round-trip exactly (``json`` writes ``repr``).
+the last line, which :meth:`TaskLog.entries` ignores. Floats round-trip exactly (``json`` writes ``repr``);
+numpy arrays and scalars are written as lists and numbers, and read back as such.
 """
 
 from __future__ import annotations
@@ -11,9 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 def _canonical(value: Any) -> Any:
@@ -25,6 +28,13 @@ def _canonical(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_canonical(v) for v in value]
     return value
+
+
+def _plain(value: Any) -> Any:
+    """``json.dumps`` ``default``: numpy arrays as (nested) lists, numpy scalars as Python numbers."""
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON data")
 
 
 def task_key(fn: Callable[..., Any], task: Mapping[str, Any]) -> str:
@@ -57,11 +67,20 @@ class TaskLog:
                 found[entry["key"]] = entry
         return found
 
+    def load(self, keys: Sequence[str]) -> dict[str, Any]:
+        """The ``"result"`` of each of ``keys`` that has an entry (the ``ResultStore`` of ``run_tasks``)."""
+        entries = self.entries()
+        return {key: entries[key]["result"] for key in keys if key in entries and "result" in entries[key]}
+
+    def save(self, key: str, result: Any) -> None:
+        """Append the entry ``{"key": key, "result": result}`` (``result`` must be JSON data)."""
+        self.append({"key": key, "result": result})
+
     def append(self, entry: Mapping[str, Any]) -> None:
         """Write ``entry`` (a JSON object with a string ``"key"``) durably at the end of the log."""
         if not isinstance(entry.get("key"), str):
             raise ValueError("a log entry needs a string 'key'")
-        line = json.dumps(entry, separators=(",", ":")) + "\n"
+        line = json.dumps(entry, separators=(",", ":"), default=_plain) + "\n"
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self.path.open("a", encoding="utf-8") as f:
             if f.tell() > 0 and not self._ends_with_newline():

@@ -43,19 +43,29 @@ def test_table_says_when_the_simulation_disagrees():
     assert "4/4 (100 %)" in text and "fails (Fig. 12)" in text and "| NO |" in text
 
 
+REDUCED = dict(
+    seeds=1,
+    workers=2,
+    progress=False,
+    line_a=SHORT_A,
+    line_b=SHORT_B,
+    conditions=[InitialCondition(2.0, 0.0, 2.0)],
+    protocol=ProbeProtocol(duration_s=5.0, ramp_s=0.2, max_take_s=3.0),
+    n_virtual=360,
+)
+
+
+def _without_run_facts(paper_json: str) -> dict:
+    """paper.json without what differs between two runs of the same work (timings, the machine's state)."""
+    data = json.loads(paper_json)
+    data.pop("timings_s", None)
+    data["settings"].pop("environment", None)
+    return data
+
+
 @pytest.mark.slow
 def test_reduced_paper_run(tmp_path):
-    report = run_paper(
-        seeds=1,
-        out_dir=tmp_path,
-        workers=2,
-        progress=False,
-        line_a=SHORT_A,
-        line_b=SHORT_B,
-        conditions=[InitialCondition(2.0, 0.0, 2.0)],
-        protocol=ProbeProtocol(duration_s=5.0, ramp_s=0.2, max_take_s=3.0),
-        n_virtual=360,
-    )
+    report = run_paper(out_dir=tmp_path, **REDUCED)
     experiments = [r.experiment for r in report.rows]
     assert experiments == ["none-A", "none-B", "i", "ii", "iii", "abl", "oracle"]
     for row in report.rows:
@@ -77,3 +87,26 @@ def test_reduced_paper_run(tmp_path):
     assert len(saved["rows"]) == 7 and saved["settings"]["line_a"]["name"] == "A-short"
     assert (tmp_path / "table.md").read_text().count("\n") == 2 + 7
     assert (tmp_path / "data" / "probe_A.npz").exists()
+
+    # Resuming: an interrupt tore the insertion log and lost two probe cases; the rerun records and inserts
+    # only what is missing and writes the same report.
+    cache = tmp_path / "cache"
+    log = cache / "insertions.jsonl"
+    lines = log.read_text().splitlines()
+    assert len(lines) == 7  # one insertion per row
+    log.write_text("\n".join(lines[:3]) + "\n" + lines[3][:40])
+    cases = sorted((cache / "probe-cases").glob("*.json"))
+    assert len(cases) == 36  # 18 cases of each line
+    for manifest in cases[:2]:
+        manifest.unlink()
+    first = _without_run_facts((tmp_path / "paper.json").read_text())
+    run_paper(out_dir=tmp_path, **REDUCED)
+    assert _without_run_facts((tmp_path / "paper.json").read_text()) == first
+    assert len(log.read_text().splitlines()) == 4 + 4  # the torn line stays (ignored); four appended
+    assert len(list((cache / "probe-cases").glob("*.json"))) == 36
+    # With everything cached nothing is recorded or inserted again.
+    before = {p.name: p.stat().st_mtime_ns for p in (cache / "probe-cases").iterdir()}
+    run_paper(out_dir=tmp_path, **REDUCED)
+    assert {p.name: p.stat().st_mtime_ns for p in (cache / "probe-cases").iterdir()} == before
+    assert len(log.read_text().splitlines()) == 8
+    assert _without_run_facts((tmp_path / "paper.json").read_text()) == first

@@ -57,7 +57,7 @@ def test_a_log_returns_logged_results_and_runs_only_the_rest(tmp_path, workers):
     counter = tmp_path / "calls"
     tasks = [{"x": x, "counter": str(counter)} for x in range(4)]
     log = TaskLog(tmp_path / "log.jsonl")
-    assert run_tasks(square_and_count, tasks[:2], workers=workers, log=log) == [0, 1]
-    assert run_tasks(square_and_count, tasks, workers=workers, log=log) == [0, 1, 4, 9]
+    assert run_tasks(square_and_count, tasks[:2], workers=workers, store=log) == [0, 1]
+    assert run_tasks(square_and_count, tasks, workers=workers, store=log) == [0, 1, 4, 9]
     assert sorted(counter.read_text().split()) == ["0", "1", "2", "3"]  # each task ran once
     assert len(log.entries()) == 4

@@ -66,3 +66,13 @@ def test_lines_that_are_not_entries_are_skipped(tmp_path):
     path = tmp_path / "runs.jsonl"
     path.write_text('[1, 2]\n{"no_key": 1}\n{"key": 5}\n{"key": "ok", "result": null}\n')
     assert list(TaskLog(path).entries()) == ["ok"]
+
+
+def test_numpy_results_are_stored_as_plain_lists_and_numbers(tmp_path):
+    import numpy as np
+
+    log = TaskLog(tmp_path / "runs.jsonl")
+    log.save("k", {"trace": np.arange(6.0).reshape(3, 2) / 3, "n": np.int64(4), "ok": np.bool_(True)})
+    assert log.load(["k", "other"]) == {
+        "k": {"trace": [[0.0, 1 / 3], [2 / 3, 1.0], [4 / 3, 5 / 3]], "n": 4, "ok": True}
+    }
