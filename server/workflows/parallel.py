@@ -40,13 +40,33 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _stop(pool: ProcessPoolExecutor, futures: dict[Future[Any], int]) -> None:
+class _TrackedSpawnContext:
+    """The ``spawn`` context, remembering every worker process the executor creates through it.
+
+    The executor registers a worker only after starting it, so an interrupt in between would leave a live
+    worker that its own bookkeeping does not list; every process made here is listed before it starts.
+    """
+
+    def __init__(self) -> None:
+        self._base = multiprocessing.get_context("spawn")
+        self.processes: list[Any] = []
+
+    def Process(self, *args: Any, **kwargs: Any) -> Any:  # the name of the multiprocessing context API
+        process = self._base.Process(*args, **kwargs)
+        self.processes.append(process)
+        return process
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._base, name)
+
+
+def _stop(pool: ProcessPoolExecutor, futures: dict[Future[Any], int], context: _TrackedSpawnContext) -> None:
     """Cancel what has not started and kill what is running; returns without waiting for the tasks."""
     for future in futures:
         future.cancel()
     # The executor has no public way to stop a running task; terminating its processes is the documented
     # remedy, and shutdown(wait=False) then lets its manager thread notice the broken pool and exit.
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+    processes = [p for p in context.processes if p.pid is not None]  # started (a pid), even if not registered
     for process in processes:
         process.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
@@ -113,8 +133,12 @@ def run_tasks(
             for i in todo:
                 finished(i, fn(**tasks[i]))
             return results
-        context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context, initializer=_ignore_sigint)
+        context = _TrackedSpawnContext()
+        pool = ProcessPoolExecutor(  # type: ignore[call-overload]  # the context is duck-typed (see the class)
+            max_workers=min(workers, len(todo)),
+            mp_context=context,  # a spawn context that lists its processes
+            initializer=_ignore_sigint,
+        )
         futures: dict[Future[Any], int] = {}
         try:
             futures = {pool.submit(fn, **tasks[i]): i for i in todo}
@@ -125,7 +149,7 @@ def run_tasks(
                 for future in done:
                     finished(futures[future], future.result())
         except BaseException:
-            _stop(pool, futures)
+            _stop(pool, futures, context)
             raise
         pool.shutdown(wait=True)
         return results

@@ -61,3 +61,24 @@ def test_a_log_returns_logged_results_and_runs_only_the_rest(tmp_path, workers):
     assert run_tasks(square_and_count, tasks, workers=workers, store=log) == [0, 1, 4, 9]
     assert sorted(counter.read_text().split()) == ["0", "1", "2", "3"]  # each task ran once
     assert len(log.entries()) == 4
+
+
+def test_an_interrupt_while_a_worker_is_being_started_leaves_no_worker(monkeypatch):
+    """Ctrl-C between a worker's start and the executor registering it (CI hit this window once)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    real_spawn = ProcessPoolExecutor._spawn_process
+
+    def spawn_then_interrupt(self):
+        known = set(self._processes)
+        real_spawn(self)
+        if known:  # the second worker: started, and the interrupt comes before the executor records it
+            (new_pid,) = set(self._processes) - known
+            del self._processes[new_pid]
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(ProcessPoolExecutor, "_spawn_process", spawn_then_interrupt)
+    before = set(multiprocessing.active_children())
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(sleep_then_square, [{"x": x, "sleep_s": 60.0} for x in range(4)], workers=2)
+    assert set(multiprocessing.active_children()) - before == set(), "a worker outlived run_tasks"
