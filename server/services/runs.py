@@ -86,15 +86,19 @@ class RunService:
             code_version=code_version(),
         )
 
+    def _insert(self, row: Run) -> None:
+        """Store a new run row; its line name must not stand for other parameters (checked in the insert)."""
+        with self._context.db.write() as session:
+            refuse_other_parameters_in(session, [LineType.from_dict(row.line_params)], field="line.name")
+            session.add(row)
+            session.flush()
+
     def start(
         self, model_id: str, line: str | Mapping[str, Any], condition: int | Mapping[str, Any], *, seed: int = 0
     ) -> tuple[Run, Any]:
         """Queue a headless run; returns ``(run row, JobInfo)``."""
         row = self._new_row(model_id, line, condition, seed, "headless")
-        with self._context.db.write() as session:
-            refuse_other_parameters_in(session, [LineType.from_dict(row.line_params)], field="line.name")
-            session.add(row)
-            session.flush()
+        self._insert(row)
         job = self._context.jobs.submit("run", {"run_id": row.id})
         with self._context.db.write() as session:
             stored = session.get_one(Run, row.id)
@@ -159,10 +163,7 @@ class RunService:
         """Store a run the studio executed live (``result`` is an InsertionResult)."""
         row = self._new_row(model_id, line, condition, seed, "live")
         row.status = "running"
-        with self._context.db.write() as session:
-            refuse_other_parameters_in(session, [LineType.from_dict(row.line_params)], field="line.name")
-            session.add(row)
-            session.flush()
+        self._insert(row)
         return self.store_result(row.id, result.record(seed=seed, with_trace=True))
 
     def list(

@@ -14,7 +14,6 @@ from server.services.models import ModelService
 from server.services.runs import resolve_condition
 from server.workflows.seeds import MAX_SEED
 from server.workflows.sweep_spec import SweepSpec
-from sim.line_type import LineType
 
 
 class SweepService:
@@ -43,7 +42,8 @@ class SweepService:
                 raise NotFound(f"no model {model_id!r}", field="model_ids") from None
         if not lines or len(lines) > 50:
             raise Invalid(f"{len(lines)} lines given", field="lines", allowed="1..50 line types")
-        line_dicts = [self._line_types.resolve(line, field=f"lines[{i}]").to_dict() for i, line in enumerate(lines)]
+        line_types = [self._line_types.resolve(line, field=f"lines[{i}]") for i, line in enumerate(lines)]
+        line_dicts = [line_type.to_dict() for line_type in line_types]
         if not conditions or len(conditions) > 50:
             raise Invalid(f"{len(conditions)} conditions given", field="conditions", allowed="1..50 conditions")
         condition_dicts = [resolve_condition(c, field=f"conditions[{i}]").to_dict() for i, c in enumerate(conditions)]
@@ -60,7 +60,6 @@ class SweepService:
             row = Sweep(name=label, spec=spec.grid_params(), status="queued", n_tasks=spec.n_runs)
             session.add(row)
             session.flush()
-        line_types = [LineType.from_dict(line) for line in line_dicts]
         job = self._context.jobs.submit(
             "sweep",
             dict(spec.grid_params(), sweep_id=row.id),
