@@ -31,6 +31,7 @@ from sim.ft_sensor import FTSensorConfig
 from sim.impedance import ImpedanceGains
 from sim.line_model import LineDiscretisation, clamp_mjcf, discretise, flexcomp_mjcf, set_clamp_anchors
 from sim.line_type import FIELD_RANGES, MIN_SLEEVE_LENGTH_DIAMETERS, LineType
+from sim.mujoco_log import route_warnings_to_logging
 from sim.sleeve import sleeve_geoms_mjcf
 
 #: Horizontal distance from an arm's base axis to its gripper, and base height below the line, m.
@@ -323,6 +324,7 @@ def build_cell(line: LineType, condition: InitialCondition, config: CellConfig |
 
     Raises :class:`InvalidParameterError` (:func:`check_start_pose`) for a line so soft or heavy that its
     tip would not start at the sleeve entrance, rather than letting its episode end "escaped" at 0 s.
+    MuJoCo's warnings go to the ``mujoco`` logger from then on (:func:`sim.mujoco_log.route_warnings_to_logging`).
     """
     config = config or CellConfig()
     length = line.sleeve_length_m + config.line_outside_length_m
@@ -332,6 +334,7 @@ def build_cell(line: LineType, condition: InitialCondition, config: CellConfig |
     check_start_pose(line, sag, config)
     x0, z0 = condition.x_offset_mm / 1000.0, condition.z_offset_mm / 1000.0
     left_target = np.array([x0, clamp_to_tip, z0 + sag])
+    route_warnings_to_logging()  # a diverging episode must not leave MUJOCO_LOG.TXT in the user's folder
     model = mujoco.MjModel.from_xml_string(cell_mjcf(line, disc, config, left_target))
     set_clamp_anchors(model, disc)
     data = mujoco.MjData(model)
