@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
 import threading
@@ -10,7 +9,32 @@ import time
 
 import pytest
 
+from server.workflows import parallel
 from server.workflows.parallel import run_tasks
+
+
+@pytest.fixture
+def spawned(monkeypatch):
+    """Every worker process ``run_tasks`` creates during the test.
+
+    Only run_tasks' own workers: ``multiprocessing.active_children()`` would also list a process another
+    component of this pytest worker starts meanwhile (a Dask nanny restarting a worker, a job runner).
+    """
+    made: list = []
+    real = parallel._TrackedSpawnContext.Process
+
+    def recording(self, *args, **kwargs):
+        process = real(self, *args, **kwargs)
+        made.append(process)
+        return process
+
+    monkeypatch.setattr(parallel._TrackedSpawnContext, "Process", recording)
+    return made
+
+
+def _alive(processes) -> list:
+    """The started ones still running (``is_alive`` also reaps one that has exited)."""
+    return [p for p in processes if p.pid is not None and p.is_alive()]
 
 
 def sleep_then_square(x: int, sleep_s: float) -> int:
@@ -23,7 +47,7 @@ def test_results_come_back_in_task_order():
     assert run_tasks(sleep_then_square, tasks, workers=2) == [0, 1, 4, 9]
 
 
-def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers():
+def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers(spawned):
     tasks = [{"x": x, "sleep_s": 60.0} for x in range(6)]
     interrupted_at: list[float] = []
 
@@ -31,7 +55,6 @@ def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers():
         interrupted_at.append(time.perf_counter())
         os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does to the parent
 
-    before = set(multiprocessing.active_children())  # other tests' processes in this worker are not ours
     timer = threading.Timer(3.0, interrupt)  # after the spawned workers have started their first tasks
     timer.start()
     try:
@@ -41,7 +64,8 @@ def test_an_interrupt_cancels_pending_tasks_and_terminates_the_workers():
         timer.cancel()
     took = time.perf_counter() - interrupted_at[0]
     assert took < 2.0, f"run_tasks returned {took:.1f} s after the interrupt"
-    assert set(multiprocessing.active_children()) - before == set(), "a worker outlived run_tasks"
+    assert len([p for p in spawned if p.pid is not None]) == 2, "both workers had started"
+    assert _alive(spawned) == [], "a worker outlived run_tasks"
 
 
 def square_and_count(x: int, counter: str) -> int:
@@ -63,7 +87,7 @@ def test_a_log_returns_logged_results_and_runs_only_the_rest(tmp_path, workers):
     assert len(log.entries()) == 4
 
 
-def test_an_interrupt_while_a_worker_is_being_started_leaves_no_worker(monkeypatch):
+def test_an_interrupt_while_a_worker_is_being_started_leaves_no_worker(monkeypatch, spawned):
     """Ctrl-C between a worker's start and the executor registering it (CI hit this window once)."""
     from concurrent.futures import ProcessPoolExecutor
 
@@ -78,7 +102,7 @@ def test_an_interrupt_while_a_worker_is_being_started_leaves_no_worker(monkeypat
             raise KeyboardInterrupt
 
     monkeypatch.setattr(ProcessPoolExecutor, "_spawn_process", spawn_then_interrupt)
-    before = set(multiprocessing.active_children())
     with pytest.raises(KeyboardInterrupt):
         run_tasks(sleep_then_square, [{"x": x, "sleep_s": 60.0} for x in range(4)], workers=2)
-    assert set(multiprocessing.active_children()) - before == set(), "a worker outlived run_tasks"
+    assert len([p for p in spawned if p.pid is not None]) == 2, "both workers had started"
+    assert _alive(spawned) == [], "a worker outlived run_tasks"
