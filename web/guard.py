@@ -17,7 +17,8 @@ before viser serves a file or opens a websocket:
 :func:`open_guarded_server` starts a ``viser.ViserServer`` with that check wrapped around viser's own
 ``process_request`` hook (viser calls ``websockets.asyncio.server.serve(..., process_request=...)`` in
 ``viser/infra/_infra.py``; the hook is wrapped, viser is not forked) and refuses a port other than the
-one asked for (viser silently binds the next free one).
+one asked for (viser silently binds the next free one). Behind the check, the same hook serves the studio's
+own page scripts (:mod:`web.page_scripts`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from websockets.http11 import Request, Response
 
 from server.api.security import LOOPBACK_HOSTS, TOKEN_QUERY, allowed_host_names, is_loopback_name
 from server.errors import Conflict, Invalid
+from web.page_scripts import with_page_scripts
 
 #: Cookie that carries the studio token after the first ``?token=`` visit.
 TOKEN_COOKIE = "liveline_studio_token"
@@ -204,13 +206,14 @@ _starting: list[StudioAccess] = []
 
 
 def _viser_serve(handler: Any, *args: Any, **kwargs: Any) -> Any:
-    """``websockets.asyncio.server.serve`` as viser calls it, with the starting studio's check in front.
+    """``websockets.asyncio.server.serve`` as viser calls it, with the starting studio's check in front (and
+    its page scripts behind).
 
     Only calls from viser's server thread while :func:`open_guarded_server` starts a studio are changed;
     every other caller gets the library's ``serve`` unchanged.
     """
     if _starting and getattr(handler, "__module__", "") == "viser.infra._infra":
-        kwargs["process_request"] = _starting[-1].wrap(kwargs.get("process_request"))
+        kwargs["process_request"] = _starting[-1].wrap(with_page_scripts(kwargs.get("process_request")))
     return _real_serve(handler, *args, **kwargs)
 
 
