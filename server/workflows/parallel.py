@@ -15,8 +15,10 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing import connection
 from typing import Any, Protocol
 
 from tqdm import tqdm
@@ -25,6 +27,8 @@ from server.workflows.task_log import task_key
 
 #: How often the parent wakes up to notice an interrupt while tasks run, s.
 _POLL_S = 0.2
+#: Longest an interrupt waits for the workers to be gone, s.
+_STOP_S = 6.0
 
 
 def default_workers() -> int:
@@ -70,11 +74,17 @@ def _stop(pool: ProcessPoolExecutor, futures: dict[Future[Any], int], context: _
     for process in processes:
         process.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + _STOP_S
     for process in processes:
-        process.join(timeout=1.0)
-        if process.is_alive():  # still starting up on a loaded machine: SIGKILL cannot be put off
-            process.kill()
-            process.join(timeout=5.0)
+        # A process's sentinel is readable once it has exited. join() cannot be the test: the executor's
+        # manager thread reaps the same processes when it sees them die, and a waitpid that loses that
+        # race returns "no status" (ECHILD), which join() and is_alive() read as "still running".
+        if not connection.wait([process.sentinel], timeout=max(0.0, min(1.0, deadline - time.monotonic()))):
+            process.kill()  # still starting up on a loaded machine: SIGKILL cannot be put off
+            connection.wait([process.sentinel], timeout=max(0.0, deadline - time.monotonic()))
+    # Until each has its exit status (ours or the manager thread's reap), it still counts as alive.
+    while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
+        time.sleep(0.005)
 
 
 class ResultStore(Protocol):
